@@ -1,0 +1,64 @@
+"""Chirp integrals of the linear-spin maneuver, evaluated without cancellation.
+
+With the spin rate linear in time, ``x(t) = wz0 + wz_dot t`` (eq. 4), and the spin angle
+``Gamma(t) = wz0 t + wz_dot t^2 / 2``, every integral of the closed form is built from two
+"slow" functions of the spin rate ``x``:
+
+* ``G_w(x)``: the solution of ``dG/dt = i w x G - 1`` that varies like ``1 / (i w x)``.
+  Then ``int_a^b exp(-i w Gamma) dt = [-exp(-i w Gamma) G_w]_a^b`` (the Fresnel integrals C, S
+  of eq. 9, in Faddeeva form: no difference of large, nearly equal Fresnel values).
+* ``S_w(x)``: the slow solution of ``dS/dt + i x S = G_w``, so that
+  ``int_a^b exp(i Gamma) G_w dt = [exp(i Gamma) S_w]_a^b`` (the convolution integrals of
+  eqs. 72-73). It is evaluated by numerical steepest descent: along the path on which
+  ``exp(i Gamma)`` decays like ``exp(-r)``, a fixed Gauss-Laguerre rule, whose cost and accuracy
+  do not depend on how many revolutions the maneuver makes.
+
+Each slow function has two branches: ``branch=+1`` is the solution defined by the integral to
+``t -> +inf``, ``branch=-1`` to ``t -> -inf``. The slow one at a spin ``x`` is the branch that runs
+away from zero spin, ``sign(x * wz_dot)``. Both are entire in ``x``; only near ``x = 0`` (the
+stationary point of the phase) are they not slow, and there the caller integrates directly.
+"""
+
+import numpy as np
+import jax.numpy as jnp
+from jax.scipy.special import wofz
+
+# |m| above which the leading two terms of the asymptotic series of G are exact to rounding.
+_ASYMPTOTIC_M = 1e7
+_LAGUERRE_NODES, _LAGUERRE_WEIGHTS = np.polynomial.laguerre.laggauss(20)
+
+
+def slow_fresnel(x, wz_dot, omega, branch):
+    """``G_omega`` at the (possibly complex) spin ``x``; real inputs ``wz_dot``, ``omega``, ``branch``.
+
+    ``branch * sign(wz_dot) * x`` continues ``|x|`` from the real axis (see the module docstring).
+    ``omega`` must be nonzero; ``wz_dot = 0`` gives the constant-spin value ``1 / (i omega x)``.
+    """
+    kappa = omega * wz_dot
+    flat = wz_dot == 0
+    safe_dot = jnp.where(flat, 1.0, wz_dot)
+    q = jnp.sqrt(jnp.abs(omega) / (2.0 * jnp.abs(safe_dot)))
+    m = branch * jnp.sign(safe_dot) * x * q
+    asymptotic = flat | (jnp.abs(m) > _ASYMPTOTIC_M)
+    # Faddeeva form; for kappa < 0 use the Schwarz reflection G_w(x) = conj(G_-w(conj x)).
+    m_w = jnp.where(asymptotic, 1.0, m)
+    m_w = jnp.where(kappa > 0, m_w, jnp.conj(m_w))
+    scale = jnp.sqrt(jnp.pi / (2.0 * jnp.abs(jnp.where(flat, 1.0, kappa))))
+    g = scale * jnp.exp(-0.25j * jnp.pi) * wofz(jnp.exp(0.75j * jnp.pi) * m_w)
+    g = branch * jnp.where(kappa > 0, g, jnp.conj(g))
+    x_a = jnp.where(asymptotic, x, 1.0)
+    g_asym = (1.0 + 1j * wz_dot / (omega * x_a**2)) / (1j * omega * x_a)
+    return jnp.where(asymptotic, g_asym, g)
+
+
+def slow_convolution(x0, wz_dot, omega):
+    """``S_omega`` at the real spin ``x0``, on its slow branch ``sign(x0 * wz_dot)``.
+
+    Accurate where ``x0**2 / (2 |wz_dot|)`` (the phase distance to zero spin) is at least ~8.
+    """
+    branch = jnp.where(x0 * wz_dot < 0, -1.0, 1.0)
+    r = jnp.asarray(_LAGUERRE_NODES)
+    w = jnp.asarray(_LAGUERRE_WEIGHTS)
+    spin = jnp.sign(x0) * jnp.sqrt(x0**2 + 2j * wz_dot * r)
+    g = slow_fresnel(spin, wz_dot, omega, branch)
+    return -1j * jnp.sum(w * g / spin)
