@@ -1,0 +1,68 @@
+"""The DataFrame API: ``final_state`` and ``trajectory``."""
+
+from collections.abc import Mapping
+
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from . import kernels
+from .columns import OUTPUTS, VALIDITY
+from .longuski import needs_core
+from .truth import DEFAULT_RTOL
+from .validation import ValidityLimits, as_columns, check_method
+
+
+def _to_frame(out, index=None):
+    return pd.DataFrame({name: np.asarray(out[name]) for name in OUTPUTS + VALIDITY}, index=index)
+
+
+def final_state(cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, limits=ValidityLimits()):
+    """Final state of every case: one row per case, columns ``OUTPUTS + VALIDITY``.
+
+    ``cases``: a DataFrame or a mapping of equal-length 1-D arrays with the columns
+    ``Ix, Iy, Iz, Mx, My, Mz, wx0, wy0, wz0, t_f`` and optionally ``phi_x0, phi_y0, phi_z0``
+    (SI units). ``method``: ``"analytic"`` (eqs. 5, 68-70), ``"bodewadt"`` (symmetric body with
+    ``I_T = sqrt(Ix Iy)``) or ``"numerical"`` (diffrax truth at ``rtol``).
+    """
+    check_method(method)
+    if not (isinstance(checkpoints, int) and checkpoints >= 1):
+        raise ValueError(f"checkpoints: must be a positive integer, got {checkpoints!r}")
+    cols = as_columns(cases)
+    general = needs_core(cols["wz0"], cols["Mz"] / cols["Iz"], cols["t_f"])
+    params = {k: jnp.asarray(v) for k, v in cols.items()}
+    out = kernels.propagate(
+        params, method=method, checkpoints=checkpoints, general=general, rtol=rtol, limits=limits
+    )
+    index = cases.index if isinstance(cases, pd.DataFrame) else None
+    return _to_frame(out, index)
+
+
+def _one_case(case):
+    if isinstance(case, pd.DataFrame):
+        if len(case) != 1:
+            raise ValueError(f"case: a DataFrame must have exactly one row, got {len(case)}")
+        case = case.iloc[0]
+    if not isinstance(case, (Mapping, pd.Series)):
+        raise ValueError(f"case: must be a mapping, Series or one-row DataFrame, got {type(case).__name__}")
+    return {k: np.atleast_1d(np.asarray(v, dtype=np.float64)) for k, v in dict(case).items()}
+
+
+def trajectory(case, t, method="analytic", *, rtol=DEFAULT_RTOL, limits=ValidityLimits()):
+    """Outputs of one case at the times ``t`` (s, increasing, >= 0): columns ``t``, ``OUTPUTS``,
+    ``VALIDITY`` (``phi_xy_max`` is the running maximum). ``t_f`` may be omitted from ``case``."""
+    check_method(method)
+    t = np.asarray(t, dtype=np.float64)
+    if t.ndim != 1 or t.size == 0:
+        raise ValueError(f"t: must be a non-empty 1-D array of times, got shape {t.shape}")
+    if not np.all(np.isfinite(t)) or t[0] < 0 or np.any(np.diff(t) <= 0):
+        raise ValueError("t: times must be finite, >= 0 and strictly increasing")
+    raw = _one_case(case)
+    raw["t_f"] = np.atleast_1d(t[-1] if t[-1] > 0 else 1.0)
+    cols = as_columns(raw)
+    general = needs_core(cols["wz0"], cols["Mz"] / cols["Iz"], np.array([t[-1]]))
+    params = {k: jnp.asarray(v[0]) for k, v in cols.items()}
+    out = kernels.history(params, jnp.asarray(t), method=method, general=general, rtol=rtol, limits=limits)
+    frame = _to_frame(out)
+    frame.insert(0, "t", t)
+    return frame

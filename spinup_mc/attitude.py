@@ -1,0 +1,56 @@
+"""3-1-2 attitude and angular momentum (conventions of ../shared/paper/NOTES.md).
+
+``C_BN = R2(phi_y) R1(phi_x) R3(phi_z)`` maps inertial to body components; the inertial frame is
+the body frame at t = 0 when the initial angles are zero; ``H_N = C_BN^T diag(I) w``.
+"""
+
+import jax.numpy as jnp
+
+
+def _frame_rotation(angle, axis: int):
+    """Elementary frame (passive) rotation about body axis 0, 1 or 2."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    m = jnp.eye(3, dtype=c.dtype)
+    m = m.at[i, i].set(c).at[j, j].set(c)
+    return m.at[i, j].set(s).at[j, i].set(-s)
+
+
+def dcm_312(phi_x, phi_y, phi_z):
+    """``C_BN`` for 3-1-2 angles: phi_z about 3, then phi_x about 1, then phi_y about 2."""
+    return _frame_rotation(phi_y, 1) @ _frame_rotation(phi_x, 0) @ _frame_rotation(phi_z, 2)
+
+
+def kinematics_312(phi, w):
+    """Exact 3-1-2 angle rates ``(phi_x', phi_y', phi_z')`` from body rates ``w``."""
+    phi_x, phi_y = phi[0], phi[1]
+    cy, sy = jnp.cos(phi_y), jnp.sin(phi_y)
+    dphi_z = (cy * w[2] - sy * w[0]) / jnp.cos(phi_x)
+    dphi_x = cy * w[0] + sy * w[2]
+    dphi_y = w[1] - jnp.sin(phi_x) * dphi_z
+    return jnp.stack([dphi_x, dphi_y, dphi_z])
+
+
+def _angle_between(u, v):
+    """Angle between two vectors, accurate at small angles (atan2 of |u x v| and u . v)."""
+    return jnp.arctan2(jnp.linalg.norm(jnp.cross(u, v)), jnp.dot(u, v))
+
+
+def momentum_outputs(inertia, w, phi, w0, phi0):
+    """Unit H_N, its angle from H_N(0), and the nutation angle (body z to H) at the end state.
+
+    When H_N(0) = 0 (start at rest) the reference direction is the inertial z axis.
+    """
+    h_body = inertia * w
+    h_n = dcm_312(*phi).T @ h_body
+    h0 = dcm_312(*phi0).T @ (inertia * w0)
+    at_rest = jnp.dot(h0, h0) == 0
+    h0 = jnp.where(at_rest, jnp.array([0.0, 0.0, 1.0]), h0)
+    norm = jnp.linalg.norm(h_n)
+    return {
+        "hx": h_n[0] / norm,
+        "hy": h_n[1] / norm,
+        "hz": h_n[2] / norm,
+        "h_angle": _angle_between(h_n, h0),
+        "nutation": _angle_between(h_body, jnp.array([0.0, 0.0, 1.0])),
+    }

@@ -1,0 +1,12 @@
+"""Column names shared by the API, the kernels and the pipeline outputs."""
+
+REQUIRED_INPUTS = ("Ix", "Iy", "Iz", "Mx", "My", "Mz", "wx0", "wy0", "wz0", "t_f")
+OPTIONAL_INPUTS = ("phi_x0", "phi_y0", "phi_z0")  # default 0
+INPUTS = REQUIRED_INPUTS + OPTIONAL_INPUTS
+STATE = ("wx", "wy", "wz", "phi_x", "phi_y", "phi_z")
+MOMENTUM = ("hx", "hy", "hz", "h_angle", "nutation")
+OUTPUTS = STATE + MOMENTUM
+# phi_xy_max: largest |phi_x|, |phi_y| over the checkpoints (rad); asymmetry: |Ix - Iy| / (Ix + Iy);
+# spin_through_zero: wz changes sign during the maneuver; valid: inside the validity limits.
+VALIDITY = ("phi_xy_max", "asymmetry", "spin_through_zero", "valid")
+METHODS = ("analytic", "numerical", "bodewadt")

@@ -1,0 +1,94 @@
+"""Array-level kernels: dicts of float64 arrays in, dicts of arrays out; jit/vmap compiled.
+
+``propagate(params, method=...)`` takes the columns of ``columns.INPUTS`` as 1-D arrays of one
+length and returns the columns of ``columns.OUTPUTS`` and ``columns.VALIDITY``. It assumes
+validated input (``validation.as_columns``); the pipeline calls it chunk by chunk with one shape.
+"""
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from . import truth
+from .attitude import momentum_outputs
+from .longuski import body_constants, rates_and_angles
+from .validation import ValidityLimits
+
+
+def _vectors(p):
+    inertia = jnp.stack([p["Ix"], p["Iy"], p["Iz"]])
+    torque = jnp.stack([p["Mx"], p["My"], p["Mz"]])
+    w0 = jnp.stack([p["wx0"], p["wy0"], p["wz0"]])
+    phi0 = jnp.stack([p["phi_x0"], p["phi_y0"], p["phi_z0"]])
+    return inertia, torque, w0, phi0
+
+
+def _closed_form_history(p, ts, general, symmetric):
+    """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at times ``ts`` from eqs. (5), (68)-(70)."""
+    ix, iy = p["Ix"], p["Iy"]
+    if symmetric:  # Bodewadt: the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
+        ix = iy = jnp.sqrt(p["Ix"] * p["Iy"])
+    body = body_constants(ix, iy, p["Iz"], p["Mx"], p["My"], p["Mz"])
+    z0 = p["wx0"] + 1j * body.k * p["wy0"]
+    psi0 = p["phi_x0"] + 1j * p["phi_y0"]
+    z, psi, wz = jax.vmap(lambda t: rates_and_angles(body, p["wz0"], z0, psi0, t, general))(ts)
+    phi_z = p["phi_z0"] + p["wz0"] * ts + 0.5 * body.wz_dot * ts**2
+    return jnp.stack([z.real, z.imag / body.k, wz, psi.real, psi.imag, phi_z], axis=-1)
+
+
+def _history(p, ts, method, general, rtol):
+    if method == "numerical":
+        inertia, torque, w0, phi0 = _vectors(p)
+        return truth.integrate(inertia, torque, w0, phi0, ts, rtol=rtol)
+    return _closed_form_history(p, ts, general, symmetric=method == "bodewadt")
+
+
+def _outputs(p, row, tilt_max, limits):
+    """Output columns for one state row, given the largest small-angle tilt up to that time."""
+    inertia, _, w0, phi0 = _vectors(p)
+    out = dict(zip(("wx", "wy", "wz", "phi_x", "phi_y", "phi_z"), row))
+    out.update(momentum_outputs(inertia, row[:3], row[3:], w0, phi0))
+    asymmetry = jnp.abs(p["Ix"] - p["Iy"]) / (p["Ix"] + p["Iy"])
+    out["phi_xy_max"] = tilt_max
+    out["asymmetry"] = asymmetry
+    out["spin_through_zero"] = p["wz0"] * row[2] < 0
+    out["valid"] = (tilt_max <= limits.small_angle) & (asymmetry <= limits.asymmetry)
+    return out
+
+
+def _running_tilt(p, hist):
+    tilt = jnp.maximum(jnp.abs(hist[:, 3]), jnp.abs(hist[:, 4]))
+    start = jnp.maximum(jnp.abs(p["phi_x0"]), jnp.abs(p["phi_y0"]))
+    return jnp.maximum(jax.lax.cummax(tilt), start)
+
+
+def _final_case(p, method, checkpoints, general, rtol, limits):
+    ts = p["t_f"] * jnp.arange(1, checkpoints + 1) / checkpoints
+    hist = _history(p, ts, method, general, rtol)
+    return _outputs(p, hist[-1], _running_tilt(p, hist)[-1], limits)
+
+
+@partial(jax.jit, static_argnames=("method", "checkpoints", "general", "rtol", "limits"))
+def propagate(
+    params,
+    method="analytic",
+    checkpoints=8,
+    general=True,
+    rtol=truth.DEFAULT_RTOL,
+    limits=ValidityLimits(),
+):
+    """Final state of every case. ``checkpoints``: evenly spaced times (the last is ``t_f``) at
+    which the small-angle tilt is sampled for ``phi_xy_max``. ``general=False`` is the faster
+    closed form for batches that never come near zero spin (``longuski.needs_core``)."""
+    case = partial(
+        _final_case, method=method, checkpoints=checkpoints, general=general, rtol=rtol, limits=limits
+    )
+    return jax.vmap(case)(params)
+
+
+@partial(jax.jit, static_argnames=("method", "general", "rtol", "limits"))
+def history(params, ts, method="analytic", general=True, rtol=truth.DEFAULT_RTOL, limits=ValidityLimits()):
+    """Outputs of one case (scalar params) at the increasing times ``ts``."""
+    hist = _history(params, ts, method, general, rtol)
+    return jax.vmap(partial(_outputs, params, limits=limits))(hist, _running_tilt(params, hist))

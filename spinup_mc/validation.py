@@ -1,0 +1,83 @@
+"""Input checks, run on the host before anything is compiled."""
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .columns import INPUTS, METHODS, OPTIONAL_INPUTS, REQUIRED_INPUTS
+
+
+@dataclass(frozen=True)
+class ValidityLimits:
+    """Where the closed form's assumptions are taken to hold (used for the ``valid`` column)."""
+
+    small_angle: float = 0.1  # rad, on max |phi_x|, |phi_y| (sin(0.1) = 0.1 to 0.17 %)
+    asymmetry: float = 0.1  # |Ix - Iy| / (Ix + Iy)
+
+
+def _first_bad(mask):
+    return int(np.flatnonzero(mask)[0])
+
+
+def _require(field, ok, rule, values):
+    if not np.all(ok):
+        i = _first_bad(~ok)
+        raise ValueError(f"{field}: {rule} (case {i}: {values[i]!r})")
+
+
+def check_method(method):
+    if method not in METHODS:
+        raise ValueError(f"method: must be one of {METHODS}, got {method!r}")
+
+
+def as_columns(cases) -> dict[str, np.ndarray]:
+    """Validated float64 columns (optional angles filled with 0) from a DataFrame or a mapping."""
+    if not isinstance(cases, (pd.DataFrame, Mapping)):
+        raise ValueError(f"cases: must be a pandas DataFrame or a mapping of arrays, got {type(cases).__name__}")
+    missing = [c for c in REQUIRED_INPUTS if c not in cases]
+    if missing:
+        raise ValueError(f"cases: missing required columns {missing}")
+    cols = {}
+    for name in INPUTS:
+        if name not in cases:
+            continue
+        try:
+            arr = np.asarray(cases[name], dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{name}: must be numeric ({err})") from None
+        if arr.ndim != 1:
+            raise ValueError(f"{name}: must be a 1-D array, got shape {arr.shape}")
+        cols[name] = arr
+    lengths = {name: len(arr) for name, arr in cols.items()}
+    if len(set(lengths.values())) != 1:
+        raise ValueError(f"cases: columns must have equal lengths, got {lengths}")
+    n = lengths["Ix"]
+    if n == 0:
+        raise ValueError("cases: at least one case is required")
+    for name in OPTIONAL_INPUTS:
+        cols.setdefault(name, np.zeros(n))
+    check_physics(cols)
+    return cols
+
+
+def check_physics(c: Mapping[str, np.ndarray]) -> None:
+    """The rules of the model, each named with its field."""
+    for name in INPUTS:
+        _require(name, np.isfinite(c[name]), "must be finite (no NaN or inf)", c[name])
+    for name in ("Ix", "Iy", "Iz"):
+        _require(name, c[name] > 0, "inertia must be > 0", c[name])
+    ix, iy, iz = c["Ix"], c["Iy"], c["Iz"]
+    for a, b, other in (("Ix", "Iy", "Iz"), ("Iy", "Iz", "Ix"), ("Iz", "Ix", "Iy")):
+        _require(other, c[a] + c[b] >= c[other], f"triangle inequality {a} + {b} >= {other} violated", c[other])
+    _require("t_f", c["t_f"] > 0, "must be > 0", c["t_f"])
+    lam = (iz - iy) / ix * (iz - ix) / iy
+    _require(
+        "Iz",
+        lam > 0,
+        "spin axis z must be the axis of largest or smallest inertia (intermediate-axis spin, "
+        "lambda1*lambda2 <= 0, is outside the model)",
+        c["Iz"],
+    )
+    _require("wz0", (c["wz0"] != 0) | (c["Mz"] != 0), "wz0 and Mz cannot both be 0 (no spin)", c["wz0"])
