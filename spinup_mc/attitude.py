@@ -37,7 +37,7 @@ def _angle_between(u, v):
 
 
 def momentum_outputs(inertia, w, phi, w0, phi0):
-    """Unit H_N, its angle from H_N(0), and the nutation angle (body z to H) at the end state.
+    """Unit H_N, its angle from H_N(0), and the nutation angle (spin axis to H) at the end state.
 
     When H_N(0) = 0 (start at rest) the reference direction is the inertial z axis.
     """
@@ -52,5 +52,6 @@ def momentum_outputs(inertia, w, phi, w0, phi0):
         "hy": h_n[1] / norm,
         "hz": h_n[2] / norm,
         "h_angle": _angle_between(h_n, h0),
-        "nutation": _angle_between(h_body, jnp.array([0.0, 0.0, 1.0])),
+        # nutation: half-cone angle between H and the spin axis (+z or -z, whichever spins)
+        "nutation": jnp.arctan2(jnp.linalg.norm(h_body[:2]), jnp.abs(h_body[2])),
     }

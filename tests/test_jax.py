@@ -1,0 +1,72 @@
+"""jit / vmap / grad behaviour of the array kernels."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import spinup_mc as sm
+from conftest import random_cases
+
+
+def _params(cases):
+    return {k: jnp.asarray(v) for k, v in sm.as_columns(cases).items()}
+
+
+def _mixed_batch():
+    up, down = random_cases(6, seed=21), random_cases(6, seed=22, spin_down=True)
+    cases = {k: np.concatenate([up[k], down[k]]) for k in up}
+    cases["t_f"][-2:] *= 3.0  # two spin-downs run on through zero spin
+    cases["wz0"][0] = 0.0  # one starts at rest
+    return cases
+
+
+def test_vmap_equals_python_loop():
+    params = _params(_mixed_batch())
+    batch = sm.propagate(params)
+    for i in range(len(params["Ix"])):
+        one = sm.propagate({k: v[i : i + 1] for k, v in params.items()})
+        for col in sm.OUTPUTS:
+            np.testing.assert_allclose(one[col][0], batch[col][i], rtol=1e-13, atol=1e-16)
+
+
+def test_no_nan_in_values_or_gradients():
+    params = _params(_mixed_batch())
+    out = sm.propagate(params)
+    for col in sm.OUTPUTS + ("phi_xy_max",):
+        assert np.all(np.isfinite(out[col])), col
+
+    def loss(p):
+        o = sm.propagate(p)
+        return sum(jnp.sum(o[c]) for c in sm.OUTPUTS)
+
+    grads = jax.grad(loss)(params)
+    for name, g in grads.items():
+        assert np.all(np.isfinite(g)), name
+    assert np.any(np.abs(grads["Mx"]) > 0)
+
+
+def test_gradient_matches_finite_difference():
+    params = _params(random_cases(3, seed=23))
+    f = lambda mx: jnp.sum(sm.propagate({**params, "Mx": mx})["h_angle"])  # noqa: E731
+    g = jax.grad(f)(params["Mx"])
+    h = 1e-6
+    for i in range(3):
+        e = jnp.zeros(3).at[i].set(h)
+        fd = (f(params["Mx"] + e) - f(params["Mx"] - e)) / (2 * h)
+        np.testing.assert_allclose(g[i], fd, rtol=1e-5)
+
+
+def test_new_chunk_of_same_shape_does_not_recompile():
+    a, b = _params(random_cases(32, seed=24)), _params(random_cases(32, seed=25))
+    sm.propagate(a, general=False)
+    size = sm.propagate._cache_size()
+    out = sm.propagate(b, general=False)
+    assert sm.propagate._cache_size() == size
+    assert not np.allclose(out["hx"], sm.propagate(a, general=False)["hx"])
+
+
+def test_general_and_fast_layouts_agree():
+    params = _params(random_cases(16, seed=26))
+    fast, general = sm.propagate(params, general=False), sm.propagate(params, general=True)
+    for col in sm.OUTPUTS:
+        np.testing.assert_allclose(fast[col], general[col], rtol=1e-12, atol=1e-15)
