@@ -21,12 +21,6 @@ def _first_bad(mask):
     return int(np.flatnonzero(mask)[0])
 
 
-def _require(field, ok, rule, values):
-    if not np.all(ok):
-        i = _first_bad(~ok)
-        raise ValueError(f"{field}: {rule} (case {i}: {values[i]!r})")
-
-
 def check_method(method):
     if method not in METHODS:
         raise ValueError(f"method: must be one of {METHODS}, got {method!r}")
@@ -62,22 +56,30 @@ def as_columns(cases) -> dict[str, np.ndarray]:
     return cols
 
 
-def check_physics(c: Mapping[str, np.ndarray]) -> None:
-    """The rules of the model, each named with its field."""
+def physics_violations(c: Mapping[str, np.ndarray]) -> dict[str, tuple[str, np.ndarray]]:
+    """Every rule of the model as ``{rule: (field, mask of violating cases)}``, in check order."""
+    rules = {}
     for name in INPUTS:
-        _require(name, np.isfinite(c[name]), "must be finite (no NaN or inf)", c[name])
-    for name in ("Ix", "Iy", "Iz"):
-        _require(name, c[name] > 0, "inertia must be > 0", c[name])
-    ix, iy, iz = c["Ix"], c["Iy"], c["Iz"]
-    for a, b, other in (("Ix", "Iy", "Iz"), ("Iy", "Iz", "Ix"), ("Iz", "Ix", "Iy")):
-        _require(other, c[a] + c[b] >= c[other], f"triangle inequality {a} + {b} >= {other} violated", c[other])
-    _require("t_f", c["t_f"] > 0, "must be > 0", c["t_f"])
-    lam = (iz - iy) / ix * (iz - ix) / iy
-    _require(
-        "Iz",
-        lam > 0,
-        "spin axis z must be the axis of largest or smallest inertia (intermediate-axis spin, "
-        "lambda1*lambda2 <= 0, is outside the model)",
-        c["Iz"],
-    )
-    _require("wz0", (c["wz0"] != 0) | (c["Mz"] != 0), "wz0 and Mz cannot both be 0 (no spin)", c["wz0"])
+        rules[f"{name}: must be finite (no NaN or inf)"] = (name, ~np.isfinite(c[name]))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for name in ("Ix", "Iy", "Iz"):
+            rules[f"{name}: inertia must be > 0"] = (name, ~(c[name] > 0))
+        for a, b, other in (("Ix", "Iy", "Iz"), ("Iy", "Iz", "Ix"), ("Iz", "Ix", "Iy")):
+            rules[f"{other}: triangle inequality {a} + {b} >= {other} violated"] = (
+                other, ~(c[a] + c[b] >= c[other]))
+        rules["t_f: must be > 0"] = ("t_f", ~(c["t_f"] > 0))
+        lam = (c["Iz"] - c["Iy"]) / c["Ix"] * (c["Iz"] - c["Ix"]) / c["Iy"]
+        rules[
+            "Iz: spin axis z must be the axis of largest or smallest inertia (intermediate-axis spin, "
+            "lambda1*lambda2 <= 0, is outside the model)"
+        ] = ("Iz", ~(lam > 0))
+    rules["wz0: wz0 and Mz cannot both be 0 (no spin)"] = ("wz0", (c["wz0"] == 0) & (c["Mz"] == 0))
+    return rules
+
+
+def check_physics(c: Mapping[str, np.ndarray]) -> None:
+    """Raise on the first rule broken, naming the field, the rule and the first bad case."""
+    for rule, (field, bad) in physics_violations(c).items():
+        if np.any(bad):
+            i = _first_bad(bad)
+            raise ValueError(f"{rule} (case {i}: {c[field][i]!r})")

@@ -1,0 +1,25 @@
+# spinup_mc Monte Carlo: `python pipelines/run_mc.py n_samples=200000 seed=7`
+defaults:
+  - mc_schema
+  - spacecraft: galileo
+  - maneuver: galileo_spin_up
+  - uncertainty: galileo_default
+  - _self_
+  - experiment: null
+
+n_samples: 10000
+seed: 0
+chunk_size: 8192
+method: analytic
+checkpoints: 4
+max_rejected_fraction: 0.05
+truth_check:
+  n_cases: 200
+  rtol: 1.0e-10
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}

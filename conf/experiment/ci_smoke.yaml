@@ -1,0 +1,8 @@
+# @package _global_
+# A few hundred cases in seconds: `python pipelines/run_mc.py experiment=ci_smoke`
+n_samples: 300
+chunk_size: 128
+checkpoints: 2
+truth_check:
+  n_cases: 16
+progress: false

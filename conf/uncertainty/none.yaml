@@ -1,0 +1,3 @@
+# No dispersions: every case is the nominal one
+name: none
+description: no dispersions

@@ -1,0 +1,27 @@
+"""Re-aggregate a run directory without recomputing cases, or summarise a multirun sweep.
+
+    python pipelines/aggregate.py dir=outputs/2026-12-12/14-00-00     # one run
+    python pipelines/aggregate.py dir=multirun/2026-12-12/14-05-00    # -> sweep_summary.parquet
+"""
+
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig
+
+
+@hydra.main(config_path="../conf", config_name="aggregate", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    from spinup_mc.aggregation import aggregate_run, aggregate_sweep
+
+    target = Path(hydra.utils.to_absolute_path(cfg.dir))
+    if (target / "cases").is_dir():
+        aggregate_run(target)
+        print(f"spinup_mc: re-aggregated {target}")
+    else:
+        frame = aggregate_sweep(target)
+        print(f"spinup_mc: {len(frame)} jobs summarised in {target / 'sweep_summary.parquet'}")
+
+
+if __name__ == "__main__":
+    main()

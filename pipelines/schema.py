@@ -1,0 +1,85 @@
+"""Structured-config schemas: a typo or a wrong type fails when Hydra composes the config."""
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+
+@dataclass
+class SpacecraftConf:
+    name: str = MISSING
+    Ix: float = MISSING  # kg m^2, principal axes; z is the spin axis
+    Iy: float = MISSING
+    Iz: float = MISSING
+    Mx: float = MISSING  # N m, body-fixed
+    My: float = MISSING
+    Mz: float = MISSING
+    wx0: float = 0.0  # rad/s
+    wy0: float = 0.0
+    wz0: float = MISSING
+    phi_x0: float = 0.0  # rad, 3-1-2
+    phi_y0: float = 0.0
+    phi_z0: float = 0.0
+    torque_model: str = "components"  # or "misalignment": disperse Mt (magnitude) and theta
+
+
+@dataclass
+class ManeuverConf:
+    name: str = MISSING
+    kind: str = "final_spin"  # "final_spin": to wz_final; "duration": for `duration` seconds
+    wz_final: Optional[float] = None  # rad/s
+    duration: Optional[float] = None  # s
+    cutoff: str = "timer"  # "timer": t_f from the nominal; "spin_rate": each case stops at wz_final
+
+
+@dataclass
+class DistributionConf:
+    dist: str = "normal"  # fixed | normal | truncnormal | uniform | lognormal
+    scale: float = 0.0  # 1 sigma (uniform: half width; lognormal: std of ln x)
+    relative: bool = False  # scale is a fraction of |nominal|
+    low: float = -3.0  # truncnormal bounds, in sigmas
+    high: float = 3.0
+
+
+@dataclass
+class CorrelatedConf:
+    names: list[str] = MISSING
+    scale: list[float] = MISSING
+    correlation: list[list[float]] = MISSING
+    relative: bool = False
+
+
+@dataclass
+class UncertaintyConf:
+    name: str = MISSING
+    description: str = ""
+    dispersions: dict[str, DistributionConf] = field(default_factory=dict)
+    correlated: list[CorrelatedConf] = field(default_factory=list)
+
+
+@dataclass
+class TruthCheckConf:
+    n_cases: int = 200  # random cases re-propagated with the numerical truth; 0 disables
+    rtol: float = 1e-10
+
+
+@dataclass
+class MonteCarloConf:
+    spacecraft: SpacecraftConf = MISSING
+    maneuver: ManeuverConf = MISSING
+    uncertainty: UncertaintyConf = MISSING
+    n_samples: int = 10000
+    seed: int = 0
+    chunk_size: int = 8192
+    method: str = "analytic"  # analytic | bodewadt | numerical
+    checkpoints: int = 4  # times per case at which the small-angle tilt is sampled
+    max_rejected_fraction: float = 0.05
+    truth_check: TruthCheckConf = field(default_factory=TruthCheckConf)
+    progress: bool = True
+    extras: dict[str, Any] = field(default_factory=dict)  # free-form notes carried into the metadata
+
+
+def register() -> None:
+    ConfigStore.instance().store(name="mc_schema", node=MonteCarloConf)

@@ -1,0 +1,135 @@
+"""Aggregate a run directory's Parquet parts: summary, covariance, sensitivity, truth check, sweeps.
+
+Everything here reads what ``montecarlo.run_cases`` wrote, part by part, so re-aggregating an
+existing run (or a resumed one) gives the same numbers without recomputing a case.
+"""
+
+import json
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+import pyarrow.dataset as ds
+import yaml
+
+from . import kernels
+from .columns import INPUTS, OUTPUTS
+from .montecarlo import META_PREFIX, PART_GLOB, part_info
+from .stats import Moments, covariance_table, sensitivity_table, summary
+
+KEY_OUTPUTS = ("h_angle", "nutation", "hx", "hy", "wx", "wy", "wz")
+
+
+def parts(run_dir: Path) -> list[Path]:
+    found = sorted((Path(run_dir) / "cases").glob(PART_GLOB))
+    if not found:
+        raise FileNotFoundError(f"{run_dir}: no cases/{PART_GLOB} (not a spinup_mc run directory)")
+    return found
+
+
+def run_config(run_dir: Path) -> dict:
+    """The resolved config stored in the parts' metadata."""
+    return yaml.safe_load(part_info(parts(run_dir)[0])[f"{META_PREFIX}config"])
+
+
+def _column(run_dir: Path, name: str) -> np.ndarray:
+    table = ds.dataset([str(p) for p in parts(run_dir)], format="parquet").to_table(columns=[name])
+    return table.column(name).to_numpy()
+
+
+def dispersed_inputs(first_part: pd.DataFrame) -> list[str]:
+    names = [c for c in INPUTS + ("Mt", "theta") if c in first_part]
+    return [c for c in names if first_part[c].nunique() > 1]
+
+
+def _moments(run_dir: Path):
+    files = parts(run_dir)
+    inputs = dispersed_inputs(pd.read_parquet(files[0]))
+    moments = Moments(tuple(inputs) + OUTPUTS)
+    drawn, rejected, valid = 0, {}, 0
+    for path in files:
+        frame = pd.read_parquet(path, columns=list(moments.names) + ["valid"])
+        moments.update(frame)
+        valid += int(frame["valid"].sum())
+        chunk = json.loads(part_info(path)[f"{META_PREFIX}chunk"])
+        drawn += chunk["drawn"]
+        for rule, count in chunk["rejected"].items():
+            rejected[rule] = rejected.get(rule, 0) + count
+    return moments, inputs, {"drawn": drawn, "accepted": moments.n, "valid": valid, "rejected": rejected}
+
+
+def truth_check(run_dir: Path, n_cases: int, seed: int, rtol: float, checkpoints: int) -> pd.DataFrame | None:
+    """Re-propagate a random subsample with the numerical truth; one row per case and output."""
+    if n_cases == 0:
+        return None
+    ids = _column(run_dir, "case_id")
+    rng = np.random.default_rng([seed, 0x7275])  # its own stream, independent of the case draws
+    chosen = np.sort(rng.choice(ids, size=min(n_cases, len(ids)), replace=False))
+    table = ds.dataset([str(p) for p in parts(run_dir)], format="parquet").to_table(
+        filter=ds.field("case_id").isin(chosen))
+    rows = table.to_pandas().sort_values("case_id").reset_index(drop=True)
+    params = {k: jnp.asarray(rows[k].to_numpy()) for k in INPUTS}
+    truth = kernels.propagate(params, method="numerical", checkpoints=checkpoints, rtol=rtol)
+    out = pd.DataFrame({"case_id": rows["case_id"]})
+    for name in OUTPUTS:
+        out[f"{name}_analytic"] = rows[name].to_numpy()
+        out[f"{name}_numerical"] = np.asarray(truth[name])
+        out[f"{name}_error"] = out[f"{name}_analytic"] - out[f"{name}_numerical"]
+    h = ["hx", "hy", "hz"]
+    dot = np.sum(rows[h].to_numpy() * np.stack([np.asarray(truth[k]) for k in h], axis=1), axis=1)
+    out["h_direction_error"] = np.arccos(np.clip(dot, -1.0, 1.0))
+    return out
+
+
+def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None) -> dict:
+    """Write summary.parquet/.csv, covariance.parquet, sensitivity.parquet and report.md."""
+    from .report import write_report
+
+    run_dir = Path(run_dir)
+    moments, inputs, counts = _moments(run_dir)
+    table = summary(moments, lambda name: _column(run_dir, name))
+    table.to_parquet(run_dir / "summary.parquet", index=False)
+    table.to_csv(run_dir / "summary.csv", index=False)
+    covariance_table(moments, OUTPUTS).to_parquet(run_dir / "covariance.parquet", index=False)
+    sensitivity_table(moments, inputs, OUTPUTS).to_parquet(run_dir / "sensitivity.parquet", index=False)
+    truth_path = run_dir / "truth_check.parquet"
+    if truth is not None:
+        truth.to_parquet(truth_path, index=False)
+    elif truth_path.exists():
+        truth = pd.read_parquet(truth_path)
+    write_report(run_dir, table, counts, truth, lambda name: _column(run_dir, name))
+    return {"summary": table, "counts": counts}
+
+
+def _overrides(job_dir: Path) -> dict:
+    path = job_dir / ".hydra" / "overrides.yaml"
+    items = yaml.safe_load(path.read_text()) or []
+    out = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        out[key.lstrip("+~")] = yaml.safe_load(value)
+    return out
+
+
+def aggregate_sweep(sweep_dir: Path) -> pd.DataFrame:
+    """``sweep_summary.parquet``: one row per job of a multirun, its overrides and key statistics."""
+    sweep_dir = Path(sweep_dir)
+    jobs = sorted(p for p in sweep_dir.iterdir() if (p / ".hydra" / "overrides.yaml").exists())
+    if not jobs:
+        raise FileNotFoundError(f"{sweep_dir}: no job directories with .hydra/overrides.yaml")
+    rows = []
+    for job in jobs:
+        if not (job / "summary.parquet").exists():
+            aggregate_run(job)
+        stats = pd.read_parquet(job / "summary.parquet").set_index("variable")
+        row = {"job": job.name, **_overrides(job)}
+        for name in KEY_OUTPUTS:
+            for col in ("mean", "std", "p99.865"):
+                row[f"{name}_{col}"] = stats.loc[name, col]
+        row["n"] = int(stats["n"].iloc[0])
+        rows.append(row)
+    frame = pd.DataFrame(rows)
+    frame.to_parquet(sweep_dir / "sweep_summary.parquet", index=False)
+    frame.to_csv(sweep_dir / "sweep_summary.csv", index=False)
+    return frame

@@ -1,0 +1,182 @@
+"""The Monte Carlo job: sample -> propagate -> write Parquet parts, chunk by chunk, resumable.
+
+Chunk ``c`` holds the case ids ``[c * chunk_size, (c + 1) * chunk_size)``; every chunk has that
+one shape (the last is filled with the following ids and trimmed), so the kernel compiles once.
+A part is written to a temporary name and renamed, so a crash leaves only complete parts, and a
+rerun into the same directory keeps them and computes the rest.
+"""
+
+import json
+import os
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+from tqdm import tqdm
+
+from . import kernels
+from .columns import INPUTS, METHODS, OUTPUTS, VALIDITY
+from .longuski import needs_core
+from .sampling import Plan, make_plan, sample
+from .validation import physics_violations
+
+PART_GLOB = "part-*.parquet"
+META_PREFIX = "spinup_mc."
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    n_samples: int
+    seed: int
+    chunk_size: int
+    method: str = "analytic"
+    checkpoints: int = 4
+    max_rejected_fraction: float = 0.05
+    truth_cases: int = 200
+    truth_rtol: float = 1e-10
+
+
+def _positive_int(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name}: must be a positive integer, got {value!r}")
+
+
+def check_settings(s: RunSettings) -> None:
+    _positive_int("n_samples", s.n_samples)
+    _positive_int("chunk_size", s.chunk_size)
+    _positive_int("checkpoints", s.checkpoints)
+    if s.n_samples >= 2**32:
+        raise ValueError(f"n_samples: must be < 2**32 (case ids are 32-bit), got {s.n_samples}")
+    if isinstance(s.seed, bool) or not isinstance(s.seed, (int, np.integer)) or not 0 <= s.seed < 2**32:
+        raise ValueError(f"seed: must be an integer in [0, 2**32), got {s.seed!r}")
+    if s.method not in METHODS:
+        raise ValueError(f"method: must be one of {METHODS}, got {s.method!r}")
+    if not 0.0 <= s.max_rejected_fraction <= 1.0:
+        raise ValueError(f"max_rejected_fraction: must be in [0, 1], got {s.max_rejected_fraction}")
+    if isinstance(s.truth_cases, bool) or not isinstance(s.truth_cases, (int, np.integer)) or s.truth_cases < 0:
+        raise ValueError(f"truth_check.n_cases: must be an integer >= 0, got {s.truth_cases!r}")
+
+
+def _git_commit():
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
+                             cwd=Path(__file__).resolve().parent)
+        return out.stdout.strip() if out.returncode == 0 else "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def run_metadata(config_yaml: str, seed: int) -> dict[str, str]:
+    from importlib.metadata import version
+
+    return {
+        f"{META_PREFIX}config": config_yaml,
+        f"{META_PREFIX}seed": str(seed),
+        f"{META_PREFIX}version": version("spinup_mc"),
+        "jax.version": jax.__version__,
+        "jaxlib.version": version("jaxlib"),
+        "git.commit": _git_commit(),
+    }
+
+
+def _chunk_frame(plan: Plan, s: RunSettings, chunk: int, general: bool):
+    """Sample, reject, propagate one chunk; returns the accepted rows and the rejection counts."""
+    ids = np.arange(chunk * s.chunk_size, (chunk + 1) * s.chunk_size, dtype=np.int64)
+    real = ids < s.n_samples
+    cols = sample(plan, s.seed, ids)
+    bad = np.zeros(len(ids), dtype=bool)
+    counts = {}
+    for rule, (_, mask) in physics_violations(cols).items():
+        new = mask & ~bad & real
+        if new.any():
+            counts[rule] = int(new.sum())
+        bad |= mask
+    nominal = plan.nominal_dict
+    params = {k: jnp.asarray(np.where(bad, nominal[k], cols[k])) for k in INPUTS}
+    general = general or needs_core(np.asarray(params["wz0"]), np.asarray(params["Mz"] / params["Iz"]),
+                                    np.asarray(params["t_f"]))
+    out = kernels.propagate(params, method=s.method, checkpoints=s.checkpoints, general=general,
+                            rtol=s.truth_rtol)
+    keep = real & ~bad
+    frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
+    for name in OUTPUTS + VALIDITY:
+        frame[name] = np.asarray(out[name])[keep]
+    return frame, counts, int(real.sum()), general
+
+
+def _write_part(path: Path, frame: pd.DataFrame, meta: dict[str, str]):
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
+    tmp = path.with_name(path.name + ".tmp")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)
+
+
+def part_info(path: Path) -> dict | None:
+    """Metadata of a complete part, or None if it cannot be read."""
+    try:
+        meta = pq.read_schema(path).metadata or {}
+    except (OSError, pa.ArrowException):
+        return None
+    return {k.decode(): v.decode() for k, v in meta.items()}
+
+
+def _check_same_run(info: dict, meta: dict, path: Path):
+    if info.get(f"{META_PREFIX}config") != meta[f"{META_PREFIX}config"]:
+        raise ValueError(f"{path.parent.parent}: holds a run with a different configuration; "
+                         "choose another hydra.run.dir")
+
+
+def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progress=True) -> dict:
+    """Write ``out_dir/cases/part-NNNNN.parquet`` for every chunk not already complete."""
+    check_settings(s)
+    parts_dir = Path(out_dir) / "cases"
+    parts_dir.mkdir(parents=True, exist_ok=True)
+    meta = run_metadata(config_yaml, s.seed)
+    n_chunks = -(-s.n_samples // s.chunk_size)
+    drawn = rejected = computed = 0
+    general = False
+    bar = tqdm(total=s.n_samples, unit="case", disable=not progress, smoothing=0.1)
+    start = time.perf_counter()
+    for chunk in range(n_chunks):
+        path = parts_dir / f"part-{chunk:05d}.parquet"
+        info = part_info(path) if path.exists() else None
+        if info is not None:
+            _check_same_run(info, meta, path)
+            stats = json.loads(info[f"{META_PREFIX}chunk"])
+        else:
+            frame, counts, n_real, general = _chunk_frame(plan, s, chunk, general)
+            stats = {"drawn": n_real, "rejected": counts}
+            _write_part(path, frame, {**meta, f"{META_PREFIX}chunk": json.dumps(stats)})
+            computed += n_real
+        drawn += stats["drawn"]
+        rejected += sum(stats["rejected"].values())
+        bar.update(stats["drawn"])
+        if rejected > s.max_rejected_fraction * drawn:
+            raise RuntimeError(
+                f"max_rejected_fraction: {rejected} of {drawn} samples ({rejected / drawn:.1%}) break the "
+                f"model's rules, more than the limit {s.max_rejected_fraction:.1%}; see "
+                f"{path} metadata or narrow the dispersions")
+    bar.close()
+    elapsed = time.perf_counter() - start
+    return {"chunks": n_chunks, "drawn": drawn, "rejected": rejected, "computed": computed,
+            "seconds": elapsed}
+
+
+def make_plan_from_config(cfg: dict) -> tuple[Plan, RunSettings]:
+    """Plan and settings from the plain-dict form of the Hydra config."""
+    truth = cfg.get("truth_check") or {}
+    settings = RunSettings(
+        n_samples=cfg["n_samples"], seed=cfg["seed"], chunk_size=cfg["chunk_size"], method=cfg["method"],
+        checkpoints=cfg.get("checkpoints", 4), max_rejected_fraction=cfg.get("max_rejected_fraction", 0.05),
+        truth_cases=truth.get("n_cases", 200), truth_rtol=truth.get("rtol", 1e-10),
+    )
+    check_settings(settings)
+    return make_plan(cfg["spacecraft"], cfg["maneuver"], cfg["uncertainty"]), settings

@@ -1,0 +1,105 @@
+"""Streaming statistics: moments and co-moments merged chunk by chunk, then summaries.
+
+Memory is O(columns^2), whatever the number of cases; percentiles need one column at a time.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+PERCENTILES = (0.135, 2.5, 50.0, 97.5, 99.865)  # 3-sigma and 2-sigma two-sided bounds, median
+
+
+@dataclass
+class Moments:
+    """Count, mean, co-moment matrix, min and max of a fixed set of columns (Chan et al. merge)."""
+
+    names: tuple[str, ...]
+    n: int = 0
+    mean: np.ndarray = field(default=None)
+    comoment: np.ndarray = field(default=None)
+    low: np.ndarray = field(default=None)
+    high: np.ndarray = field(default=None)
+
+    def __post_init__(self):
+        k = len(self.names)
+        self.mean = np.zeros(k)
+        self.comoment = np.zeros((k, k))
+        self.low = np.full(k, np.inf)
+        self.high = np.full(k, -np.inf)
+
+    def update(self, frame: pd.DataFrame) -> None:
+        x = frame[list(self.names)].to_numpy(dtype=np.float64)
+        m = len(x)
+        if m == 0:
+            return
+        mean_b = x.mean(axis=0)
+        dev = x - mean_b
+        delta = mean_b - self.mean
+        total = self.n + m
+        self.comoment += dev.T @ dev + np.outer(delta, delta) * (self.n * m / total)
+        self.mean += delta * (m / total)
+        self.n = total
+        self.low = np.minimum(self.low, x.min(axis=0))
+        self.high = np.maximum(self.high, x.max(axis=0))
+
+    def covariance(self) -> np.ndarray:
+        return self.comoment / max(self.n - 1, 1)
+
+
+def summary(moments: Moments, column) -> pd.DataFrame:
+    """One row per variable; ``column(name)`` returns all values of one variable (for percentiles).
+
+    ``three_sigma`` is mean + 3 std; ``se_std`` assumes near-normal data: std / sqrt(2 (n - 1)).
+    """
+    var = np.diag(moments.covariance())
+    std = np.sqrt(var)
+    n = moments.n
+    rows = []
+    for i, name in enumerate(moments.names):
+        pct = np.percentile(column(name), PERCENTILES)
+        rows.append({
+            "variable": name, "n": n, "mean": moments.mean[i], "std": std[i], "var": var[i],
+            "min": moments.low[i], "max": moments.high[i],
+            **{f"p{p:g}": v for p, v in zip(PERCENTILES, pct)},
+            "three_sigma": moments.mean[i] + 3 * std[i],
+            "se_mean": std[i] / np.sqrt(n), "se_std": std[i] / np.sqrt(2 * max(n - 1, 1)),
+        })
+    return pd.DataFrame(rows)
+
+
+def covariance_table(moments: Moments, names) -> pd.DataFrame:
+    """Long table ``variable_1, variable_2, covariance, correlation`` over ``names``."""
+    idx = [moments.names.index(n) for n in names]
+    cov = moments.covariance()[np.ix_(idx, idx)]
+    std = np.sqrt(np.diag(cov))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(std, std)
+    rows = [{"variable_1": a, "variable_2": b, "covariance": cov[i, j], "correlation": corr[i, j]}
+            for i, a in enumerate(names) for j, b in enumerate(names)]
+    return pd.DataFrame(rows)
+
+
+def sensitivity_table(moments: Moments, inputs, outputs) -> pd.DataFrame:
+    """Per output and dispersed input: Pearson correlation and standardised regression coefficient
+    (SRC: the linear regression of the output on all dispersed inputs, in units of their stds),
+    with the regression's R^2 per output."""
+    cov = moments.covariance()
+    ix = [moments.names.index(n) for n in inputs]
+    rows = []
+    for out in outputs:
+        j = moments.names.index(out)
+        sxx, sxy, syy = cov[np.ix_(ix, ix)], cov[ix, j], cov[j, j]
+        sx = np.sqrt(np.diag(sxx))
+        beta = np.linalg.lstsq(sxx, sxy, rcond=None)[0]
+        r2 = float(sxy @ beta / syy) if syy > 0 else np.nan
+        for k, name in enumerate(inputs):
+            ok = syy > 0 and sx[k] > 0
+            rows.append({
+                "output": out, "input": name,
+                "correlation": sxy[k] / (sx[k] * np.sqrt(syy)) if ok else np.nan,
+                "src": beta[k] * sx[k] / np.sqrt(syy) if ok else np.nan,
+                "r2": r2,
+            })
+    return pd.DataFrame(rows)
