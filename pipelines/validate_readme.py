@@ -9,6 +9,7 @@ FIGURE_DIR = "results/paper"  # links are relative to the repository root, where
 
 
 def section(table, maps, figures, error_level):
+    """Markdown: how to regenerate, the accuracy table with the paper beside it, Fig. 7, all figures."""
     val = dict(zip(table["quantity"], table["max_rel_error"]))
     pct = lambda q: f"{100 * val[q]:.2g} %"  # noqa: E731
     share = {p: valid_fraction(maps, p, error_level) for p in ("exp_u_sphere", "exp_u_body", "longuski")}
@@ -31,7 +32,7 @@ python pipelines/validate.py resolution=low out_dir=/tmp/paper   # quick smoke r
 ```
 
 The configuration is `conf/validate.yaml` (its own primary Hydra config). The case is Table 1
-(`spinup_mc.galileo.GALILEO`, t_f = {maps_t_f(table)}). Time histories come from the numerical truth
+(`spinup_mc.galileo.GALILEO`, t_f = {maps['t_f']:.1f} s). Time histories come from the numerical truth
 (diffrax, rtol 1e-10), eq. (5), Bodewadt's symmetric solution with I_T = sqrt(Ix Iy) (eq. 15) and
 eqs. (68)-(70).
 
@@ -67,8 +68,3 @@ case itself the spin axis of exp(U) is off by {pct('spin_axis_exp_u')} of the ti
 {images}
 """
 
-
-def maps_t_f(table):
-    from spinup_mc.galileo import GALILEO
-
-    return f"{GALILEO['t_f']:.1f} s"

@@ -78,6 +78,8 @@ def compute(case, grid, tilt_deg, sphere_tilt_deg, torque_range, rtol):
         "exp_u_body": np.asarray(exp_u_body).reshape(shape),
         "longuski": _dcm_errors(analytic, numerical).reshape(shape),
         "tilt_max": numerical["phi_xy_max"].to_numpy().reshape(shape),
+        "t_f": float(case["t_f"]),
+        "wz0": float(case["wz0"]),
         "galileo": (np.degrees(np.arctan2(np.hypot(case["Mx"], case["My"]), case["Mz"])),
                     float(np.linalg.norm([case["Mx"], case["My"], case["Mz"]]))),
     }
@@ -118,8 +120,8 @@ def figure(maps, path, dpi, small_angle, error_level):
     uniq = dict(zip(labels, handles))
     axes[1].legend(uniq.values(), uniq.keys(), loc="lower left", fontsize=8)
     fig.colorbar(mesh, ax=axes, label="attitude (DCM rotation) error at t_f vs truth (rad)")
-    fig.suptitle("Regions of validity: error of the attitude solutions at the end of a 222 s maneuver "
-                 "(w0 = 0.33 rad/s along z)", fontsize=11)
+    fig.suptitle(f"Regions of validity: error of the attitude solutions at the end of a {maps['t_f']:.0f} s "
+                 f"maneuver (w0 = {maps['wz0']:g} rad/s along z)", fontsize=11)
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
 
