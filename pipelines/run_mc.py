@@ -6,6 +6,7 @@
     python pipelines/run_mc.py -m seed=1,2 hydra/launcher=joblib
 """
 
+import logging
 import sys
 from pathlib import Path
 
@@ -17,6 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from schema import register  # noqa: E402
 
 register()
+logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # no TPU/GPU probing noise
 
 
 def run(cfg: DictConfig, out_dir: Path) -> dict:

@@ -55,7 +55,9 @@ class CorrelatedConf:
 class UncertaintyConf:
     name: str = MISSING
     description: str = ""
-    dispersions: dict[str, DistributionConf] = field(default_factory=dict)
+    # Dict[str, Any] so that `+uncertainty.dispersions.Iz={dist:normal,scale:0.01,relative:true}`
+    # works on the command line; each entry's keys and types are checked as a DistributionConf.
+    dispersions: dict[str, Any] = field(default_factory=dict)
     correlated: list[CorrelatedConf] = field(default_factory=list)
 
 

@@ -37,7 +37,7 @@ def _h_direction(path, hx, hy):
         e = _ellipse(mean, cov, k) * 1e3
         ax.plot(e[0], e[1], style, color="C3", label=f"{k}-sigma ellipse")
     ax.set(xlabel="hx (mrad, inertial)", ylabel="hy (mrad, inertial)",
-           title="Final angular momentum direction (unit H, transverse components)")
+           title="Final H direction (inertial transverse components)")
     ax.axis("equal")
     ax.legend(fontsize=8)
     fig.tight_layout()

@@ -97,8 +97,16 @@ def nominal_inputs(spacecraft, maneuver):
     return values
 
 
+_DISPERSION_KEYS = ("dist", "scale", "relative", "low", "high")
+
+
 def _dispersion(name, spec, nominal):
     field = f"uncertainty.dispersions.{name}"
+    if not isinstance(spec, dict):
+        _fail(field, f"must be a mapping with keys {_DISPERSION_KEYS}, got {spec!r}")
+    unknown = sorted(set(spec) - set(_DISPERSION_KEYS))
+    if unknown:
+        _fail(field, f"unknown keys {unknown}; allowed {_DISPERSION_KEYS}")
     dist = spec.get("dist", "normal")
     if dist not in DISTRIBUTIONS:
         _fail(f"{field}.dist", f"unknown distribution {dist!r}; expected one of {DISTRIBUTIONS}")

@@ -1,0 +1,37 @@
+"""Streaming statistics against pandas/NumPy on the concatenated data, and known regressions."""
+
+import numpy as np
+import pandas as pd
+
+from spinup_mc.stats import Moments, covariance_table, sensitivity_table, summary
+
+
+def test_chunked_moments_equal_whole_sample():
+    rng = np.random.default_rng(0)
+    frame = pd.DataFrame(rng.normal(size=(1000, 3)) @ [[1, 0.5, 0], [0, 1, 0.2], [0, 0, 3]] + 5,
+                         columns=["a", "b", "c"])
+    m = Moments(("a", "b", "c"))
+    for lo, hi in [(0, 7), (7, 300), (300, 301), (301, 999), (999, 1000)]:  # uneven chunks
+        m.update(frame.iloc[lo:hi])
+    np.testing.assert_allclose(m.mean, frame.mean(), rtol=1e-13)
+    np.testing.assert_allclose(m.covariance(), frame.cov(), rtol=1e-12)
+    table = summary(m, lambda name: frame[name].to_numpy()).set_index("variable")
+    np.testing.assert_allclose(table["std"], frame.std(), rtol=1e-12)
+    np.testing.assert_allclose(table["p50"], frame.median(), rtol=1e-12)
+    np.testing.assert_allclose(table["min"], frame.min())
+    cov = covariance_table(m, ["a", "c"]).set_index(["variable_1", "variable_2"])
+    assert np.isclose(cov.loc[("a", "c"), "correlation"], frame.corr().loc["a", "c"], rtol=1e-12)
+
+
+def test_standardised_regression_coefficients():
+    rng = np.random.default_rng(1)
+    a, b, c = rng.normal(size=(3, 20000))
+    frame = pd.DataFrame({"a": a, "b": 2 * b, "c": c, "y": 3 * a - 2 * (2 * b) + 1e-6 * c})
+    m = Moments(("a", "b", "c", "y"))
+    m.update(frame)
+    sens = sensitivity_table(m, ["a", "b", "c"], ["y"]).set_index("input")
+    sy = np.sqrt(9 + 4 * 4 * 1)
+    np.testing.assert_allclose(sens.loc["a", "src"], 3 * a.std(ddof=1) / frame.y.std(), rtol=1e-9)
+    np.testing.assert_allclose(sens.loc["b", "src"], -2 * 2 * b.std(ddof=1) / frame.y.std(), rtol=1e-9)
+    assert abs(sens.loc["c", "src"]) < 1e-5 and sens.loc["a", "r2"] > 1 - 1e-9
+    assert abs(sens.loc["a", "src"] - 3 / sy) < 0.02
