@@ -14,8 +14,8 @@ def section(table, maps, figures, error_level):
     pct = lambda q: f"{100 * val[q]:.2g} %"  # noqa: E731
     share = {p: valid_fraction(maps, p, error_level) for p in ("exp_u_sphere", "exp_u_body", "longuski")}
     on_line = np.abs(maps["thetas"]) < 1e-9
-    line_err = (f" On theta = 0 itself its error is {maps['exp_u_body'][on_line].max():.0e} rad (the truth's "
-                "tolerance)." if on_line.any() else "")
+    line_err = (f" On theta = 0 itself exp(U) is exact: its error there, {maps['exp_u_body'][on_line].max():.0e} rad, "
+                "is the truth's tolerance." if on_line.any() else "")
     differ = "\n".join(
         f"- `{r.quantity}`: {100 * r.max_rel_error:.2g} % against \"{r.paper_statement}\". "
         + (r.note if r.note.startswith("Differs") else r.note.split(". ")[0] + ".")
