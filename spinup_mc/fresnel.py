@@ -25,7 +25,14 @@ from jax.scipy.special import wofz
 
 # |m| above which the leading two terms of the asymptotic series of G are exact to rounding.
 _ASYMPTOTIC_M = 1e7
-_LAGUERRE_NODES, _LAGUERRE_WEIGHTS = np.polynomial.laguerre.laggauss(20)
+_LAGUERRE_NODES, _LAGUERRE_WEIGHTS = np.polynomial.laguerre.laggauss(10)
+
+
+def _faddeeva_form(m, kappa_positive, scale, branch):
+    """``G`` from the continued ``|x| q`` (``m``): the Faddeeva form, Schwarz-reflected for kappa < 0."""
+    m = jnp.where(kappa_positive, m, jnp.conj(m))
+    g = scale * jnp.exp(-0.25j * jnp.pi) * wofz(jnp.exp(0.75j * jnp.pi) * m)
+    return branch * jnp.where(kappa_positive, g, jnp.conj(g))
 
 
 def slow_fresnel(x, wz_dot, omega, branch):
@@ -40,25 +47,33 @@ def slow_fresnel(x, wz_dot, omega, branch):
     q = jnp.sqrt(jnp.abs(omega) / (2.0 * jnp.abs(safe_dot)))
     m = branch * jnp.sign(safe_dot) * x * q
     asymptotic = flat | (jnp.abs(m) > _ASYMPTOTIC_M)
-    # Faddeeva form; for kappa < 0 use the Schwarz reflection G_w(x) = conj(G_-w(conj x)).
-    m_w = jnp.where(asymptotic, 1.0, m)
-    m_w = jnp.where(kappa > 0, m_w, jnp.conj(m_w))
     scale = jnp.sqrt(jnp.pi / (2.0 * jnp.abs(jnp.where(flat, 1.0, kappa))))
-    g = scale * jnp.exp(-0.25j * jnp.pi) * wofz(jnp.exp(0.75j * jnp.pi) * m_w)
-    g = branch * jnp.where(kappa > 0, g, jnp.conj(g))
+    g = _faddeeva_form(jnp.where(asymptotic, 1.0, m), kappa > 0, scale, branch)
     x_a = jnp.where(asymptotic, x, 1.0)
     g_asym = (1.0 + 1j * wz_dot / (omega * x_a**2)) / (1j * omega * x_a)
     return jnp.where(asymptotic, g_asym, g)
 
 
-def slow_convolution(x0, wz_dot, omega):
-    """``S_omega`` at the real spin ``x0``, on its slow branch ``sign(x0 * wz_dot)``.
+def slow_convolutions(x0, wz_dot, sigma):
+    """``(S_sigma, S_-sigma)`` at the real spin ``x0``, on the slow branch ``sign(x0 * wz_dot)``.
 
-    Accurate where ``x0**2 / (2 |wz_dot|)`` (the phase distance to zero spin) is at least ~8.
+    Accurate to ~1e-12 where ``x0**2 / (2 |wz_dot|)`` (the phase distance to zero spin) is >= 12.
+    The steepest-descent path ``W(r) = sign(x0) sqrt(x0^2 + 2 i wz_dot r)`` is shared by both.
     """
     branch = jnp.where(x0 * wz_dot < 0, -1.0, 1.0)
     r = jnp.asarray(_LAGUERRE_NODES)
     w = jnp.asarray(_LAGUERRE_WEIGHTS)
-    spin = jnp.sign(x0) * jnp.sqrt(x0**2 + 2j * wz_dot * r)
-    g = slow_fresnel(spin, wz_dot, omega, branch)
-    return -1j * jnp.sum(w * g / spin)
+    root = jnp.sqrt(x0**2 + 2j * wz_dot * r)  # = branch sign(wz_dot) W, continued |x|
+    spin = jnp.sign(x0) * root
+    flat = wz_dot == 0
+    q = jnp.sqrt(jnp.abs(sigma) / (2.0 * jnp.abs(jnp.where(flat, 1.0, wz_dot))))
+    scale = jnp.sqrt(jnp.pi / (2.0 * jnp.abs(jnp.where(flat, 1.0, sigma * wz_dot))))
+    m = jnp.where(flat, 1.0, root * q)
+    up = sigma * wz_dot > 0
+    g_plus = _faddeeva_form(m, up, scale, branch)
+    g_minus = _faddeeva_form(m, ~up, scale, branch)
+    spin_a = jnp.where(flat, spin, 1.0)  # constant spin: G = 1 / (i omega x) exactly
+    g_plus = jnp.where(flat, 1.0 / (1j * sigma * spin_a), g_plus)
+    g_minus = jnp.where(flat, -1.0 / (1j * sigma * spin_a), g_minus)
+    weights = -1j * w / spin
+    return jnp.sum(weights * g_plus), jnp.sum(weights * g_minus)

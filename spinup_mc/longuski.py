@@ -30,10 +30,10 @@ from typing import NamedTuple
 import numpy as np
 import jax.numpy as jnp
 
-from .fresnel import slow_convolution, slow_fresnel
+from .fresnel import slow_convolutions, slow_fresnel
 
-CORE_PHASE = 8.0  # R0: phase (rad) between the core edge and zero spin
-_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(48)
+CORE_PHASE = 12.0  # R0: phase (rad) between the core edge and zero spin
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(64)
 
 
 class Body(NamedTuple):
@@ -66,15 +66,16 @@ def _fresnel_integral(omega, x_s, x_e, gamma, wz_dot, branch, duration):
     return jnp.where(tiny, duration, g_s - jnp.exp(1j * om * gamma) * g_e)
 
 
-def _far_convolution(omega, x_s, x_e, gamma, wz_dot):
-    """``int exp(i Gamma) G_omega dt`` by steepest descent at both ends of the segment."""
-    return jnp.exp(1j * gamma) * slow_convolution(x_e, wz_dot, omega) - slow_convolution(
-        x_s, wz_dot, omega
-    )
+def _far_convolutions(x_s, x_e, gamma, body):
+    """``int exp(i Gamma) G_(+-sigma) dt`` by steepest descent at both ends of the segment."""
+    e_plus, e_minus = slow_convolutions(x_e, body.wz_dot, body.sigma)
+    s_plus, s_minus = slow_convolutions(x_s, body.wz_dot, body.sigma)
+    turn = jnp.exp(1j * gamma)
+    return turn * e_plus - s_plus, turn * e_minus - s_minus
 
 
 def _core_convolution(omega, x_s, wz_dot, duration):
-    """The same integral by 48-point Gauss-Legendre where the phase is slow (<= 2 R0 rad)."""
+    """The same integral by 64-point Gauss-Legendre where the phase is slow (<= 2 R0 rad)."""
     t = 0.5 * duration * (1.0 + jnp.asarray(_GL_NODES))
     w = 0.5 * duration * jnp.asarray(_GL_WEIGHTS)
     gamma = x_s * t + 0.5 * wz_dot * t**2
@@ -106,8 +107,7 @@ def _segment(state, duration, body, core: bool):
         r_plus = _core_convolution(sigma, x_s, wz_dot, duration)
         r_minus = _core_convolution(-sigma, x_s, wz_dot, duration)
     else:
-        r_plus = _far_convolution(sigma, x_s, x_e, gamma, wz_dot)
-        r_minus = _far_convolution(-sigma, x_s, x_e, gamma, wz_dot)
+        r_plus, r_minus = _far_convolutions(x_s, x_e, gamma, body)
     psi_rot = (
         psi_s
         + body.a * kick * p_plus
