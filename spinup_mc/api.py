@@ -2,9 +2,11 @@
 
 from collections.abc import Mapping
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import kernels
 from .columns import OUTPUTS, VALIDITY
@@ -15,6 +17,20 @@ from .validation import ValidityLimits, as_columns, check_method
 
 def _to_frame(out, index=None):
     return pd.DataFrame({name: np.asarray(out[name]) for name in OUTPUTS + VALIDITY}, index=index)
+
+
+def device_batch(cols: dict[str, np.ndarray], min_per_device: int = 256) -> dict:
+    """Columns as JAX arrays, split across the local devices when there are several (for example
+    ``XLA_FLAGS=--xla_force_host_platform_device_count=2`` on a 2-core CPU): the kernel is
+    elementwise over cases, so the compiled program runs on every device with no communication.
+    Padded (with the last case) to a multiple of the device count; trim the outputs to ``len``."""
+    devices = jax.local_devices()
+    n = len(next(iter(cols.values())))
+    if len(devices) < 2 or n < min_per_device * len(devices):
+        return {k: jnp.asarray(v) for k, v in cols.items()}
+    pad = -n % len(devices)
+    sharding = NamedSharding(Mesh(np.array(devices), ("case",)), PartitionSpec("case"))
+    return {k: jax.device_put(np.concatenate([v, np.repeat(v[-1:], pad)]), sharding) for k, v in cols.items()}
 
 
 def final_state(cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, limits=ValidityLimits()):
@@ -30,12 +46,12 @@ def final_state(cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, l
         raise ValueError(f"checkpoints: must be a positive integer, got {checkpoints!r}")
     cols = as_columns(cases)
     general = needs_core(cols["wz0"], cols["Mz"] / cols["Iz"], cols["t_f"])
-    params = {k: jnp.asarray(v) for k, v in cols.items()}
     out = kernels.propagate(
-        params, method=method, checkpoints=checkpoints, general=general, rtol=rtol, limits=limits
+        device_batch(cols), method=method, checkpoints=checkpoints, general=general, rtol=rtol, limits=limits
     )
     index = cases.index if isinstance(cases, pd.DataFrame) else None
-    return _to_frame(out, index)
+    n = len(cols["Ix"])
+    return _to_frame({k: np.asarray(v)[:n] for k, v in out.items()}, index)
 
 
 def _one_case(case):

@@ -23,15 +23,17 @@ import numpy as np
 import jax.numpy as jnp
 from jax.scipy.special import wofz
 
+from .faddeeva import faddeeva_upper
+
 # |m| above which the leading two terms of the asymptotic series of G are exact to rounding.
 _ASYMPTOTIC_M = 1e7
 _LAGUERRE_NODES, _LAGUERRE_WEIGHTS = np.polynomial.laguerre.laggauss(10)
 
 
-def _faddeeva_form(m, kappa_positive, scale, branch):
+def _faddeeva_form(m, kappa_positive, scale, branch, w=wofz):
     """``G`` from the continued ``|x| q`` (``m``): the Faddeeva form, Schwarz-reflected for kappa < 0."""
     m = jnp.where(kappa_positive, m, jnp.conj(m))
-    g = scale * jnp.exp(-0.25j * jnp.pi) * wofz(jnp.exp(0.75j * jnp.pi) * m)
+    g = scale * jnp.exp(-0.25j * jnp.pi) * w(jnp.exp(0.75j * jnp.pi) * m)
     return branch * jnp.where(kappa_positive, g, jnp.conj(g))
 
 
@@ -70,8 +72,9 @@ def slow_convolutions(x0, wz_dot, sigma):
     scale = jnp.sqrt(jnp.pi / (2.0 * jnp.abs(jnp.where(flat, 1.0, sigma * wz_dot))))
     m = jnp.where(flat, 1.0, root * q)
     up = sigma * wz_dot > 0
-    g_plus = _faddeeva_form(m, up, scale, branch)
-    g_minus = _faddeeva_form(m, ~up, scale, branch)
+    # On this path arg(exp(3i pi/4) m) lies in [pi/2, pi]: the upper half plane, no reflection needed.
+    g_plus = _faddeeva_form(m, up, scale, branch, faddeeva_upper)
+    g_minus = _faddeeva_form(m, ~up, scale, branch, faddeeva_upper)
     spin_a = jnp.where(flat, spin, 1.0)  # constant spin: G = 1 / (i omega x) exactly
     g_plus = jnp.where(flat, 1.0 / (1j * sigma * spin_a), g_plus)
     g_minus = jnp.where(flat, -1.0 / (1j * sigma * spin_a), g_minus)

@@ -24,7 +24,7 @@ def _vectors(p):
     return inertia, torque, w0, phi0
 
 
-def _closed_form_history(p, ts, general, symmetric):
+def _closed_form_history(p, ts, general, symmetric, approximate=False):
     """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at times ``ts`` from eqs. (5), (68)-(70)."""
     ix, iy = p["Ix"], p["Iy"]
     if symmetric:  # Bodewadt: the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
@@ -32,16 +32,16 @@ def _closed_form_history(p, ts, general, symmetric):
     body = body_constants(ix, iy, p["Iz"], p["Mx"], p["My"], p["Mz"])
     z0 = p["wx0"] + 1j * body.k * p["wy0"]
     psi0 = p["phi_x0"] + 1j * p["phi_y0"]
-    z, psi, wz = jax.vmap(lambda t: rates_and_angles(body, p["wz0"], z0, psi0, t, general))(ts)
+    z, psi, wz = jax.vmap(lambda t: rates_and_angles(body, p["wz0"], z0, psi0, t, general, approximate))(ts)
     phi_z = p["phi_z0"] + p["wz0"] * ts + 0.5 * body.wz_dot * ts**2
     return jnp.stack([z.real, z.imag / body.k, wz, psi.real, psi.imag, phi_z], axis=-1)
 
 
-def _history(p, ts, method, general, rtol):
+def _history(p, ts, method, general, rtol, approximate=False):
     if method == "numerical":
         inertia, torque, w0, phi0 = _vectors(p)
         return truth.integrate(inertia, torque, w0, phi0, ts, rtol=rtol)
-    return _closed_form_history(p, ts, general, symmetric=method == "bodewadt")
+    return _closed_form_history(p, ts, general, method == "bodewadt", approximate)
 
 
 def _outputs(p, row, tilt_max, limits):
@@ -64,9 +64,13 @@ def _running_tilt(p, hist):
 
 
 def _final_case(p, method, checkpoints, general, rtol, limits):
-    ts = p["t_f"] * jnp.arange(1, checkpoints + 1) / checkpoints
-    hist = _history(p, ts, method, general, rtol)
-    return _outputs(p, hist[-1], _running_tilt(p, hist)[-1], limits)
+    final = _history(p, p["t_f"][None], method, general, rtol)
+    tilt = _running_tilt(p, final)[-1]
+    if checkpoints > 1:  # interior tilt samples: a diagnostic, so the cheap series will do
+        ts = p["t_f"] * jnp.arange(1, checkpoints) / checkpoints
+        inner = _history(p, ts, method, general, rtol, approximate=True)
+        tilt = jnp.maximum(tilt, _running_tilt(p, inner)[-1])
+    return _outputs(p, final[-1], tilt, limits)
 
 
 @partial(jax.jit, static_argnames=("method", "checkpoints", "general", "rtol", "limits"))

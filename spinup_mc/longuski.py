@@ -66,9 +66,19 @@ def _fresnel_integral(omega, x_s, x_e, gamma, wz_dot, branch, duration):
     return jnp.where(tiny, duration, g_s - jnp.exp(1j * om * gamma) * g_e)
 
 
-def _far_convolutions(x_s, x_e, gamma, body):
+def _asymptotic_convolutions(x, body):
+    """Two terms of the large-spin series of ``S_(+-sigma)``, good to ~(|wz_dot| / (sigma x^2))^2:
+    ``S = -(1 + i wz_dot (1/w - 2) / x^2) / (w x^2)``. Used only for the tilt checkpoints."""
+    def series(w):
+        return -(1.0 + 1j * body.wz_dot * (1.0 / w - 2.0) / x**2) / (w * x**2)
+
+    return series(body.sigma), series(-body.sigma)
+
+
+def _far_convolutions(x_s, x_e, gamma, body, approximate=False):
     """``int exp(i Gamma) G_(+-sigma) dt`` by steepest descent at both ends of the segment."""
-    e_plus, e_minus = slow_convolutions(x_e, body.wz_dot, body.sigma)
+    ends = _asymptotic_convolutions if approximate else slow_convolutions
+    e_plus, e_minus = ends(x_e, body) if approximate else ends(x_e, body.wz_dot, body.sigma)
     s_plus, s_minus = slow_convolutions(x_s, body.wz_dot, body.sigma)
     turn = jnp.exp(1j * gamma)
     return turn * e_plus - s_plus, turn * e_minus - s_minus
@@ -83,11 +93,11 @@ def _core_convolution(omega, x_s, wz_dot, duration):
     return jnp.sum(w * jnp.exp(1j * gamma) * g)
 
 
-def _segment(state, duration, body, core: bool):
+def _segment(state, duration, body, core: bool, approximate: bool = False, may_be_empty: bool = True):
     """Propagate ``(z, psi, wz)`` over ``duration`` s in closed form (identity when 0)."""
     z_s, psi_s, x_s = state
     active = duration > 0
-    if not core:
+    if may_be_empty and not core:
         # Masked (empty) far segments may start at zero spin: keep their values finite.
         edge = jnp.sqrt(2.0 * CORE_PHASE * jnp.abs(body.wz_dot)) + 1.0
         x_s = jnp.where(active, x_s, jnp.where(x_s < 0, -edge, edge))
@@ -107,7 +117,7 @@ def _segment(state, duration, body, core: bool):
         r_plus = _core_convolution(sigma, x_s, wz_dot, duration)
         r_minus = _core_convolution(-sigma, x_s, wz_dot, duration)
     else:
-        r_plus, r_minus = _far_convolutions(x_s, x_e, gamma, body)
+        r_plus, r_minus = _far_convolutions(x_s, x_e, gamma, body, approximate)
     psi_rot = (
         psi_s
         + body.a * kick * p_plus
@@ -142,12 +152,14 @@ def needs_core(wz0, wz_dot, t_f):
     return bool(np.any(closest < np.sqrt(2.0 * CORE_PHASE * np.abs(wz_dot))))
 
 
-def rates_and_angles(body, wz0, z0, psi0, t, general: bool = True):
-    """``(z, psi, wz)`` at time ``t`` for one case. ``general=False`` assumes the spin magnitude
-    rises from outside the core for the whole maneuver (see ``needs_core``): one far segment."""
-    state = (z0 + 0j, psi0 + 0j, wz0 + 0.0 * t)
+def rates_and_angles(body, wz0, z0, psi0, t, general: bool = True, approximate: bool = False):
+    """``(z, psi, wz)`` at time ``t`` for one case. ``general=False`` assumes the maneuver stays
+    out of the core (see ``needs_core``): one far segment; with it, ``approximate=True`` replaces the
+    steepest descent at ``t`` by a two-term series (about 1e-2 relative: for diagnostics only)."""
+    state = (z0 + 0j, psi0 + 0j, wz0 + 0.0 * t) if general else (z0 + 0j, psi0 + 0j, wz0)
     if not general:
-        return _segment(state, t, body, core=False)
+        # t > 0 here, and the start values stay free of t, so vmap over t computes them once
+        return _segment(state, t, body, core=False, approximate=approximate, may_be_empty=False)
     t_a, t_b = segment_times(wz0, body.wz_dot, t)
     state = _segment(state, t_a, body, core=False)
     state = _segment(state, t_b - t_a, body, core=True)

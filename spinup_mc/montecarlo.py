@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import pyarrow as pa
@@ -22,6 +21,7 @@ import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from . import kernels
+from .api import device_batch
 from .columns import INPUTS, METHODS, OUTPUTS, VALIDITY
 from .longuski import needs_core
 from .sampling import Plan, make_plan, sample
@@ -99,15 +99,14 @@ def _chunk_frame(plan: Plan, s: RunSettings, chunk: int, general: bool):
             counts[rule] = int(new.sum())
         bad |= mask
     nominal = plan.nominal_dict
-    params = {k: jnp.asarray(np.where(bad, nominal[k], cols[k])) for k in INPUTS}
-    general = general or needs_core(np.asarray(params["wz0"]), np.asarray(params["Mz"] / params["Iz"]),
-                                    np.asarray(params["t_f"]))
-    out = kernels.propagate(params, method=s.method, checkpoints=s.checkpoints, general=general,
-                            rtol=s.truth_rtol)
+    safe = {k: np.where(bad, nominal[k], cols[k]) for k in INPUTS}
+    general = general or needs_core(safe["wz0"], safe["Mz"] / safe["Iz"], safe["t_f"])
+    out = kernels.propagate(device_batch(safe), method=s.method, checkpoints=s.checkpoints,
+                            general=general, rtol=s.truth_rtol)
     keep = real & ~bad
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
     for name in OUTPUTS + VALIDITY:
-        frame[name] = np.asarray(out[name])[keep]
+        frame[name] = np.asarray(out[name])[: len(ids)][keep]
     return frame, counts, int(real.sum()), general
 
 

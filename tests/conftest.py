@@ -1,4 +1,9 @@
-import jax
+import os
+
+# Two CPU devices, as the pipelines use, so that the sharded path is what the tests exercise.
+os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)  # the tests' own float64 switch (the package sets it too)
 

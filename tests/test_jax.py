@@ -26,7 +26,7 @@ def test_vmap_equals_python_loop():
     for i in range(len(params["Ix"])):
         one = sm.propagate({k: v[i : i + 1] for k, v in params.items()})
         for col in sm.OUTPUTS:
-            np.testing.assert_allclose(one[col][0], batch[col][i], rtol=1e-13, atol=1e-16)
+            np.testing.assert_allclose(one[col][0], batch[col][i], rtol=1e-12, atol=1e-16)  # XLA may reassociate
 
 
 def test_no_nan_in_values_or_gradients():

@@ -1,0 +1,48 @@
+"""Faddeeva function ``w(z) = exp(-z^2) erfc(-i z)`` on the closed upper half plane, cheaply.
+
+The steepest-descent nodes of ``fresnel.slow_convolutions`` all lie in ``Im z >= 0``, where no
+reflection (and no ``exp(-z^2)``) is needed. There ``w`` is a rational function of
+``Z = (L + i z) / (L - i z)``: with ``t = L tan(theta / 2)`` the function ``(L^2 + t^2) exp(-t^2)``
+is a Fourier series in ``theta``, and its coefficients, computed once here, give
+``w(z) = 2 p(Z) / (L - i z)^2 + 1 / (sqrt(pi) (L - i z))`` (Weideman's expansion). With 32 terms the
+relative error is about 1e-13 (``tests/test_faddeeva.py`` checks it against SciPy).
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+_TERMS = 32
+
+
+def _coefficients(n: int):
+    scale = np.sqrt(n / np.sqrt(2.0))
+    m = 2 * n
+    theta = np.pi * np.arange(-m, m) / m
+    with np.errstate(over="ignore", invalid="ignore"):
+        t = scale * np.tan(theta / 2)
+        f = np.where(np.abs(theta) < np.pi, np.exp(-t**2) * (scale**2 + t**2), 0.0)
+    j = np.arange(1, n + 1)
+    c = (f[None, :] * np.exp(-1j * j[:, None] * theta[None, :])).sum(axis=1).real / (2 * m)
+    return scale, c[::-1].copy()  # highest power first, for Horner
+
+
+_L, _C = _coefficients(_TERMS)
+
+
+@jax.custom_jvp
+def faddeeva_upper(z):
+    """``w(z)`` for ``Im z >= 0`` (complex128)."""
+    d = _L - 1j * z
+    big_z = (_L + 1j * z) / d
+    p = jnp.zeros_like(z)
+    for c in _C:
+        p = p * big_z + c
+    return 2.0 * p / (d * d) + 1.0 / (np.sqrt(np.pi) * d)
+
+
+@faddeeva_upper.defjvp
+def _faddeeva_jvp(primals, tangents):
+    (z,), (dz,) = primals, tangents
+    w = faddeeva_upper(z)
+    return w, (-2.0 * z * w + 2j / np.sqrt(np.pi)) * dz
