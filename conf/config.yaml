@@ -11,7 +11,7 @@ n_samples: 10000
 seed: 0
 chunk_size: 8192
 method: analytic
-checkpoints: 4
+checkpoints: 8
 max_rejected_fraction: 0.05
 truth_check:
   n_cases: 200

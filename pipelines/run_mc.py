@@ -7,8 +7,12 @@
 """
 
 import logging
+import os
 import sys
 from pathlib import Path
+
+# One XLA CPU device per core: spinup_mc splits each chunk across them (set before JAX starts).
+os.environ.setdefault("XLA_FLAGS", f"--xla_force_host_platform_device_count={os.cpu_count() or 1}")
 
 import hydra
 from hydra.core.hydra_config import HydraConfig

@@ -76,7 +76,7 @@ class MonteCarloConf:
     seed: int = 0
     chunk_size: int = 8192
     method: str = "analytic"  # analytic | bodewadt | numerical
-    checkpoints: int = 4  # times per case at which the small-angle tilt is sampled
+    checkpoints: int = 8  # times per case at which the small-angle tilt is sampled
     max_rejected_fraction: float = 0.05
     truth_check: TruthCheckConf = field(default_factory=TruthCheckConf)
     progress: bool = True

@@ -37,7 +37,7 @@ class RunSettings:
     seed: int
     chunk_size: int
     method: str = "analytic"
-    checkpoints: int = 4
+    checkpoints: int = 8
     max_rejected_fraction: float = 0.05
     truth_cases: int = 200
     truth_rtol: float = 1e-10
@@ -174,7 +174,7 @@ def make_plan_from_config(cfg: dict) -> tuple[Plan, RunSettings]:
     truth = cfg.get("truth_check") or {}
     settings = RunSettings(
         n_samples=cfg["n_samples"], seed=cfg["seed"], chunk_size=cfg["chunk_size"], method=cfg["method"],
-        checkpoints=cfg.get("checkpoints", 4), max_rejected_fraction=cfg.get("max_rejected_fraction", 0.05),
+        checkpoints=cfg.get("checkpoints", 8), max_rejected_fraction=cfg.get("max_rejected_fraction", 0.05),
         truth_cases=truth.get("n_cases", 200), truth_rtol=truth.get("rtol", 1e-10),
     )
     check_settings(settings)
