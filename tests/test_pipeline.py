@@ -93,6 +93,13 @@ def test_same_numbers_for_any_chunk_size(tmp_path):
     assert len(_cases(a)) == 150 and _cases(a).case_id.tolist() == list(range(150))
 
 
+def test_kernel_compiles_once_per_run(tmp_path):
+    before = kernels.propagate._cache_size(), sampling._draw._cache_size()
+    _, info = _run(tmp_path, "once", "n_samples=200", "chunk_size=48")  # 5 chunks, the last padded
+    after = kernels.propagate._cache_size(), sampling._draw._cache_size()
+    assert info["chunks"] == 5 and after[0] - before[0] <= 1 and after[1] - before[1] <= 1
+
+
 def test_resume_keeps_parts_and_matches_uninterrupted(tmp_path):
     full, _ = _run(tmp_path, "full", "n_samples=200", "chunk_size=64")
     resumed, _ = _run(tmp_path, "resumed", "n_samples=200", "chunk_size=64")
