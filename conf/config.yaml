@@ -9,7 +9,7 @@ defaults:
 
 n_samples: 10000
 seed: 0
-chunk_size: 8192
+chunk_size: 16384
 method: analytic
 checkpoints: 8
 max_rejected_fraction: 0.05

@@ -74,7 +74,7 @@ class MonteCarloConf:
     uncertainty: UncertaintyConf = MISSING
     n_samples: int = 10000
     seed: int = 0
-    chunk_size: int = 8192
+    chunk_size: int = 16384
     method: str = "analytic"  # analytic | bodewadt | numerical
     checkpoints: int = 8  # times per case at which the small-angle tilt is sampled
     max_rejected_fraction: float = 0.05

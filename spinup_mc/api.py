@@ -33,6 +33,21 @@ def device_batch(cols: dict[str, np.ndarray], min_per_device: int = 256) -> dict
     return {k: jax.device_put(np.concatenate([v, np.repeat(v[-1:], pad)]), sharding) for k, v in cols.items()}
 
 
+def propagate_columns(cols, *, chunk_size=16384, **options) -> dict[str, np.ndarray]:
+    """``kernels.propagate`` over validated columns in chunks of one shape (the last padded with
+    its final case): memory stays bounded, the kernel compiles once, and every device is used."""
+    n = len(cols["Ix"])
+    size = min(n, chunk_size)
+    parts = []
+    for start in range(0, n, size):
+        part = {k: v[start : start + size] for k, v in cols.items()}
+        m = len(part["Ix"])
+        part = {k: np.concatenate([v, np.repeat(v[-1:], size - m)]) for k, v in part.items()}
+        out = kernels.propagate(device_batch(part), **options)
+        parts.append({k: np.asarray(v)[:m] for k, v in out.items()})
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
 def final_state(cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, limits=ValidityLimits()):
     """Final state of every case: one row per case, columns ``OUTPUTS + VALIDITY``.
 
@@ -46,12 +61,10 @@ def final_state(cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, l
         raise ValueError(f"checkpoints: must be a positive integer, got {checkpoints!r}")
     cols = as_columns(cases)
     general = needs_core(cols["wz0"], cols["Mz"] / cols["Iz"], cols["t_f"])
-    out = kernels.propagate(
-        device_batch(cols), method=method, checkpoints=checkpoints, general=general, rtol=rtol, limits=limits
-    )
+    out = propagate_columns(cols, method=method, checkpoints=checkpoints, general=general, rtol=rtol,
+                            limits=limits)
     index = cases.index if isinstance(cases, pd.DataFrame) else None
-    n = len(cols["Ix"])
-    return _to_frame({k: np.asarray(v)[:n] for k, v in out.items()}, index)
+    return _to_frame(out, index)
 
 
 def _one_case(case):
