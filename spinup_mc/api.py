@@ -10,7 +10,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import kernels
 from .columns import OUTPUTS, VALIDITY
-from .longuski import needs_core
+from .longuski import Layout, needs_core
 from .truth import DEFAULT_RTOL
 from .validation import ValidityLimits, as_columns, check_method
 
@@ -60,9 +60,8 @@ def final_state(cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, l
     if not (isinstance(checkpoints, int) and checkpoints >= 1):
         raise ValueError(f"checkpoints: must be a positive integer, got {checkpoints!r}")
     cols = as_columns(cases)
-    general = needs_core(cols["wz0"], cols["Mz"] / cols["Iz"], cols["t_f"])
-    out = propagate_columns(cols, method=method, checkpoints=checkpoints, general=general, rtol=rtol,
-                            limits=limits)
+    out = propagate_columns(cols, method=method, checkpoints=checkpoints, rtol=rtol, limits=limits,
+                            **Layout.of(cols)._asdict())
     index = cases.index if isinstance(cases, pd.DataFrame) else None
     return _to_frame(out, index)
 

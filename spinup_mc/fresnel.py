@@ -71,7 +71,7 @@ def slow_convolutions(x0, wz_dot, sigma):
     q = jnp.sqrt(jnp.abs(sigma) / (2.0 * jnp.abs(jnp.where(flat, 1.0, wz_dot))))
     scale = jnp.sqrt(jnp.pi / (2.0 * jnp.abs(jnp.where(flat, 1.0, sigma * wz_dot))))
     m = jnp.where(flat, 1.0, root * q)
-    up = sigma * wz_dot > 0
+    up = jnp.asarray(sigma * wz_dot > 0)  # an array, so that ~up is a logical not
     # On this path arg(exp(3i pi/4) m) lies in [pi/2, pi]: the upper half plane, no reflection needed.
     g_plus = _faddeeva_form(m, up, scale, branch, faddeeva_upper)
     g_minus = _faddeeva_form(m, ~up, scale, branch, faddeeva_upper)

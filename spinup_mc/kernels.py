@@ -24,7 +24,7 @@ def _vectors(p):
     return inertia, torque, w0, phi0
 
 
-def _closed_form_history(p, ts, general, symmetric, approximate=False):
+def _closed_form_history(p, ts, general, symmetric, approximate=False, series=(False, False)):
     """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at times ``ts`` from eqs. (5), (68)-(70)."""
     ix, iy = p["Ix"], p["Iy"]
     if symmetric:  # Bodewadt: the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
@@ -32,16 +32,17 @@ def _closed_form_history(p, ts, general, symmetric, approximate=False):
     body = body_constants(ix, iy, p["Iz"], p["Mx"], p["My"], p["Mz"])
     z0 = p["wx0"] + 1j * body.k * p["wy0"]
     psi0 = p["phi_x0"] + 1j * p["phi_y0"]
-    z, psi, wz = jax.vmap(lambda t: rates_and_angles(body, p["wz0"], z0, psi0, t, general, approximate))(ts)
+    z, psi, wz = jax.vmap(
+        lambda t: rates_and_angles(body, p["wz0"], z0, psi0, t, general, approximate, series))(ts)
     phi_z = p["phi_z0"] + p["wz0"] * ts + 0.5 * body.wz_dot * ts**2
     return jnp.stack([z.real, z.imag / body.k, wz, psi.real, psi.imag, phi_z], axis=-1)
 
 
-def _history(p, ts, method, general, rtol, approximate=False):
+def _history(p, ts, method, general, rtol, approximate=False, series=(False, False)):
     if method == "numerical":
         inertia, torque, w0, phi0 = _vectors(p)
         return truth.integrate(inertia, torque, w0, phi0, ts, rtol=rtol)
-    return _closed_form_history(p, ts, general, method == "bodewadt", approximate)
+    return _closed_form_history(p, ts, general, method == "bodewadt", approximate, series)
 
 
 def _outputs(p, row, tilt_max, limits):
@@ -63,17 +64,17 @@ def _running_tilt(p, hist):
     return jnp.maximum(jax.lax.cummax(tilt), start)
 
 
-def _final_case(p, method, checkpoints, general, rtol, limits):
-    final = _history(p, p["t_f"][None], method, general, rtol)
+def _final_case(p, method, checkpoints, general, rtol, limits, series):
+    final = _history(p, p["t_f"][None], method, general, rtol, series=series)
     tilt = _running_tilt(p, final)[-1]
     if checkpoints > 1:  # interior tilt samples: a diagnostic, so the cheap series will do
         ts = p["t_f"] * jnp.arange(1, checkpoints) / checkpoints
-        inner = _history(p, ts, method, general, rtol, approximate=True)
+        inner = _history(p, ts, method, general, rtol, approximate=True, series=(series[0], False))
         tilt = jnp.maximum(tilt, _running_tilt(p, inner)[-1])
     return _outputs(p, final[-1], tilt, limits)
 
 
-@partial(jax.jit, static_argnames=("method", "checkpoints", "general", "rtol", "limits"))
+@partial(jax.jit, static_argnames=("method", "checkpoints", "general", "rtol", "limits", "series"))
 def propagate(
     params,
     method="analytic",
@@ -81,12 +82,14 @@ def propagate(
     general=True,
     rtol=truth.DEFAULT_RTOL,
     limits=ValidityLimits(),
+    series=(False, False),
 ):
     """Final state of every case. ``checkpoints``: evenly spaced times (the last is ``t_f``) at
-    which the small-angle tilt is sampled for ``phi_xy_max``. ``general=False`` is the faster
-    closed form for batches that never come near zero spin (``longuski.needs_core``)."""
+    which the small-angle tilt is sampled for ``phi_xy_max``. ``general=False`` and ``series`` are
+    the faster exact layouts for batches that allow them: pass ``**Layout.of(columns)._asdict()``."""
     case = partial(
-        _final_case, method=method, checkpoints=checkpoints, general=general, rtol=rtol, limits=limits
+        _final_case, method=method, checkpoints=checkpoints, general=general, rtol=rtol, limits=limits,
+        series=(False, False) if general else series,
     )
     return jax.vmap(case)(params)
 

@@ -66,20 +66,40 @@ def _fresnel_integral(omega, x_s, x_e, gamma, wz_dot, branch, duration):
     return jnp.where(tiny, duration, g_s - jnp.exp(1j * om * gamma) * g_e)
 
 
-def _asymptotic_convolutions(x, body):
-    """Two terms of the large-spin series of ``S_(+-sigma)``, good to ~(|wz_dot| / (sigma x^2))^2:
-    ``S = -(1 + i wz_dot (1/w - 2) / x^2) / (w x^2)``. Used only for the tilt checkpoints."""
+SERIES_TERMS = 14
+SERIES_MIN_PHASE = 60.0  # |sigma| x^2 / (2 |wz_dot|) above which the series is exact to ~1e-14
+
+
+def series_convolutions(x, body, terms=SERIES_TERMS):
+    """``(S_sigma, S_-sigma)`` from their large-spin series ``S = sum_n beta_n x^-(2n+2)``, with
+    ``G = sum_n alpha_n x^-(2n+1)``, ``alpha_0 = 1/(i w)``, ``alpha_n = i a (2n - 1) alpha_(n-1) / w``
+    and ``i beta_n = alpha_n + 2 n a beta_(n-1)`` (a = wz_dot), from ``a dS/dx + i x S = G``.
+    The terms fall like (2n + 1) / (2 |w| R), R = x^2 / (2 |a|): 14 terms give ~1e-14 for
+    ``|sigma| R >= 60``, and 2 terms (the tilt checkpoints) ~1e-2 for R >= 12."""
     def series(w):
-        return -(1.0 + 1j * body.wz_dot * (1.0 / w - 2.0) / x**2) / (w * x**2)
+        inv = 1.0 / x**2
+        alpha, beta, power, total = 1.0 / (1j * w), 0.0, inv, 0.0
+        for n in range(terms):
+            if n:
+                alpha = 1j * body.wz_dot * (2 * n - 1) * alpha / w
+            beta = -1j * (alpha + 2 * n * body.wz_dot * beta)
+            total = total + beta * power
+            power = power * inv
+        return total
 
     return series(body.sigma), series(-body.sigma)
 
 
-def _far_convolutions(x_s, x_e, gamma, body, approximate=False):
-    """``int exp(i Gamma) G_(+-sigma) dt`` by steepest descent at both ends of the segment."""
-    ends = _asymptotic_convolutions if approximate else slow_convolutions
-    e_plus, e_minus = ends(x_e, body) if approximate else ends(x_e, body.wz_dot, body.sigma)
-    s_plus, s_minus = slow_convolutions(x_s, body.wz_dot, body.sigma)
+def _far_convolutions(x_s, x_e, gamma, body, approximate=False, series=(False, False)):
+    """``int exp(i Gamma) G_(+-sigma) dt`` at both ends of the segment, by steepest descent or,
+    where the spin is fast (``series``), by the large-spin series."""
+    def at(x, use_series, terms=SERIES_TERMS):
+        if use_series:
+            return series_convolutions(x, body, terms)
+        return slow_convolutions(x, body.wz_dot, body.sigma)
+
+    e_plus, e_minus = series_convolutions(x_e, body, 2) if approximate else at(x_e, series[1])
+    s_plus, s_minus = at(x_s, series[0])
     turn = jnp.exp(1j * gamma)
     return turn * e_plus - s_plus, turn * e_minus - s_minus
 
@@ -93,7 +113,8 @@ def _core_convolution(omega, x_s, wz_dot, duration):
     return jnp.sum(w * jnp.exp(1j * gamma) * g)
 
 
-def _segment(state, duration, body, core: bool, approximate: bool = False, may_be_empty: bool = True):
+def _segment(state, duration, body, core: bool, approximate: bool = False, may_be_empty: bool = True,
+             series=(False, False)):
     """Propagate ``(z, psi, wz)`` over ``duration`` s in closed form (identity when 0)."""
     z_s, psi_s, x_s = state
     active = duration > 0
@@ -117,7 +138,7 @@ def _segment(state, duration, body, core: bool, approximate: bool = False, may_b
         r_plus = _core_convolution(sigma, x_s, wz_dot, duration)
         r_minus = _core_convolution(-sigma, x_s, wz_dot, duration)
     else:
-        r_plus, r_minus = _far_convolutions(x_s, x_e, gamma, body, approximate)
+        r_plus, r_minus = _far_convolutions(x_s, x_e, gamma, body, approximate, series)
     psi_rot = (
         psi_s
         + body.a * kick * p_plus
@@ -152,14 +173,42 @@ def needs_core(wz0, wz_dot, t_f):
     return bool(np.any(closest < np.sqrt(2.0 * CORE_PHASE * np.abs(wz_dot))))
 
 
-def rates_and_angles(body, wz0, z0, psi0, t, general: bool = True, approximate: bool = False):
+class Layout(NamedTuple):
+    """Static choices of the closed form for a batch (host-side, from NumPy inputs)."""
+
+    general: bool = True  # some case comes near zero spin: three chained segments
+    series: tuple[bool, bool] = (False, False)  # (start, end): every case may use the series there
+
+    @classmethod
+    def of(cls, c):
+        """The fastest exact layout for the columns ``c`` (``Ix, Iy, Iz, Mz, wz0, t_f``)."""
+        wz_dot = c["Mz"] / c["Iz"]
+        if needs_core(c["wz0"], wz_dot, c["t_f"]):
+            return cls()
+        lam = (c["Iz"] - c["Iy"]) / c["Ix"] * (c["Iz"] - c["Ix"]) / c["Iy"]
+        with np.errstate(divide="ignore"):
+            phase = lambda x: np.sqrt(lam) * x**2 / (2.0 * np.abs(wz_dot))  # noqa: E731
+            ends = (phase(c["wz0"]), phase(c["wz0"] + wz_dot * c["t_f"]))
+        return cls(False, tuple(bool(np.all(e >= SERIES_MIN_PHASE)) for e in ends))
+
+    def merge(self, other: "Layout") -> "Layout":
+        """A layout exact for both batches (the pipeline only ever widens it: few recompilations)."""
+        if self.general or other.general:
+            return Layout()
+        return Layout(False, tuple(a and b for a, b in zip(self.series, other.series)))
+
+
+def rates_and_angles(body, wz0, z0, psi0, t, general: bool = True, approximate: bool = False,
+                     series=(False, False)):
     """``(z, psi, wz)`` at time ``t`` for one case. ``general=False`` assumes the maneuver stays
     out of the core (see ``needs_core``): one far segment; with it, ``approximate=True`` replaces the
-    steepest descent at ``t`` by a two-term series (about 1e-2 relative: for diagnostics only)."""
+    steepest descent at ``t`` by a two-term series (about 1e-2 relative: for diagnostics only), and
+    ``series=(at_start, at_end)`` uses the exact large-spin series there (see ``series_ends``)."""
     state = (z0 + 0j, psi0 + 0j, wz0 + 0.0 * t) if general else (z0 + 0j, psi0 + 0j, wz0)
     if not general:
         # t > 0 here, and the start values stay free of t, so vmap over t computes them once
-        return _segment(state, t, body, core=False, approximate=approximate, may_be_empty=False)
+        return _segment(state, t, body, core=False, approximate=approximate, may_be_empty=False,
+                        series=series)
     t_a, t_b = segment_times(wz0, body.wz_dot, t)
     state = _segment(state, t_a, body, core=False)
     state = _segment(state, t_b - t_a, body, core=True)

@@ -23,7 +23,7 @@ from tqdm import tqdm
 from . import kernels
 from .api import device_batch
 from .columns import INPUTS, METHODS, OUTPUTS, VALIDITY
-from .longuski import needs_core
+from .longuski import Layout
 from .sampling import Plan, make_plan, sample
 from .validation import physics_violations
 
@@ -86,7 +86,7 @@ def run_metadata(config_yaml: str, seed: int) -> dict[str, str]:
     }
 
 
-def _chunk_frame(plan: Plan, s: RunSettings, chunk: int, general: bool):
+def _chunk_frame(plan: Plan, s: RunSettings, chunk: int, layout: Layout | None):
     """Sample, reject, propagate one chunk; returns the accepted rows and the rejection counts."""
     ids = np.arange(chunk * s.chunk_size, (chunk + 1) * s.chunk_size, dtype=np.int64)
     real = ids < s.n_samples
@@ -100,14 +100,14 @@ def _chunk_frame(plan: Plan, s: RunSettings, chunk: int, general: bool):
         bad |= mask
     nominal = plan.nominal_dict
     safe = {k: np.where(bad, nominal[k], cols[k]) for k in INPUTS}
-    general = general or needs_core(safe["wz0"], safe["Mz"] / safe["Iz"], safe["t_f"])
+    layout = Layout.of(safe) if layout is None else layout.merge(Layout.of(safe))
     out = kernels.propagate(device_batch(safe), method=s.method, checkpoints=s.checkpoints,
-                            general=general, rtol=s.truth_rtol)
+                            rtol=s.truth_rtol, **layout._asdict())
     keep = real & ~bad
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
     for name in OUTPUTS + VALIDITY:
         frame[name] = np.asarray(out[name])[: len(ids)][keep]
-    return frame, counts, int(real.sum()), general
+    return frame, counts, int(real.sum()), layout
 
 
 def _write_part(path: Path, frame: pd.DataFrame, meta: dict[str, str]):
@@ -141,7 +141,7 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
     meta = run_metadata(config_yaml, s.seed)
     n_chunks = -(-s.n_samples // s.chunk_size)
     drawn = rejected = computed = 0
-    general = False
+    layout = None  # widened chunk by chunk, so the kernel compiles once or, rarely, a few times
     bar = tqdm(total=s.n_samples, unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()
     for chunk in range(n_chunks):
@@ -151,7 +151,7 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
             _check_same_run(info, meta, path)
             stats = json.loads(info[f"{META_PREFIX}chunk"])
         else:
-            frame, counts, n_real, general = _chunk_frame(plan, s, chunk, general)
+            frame, counts, n_real, layout = _chunk_frame(plan, s, chunk, layout)
             stats = {"drawn": n_real, "rejected": counts}
             _write_part(path, frame, {**meta, f"{META_PREFIX}chunk": json.dumps(stats)})
             computed += n_real

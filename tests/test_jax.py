@@ -66,7 +66,15 @@ def test_new_chunk_of_same_shape_does_not_recompile():
 
 
 def test_general_and_fast_layouts_agree():
-    params = _params(random_cases(16, seed=26))
-    fast, general = sm.propagate(params, general=False), sm.propagate(params, general=True)
-    for col in sm.OUTPUTS:
-        np.testing.assert_allclose(fast[col], general[col], rtol=1e-12, atol=1e-15)
+    """The three-segment layout, one far segment, and the large-spin series at the fast end all
+    give the same numbers where each applies."""
+    cases = random_cases(16, seed=26)
+    cases["t_f"] *= 3.0  # spin-ups to 4.5-9x: the end is fast enough for the series
+    layout = sm.Layout.of(sm.as_columns(cases))
+    assert not layout.general and layout.series[1]
+    params = _params(cases)
+    results = [sm.propagate(params, general=True), sm.propagate(params, general=False),
+               sm.propagate(params, general=False, series=layout.series)]
+    for other in results[1:]:
+        for col in sm.OUTPUTS:
+            np.testing.assert_allclose(other[col], results[0][col], rtol=1e-11, atol=1e-15)
