@@ -33,6 +33,8 @@ import jax.numpy as jnp
 from .fresnel import slow_convolutions, slow_fresnel
 
 CORE_PHASE = 12.0  # R0: phase (rad) between the core edge and zero spin
+SERIES_TERMS = 14
+SERIES_MIN_PHASE = 60.0  # |sigma| x^2 / (2 |wz_dot|) above which the series is exact to ~1e-14
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(64)
 
 
@@ -66,10 +68,6 @@ def _fresnel_integral(omega, x_s, x_e, gamma, wz_dot, branch, duration):
     return jnp.where(tiny, duration, g_s - jnp.exp(1j * om * gamma) * g_e)
 
 
-SERIES_TERMS = 14
-SERIES_MIN_PHASE = 60.0  # |sigma| x^2 / (2 |wz_dot|) above which the series is exact to ~1e-14
-
-
 def series_convolutions(x, body, terms=SERIES_TERMS):
     """``(S_sigma, S_-sigma)`` from their large-spin series ``S = sum_n beta_n x^-(2n+2)``, with
     ``G = sum_n alpha_n x^-(2n+1)``, ``alpha_0 = 1/(i w)``, ``alpha_n = i a (2n - 1) alpha_(n-1) / w``
@@ -93,9 +91,9 @@ def series_convolutions(x, body, terms=SERIES_TERMS):
 def _far_convolutions(x_s, x_e, gamma, body, approximate=False, series=(False, False)):
     """``int exp(i Gamma) G_(+-sigma) dt`` at both ends of the segment, by steepest descent or,
     where the spin is fast (``series``), by the large-spin series."""
-    def at(x, use_series, terms=SERIES_TERMS):
+    def at(x, use_series):
         if use_series:
-            return series_convolutions(x, body, terms)
+            return series_convolutions(x, body)
         return slow_convolutions(x, body.wz_dot, body.sigma)
 
     e_plus, e_minus = series_convolutions(x_e, body, 2) if approximate else at(x_e, series[1])
