@@ -1,0 +1,53 @@
+# Primary config of pipelines/bench.py: speed, accuracy and memory of spinup_mc.
+#   python pipelines/bench.py                                  # full size -> results/bench/
+#   python pipelines/bench.py size=tiny out_dir=/tmp/bench     # seconds (the smoke test)
+#   python pipelines/bench.py sections=[throughput,accuracy]   # skip the minutes-long Monte Carlo
+#   python pipelines/bench.py n_list=[1000,100000] repeats=5   # any preset value, set explicitly
+size: full              # full | tiny: picks every value below that is null from the presets
+presets:
+  full:
+    n_list: [1000, 10000, 100000, 1000000]  # section 1: batch sizes
+    repeats: 3                              # steady calls per measurement (the median is reported)
+    n_diffrax: 200                          # section 2: cases integrated by diffrax (vmapped)
+    n_scipy: 50                             # ... by scipy DOP853, one by one (the first of them)
+    revolutions: [10, 50, 500, 5000]        # section 3: spin revolutions of the maneuver
+    n_revolutions: 100000                   # ... cases per revolution count
+    mc_samples: [100000, 1000000]           # section 5: Monte Carlo sizes (pipelines/run_mc.py)
+    compile_aot: true                       # also time propagate.lower(...).compile() alone
+  tiny:
+    n_list: [1000]
+    repeats: 2
+    n_diffrax: 5
+    n_scipy: 3
+    revolutions: [10, 50]
+    n_revolutions: 1000
+    mc_samples: [300]
+    compile_aot: false
+n_list: null
+repeats: null
+n_diffrax: null
+n_scipy: null
+revolutions: null
+n_revolutions: null
+mc_samples: null
+compile_aot: null
+
+sections: [throughput, accuracy, revolutions, montecarlo]  # peak RSS (section 4) is always reported
+out_dir: results/bench  # relative to the repository root (not Hydra's run dir) unless absolute
+seed: 0                 # of the dispersed Galileo cases
+repeat_budget_s: 60     # stop repeating a measurement once its steady calls took this long (>= 1 call)
+max_memory_fraction: 0.7  # skip a batch whose projected peak RSS exceeds this share of free memory
+checkpoints: [1, 8]     # of the array kernel in section 1 (final_state uses its default)
+revolution_checkpoints: 8
+cpu_devices: null       # XLA CPU devices; null: one per core, as pipelines/run_mc.py (kept if XLA_FLAGS sets it)
+rtol: 1.0e-10           # diffrax and scipy, as in the Monte Carlo truth check
+truth_rtol: 1.0e-12     # the tight diffrax truth that both are measured against
+mc:
+  chunk_size: null      # null: the Monte Carlo config's own default
+  seed: 0
+  timeout_s: 1800       # per run
+dpi: 100
+
+hydra:
+  run:
+    dir: outputs/bench/${now:%Y-%m-%d_%H-%M-%S}

@@ -1,0 +1,104 @@
+"""Benchmark spinup_mc: analytic throughput, speed at known accuracy against diffrax and scipy, cost
+against spin revolutions, peak RSS, and the Monte Carlo pipeline end to end.
+
+    python pipelines/bench.py                                # full size, writes results/bench/
+    python pipelines/bench.py size=tiny out_dir=/tmp/bench   # seconds
+    python pipelines/bench.py sections=[throughput]          # a subset (peak RSS is always reported)
+"""
+
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+import hydra
+import jax
+import pandas as pd
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # sibling modules, whatever the cwd
+logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)
+
+import bench_report  # noqa: E402
+from bench_accuracy import accuracy  # noqa: E402
+from bench_mc import montecarlo  # noqa: E402
+from bench_revolutions import revolution_accuracy, revolution_cost  # noqa: E402
+from bench_throughput import throughput  # noqa: E402
+from bench_timing import PeakRSS, environment, free_memory_mb, process_peak_rss_mb  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+RUNNERS = {
+    "throughput": lambda s: {"throughput": pd.DataFrame(throughput(s))},
+    "accuracy": lambda s: {"accuracy": accuracy(s)},
+    "revolutions": lambda s: {"revolutions": revolution_cost(s),
+                              "revolution_accuracy": revolution_accuracy(s["revolutions"])},
+    "montecarlo": lambda s: {"montecarlo": montecarlo(REPO, s)},
+}
+POSITIVE = ("repeats", "n_diffrax", "n_scipy", "n_revolutions", "revolution_checkpoints")
+
+
+def settings(cfg: DictConfig) -> tuple[dict, Path]:
+    """Plain settings: the preset of ``cfg.size`` under the values set explicitly; the output dir."""
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    presets = plain.pop("presets")
+    if plain["size"] not in presets:
+        raise ValueError(f"size: must be one of {list(presets)}, got {plain['size']!r}")
+    s = {**plain, **{k: v if plain.get(k) is None else plain[k] for k, v in presets[plain["size"]].items()}}
+    for key in ("n_list", "revolutions", "mc_samples", "checkpoints"):
+        s[key] = sorted(int(v) for v in s[key])
+    for key in POSITIVE:
+        s[key] = int(s[key])
+    bad = [k for k in POSITIVE if s[k] < 1] + [k for k in ("n_list", "revolutions", "checkpoints")
+                                                if any(v < 1 for v in s[k])]
+    unknown = set(s["sections"]) - set(RUNNERS)
+    if bad or unknown:
+        raise ValueError(f"bench: values must be >= 1: {bad}; unknown sections: {sorted(unknown)}")
+    s["n_scipy"] = min(s["n_scipy"], s["n_diffrax"])
+    out = Path(s["out_dir"])
+    return s, out if out.is_absolute() else REPO / out
+
+
+def use_cpu_devices(wanted):
+    """Split batches across XLA CPU devices as the pipelines do (before JAX starts its backend)."""
+    if wanted is None and "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        return
+    jax.config.update("jax_num_cpu_devices", int(wanted or os.cpu_count() or 1))
+
+
+def _memory(section_peaks, free_at_start):
+    rows = [{"section": name, "peak_rss_mb": peak, "seconds": sec} for name, (peak, sec) in section_peaks.items()]
+    rows.append({"section": "whole process (ru_maxrss)", "peak_rss_mb": process_peak_rss_mb()})
+    rows.append({"section": "free memory at start", "peak_rss_mb": free_at_start})
+    return pd.DataFrame(rows)
+
+
+@hydra.main(config_path="../conf", config_name="bench", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    s, out = settings(cfg)
+    use_cpu_devices(s["cpu_devices"])
+    out.mkdir(parents=True, exist_ok=True)
+    env, free_at_start = environment(REPO), free_memory_mb()
+    tables, peaks = {}, {}
+    for name in RUNNERS:
+        if name in s["sections"]:
+            print(f"bench: section {name}", flush=True)
+            start = time.perf_counter()
+            with PeakRSS(interval_s=0.05) as mem:
+                tables.update(RUNNERS[name](s))
+            peaks[name] = (mem.peak, time.perf_counter() - start)
+    tables["memory"] = _memory(peaks, free_at_start)
+    env["load_average_1min_end"] = round(os.getloadavg()[0], 2)
+    for name, frame in tables.items():
+        frame.to_csv(out / f"{name}.csv", index=False)
+    has_figure = bench_report.figure(tables, out / "bench.png", s["dpi"])
+    command = " ".join(["python pipelines/bench.py", *HydraConfig.get().overrides.task])
+    text = bench_report.summary(tables, env, command, "bench.png" if has_figure else None)
+    (out / "summary.md").write_text(text)
+    print(text)
+    print(f"bench: wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

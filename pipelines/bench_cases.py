@@ -1,0 +1,49 @@
+"""Benchmark cases: the Galileo spin-up of Table 1, dispersed, and maneuvers of a given spin count."""
+
+import numpy as np
+import pandas as pd
+
+from spinup_mc.galileo import GALILEO
+
+TORQUE_SIGMA = 0.2  # N m, on Mx and My
+RATE_SIGMA = 1e-3  # rad/s, on wx0 and wy0
+SPREAD = 0.01  # +-1 % (uniform) on the inertias and wz0
+
+
+def galileo_like(n, seed):
+    """``n`` Galileo-like cases around Table 1, burn time of the nominal (~222 s)."""
+    rng = np.random.default_rng(seed)
+    g = GALILEO
+    spread = lambda name: g[name] * (1.0 + rng.uniform(-SPREAD, SPREAD, n))  # noqa: E731
+    cols = {name: spread(name) for name in ("Ix", "Iy", "Iz")}
+    cols["Mx"] = g["Mx"] + rng.normal(0.0, TORQUE_SIGMA, n)
+    cols["My"] = g["My"] + rng.normal(0.0, TORQUE_SIGMA, n)
+    cols["Mz"] = np.full(n, g["Mz"])
+    cols["wx0"] = rng.normal(0.0, RATE_SIGMA, n)
+    cols["wy0"] = rng.normal(0.0, RATE_SIGMA, n)
+    cols["wz0"] = spread("wz0")
+    cols["t_f"] = np.full(n, g["t_f"])
+    return pd.DataFrame(cols)
+
+
+def burn_time(wz0, wz_dot, revolutions):
+    """``t`` with ``wz0 t + wz_dot t^2 / 2 = 2 pi revolutions`` (spin-up, wz0 > 0, wz_dot > 0)."""
+    phase = 2.0 * np.pi * np.asarray(revolutions, dtype=float)
+    return 2.0 * phase / (wz0 + np.sqrt(wz0**2 + 2.0 * wz_dot * phase))  # no cancellation
+
+
+def with_revolutions(cases, revolutions):
+    """The same cases with each burn lasting exactly ``revolutions`` spin revolutions."""
+    out = cases.copy()
+    out["t_f"] = burn_time(out["wz0"].to_numpy(), (out["Mz"] / out["Iz"]).to_numpy(), revolutions)
+    return out
+
+
+def nominal_revolution_cases(revolutions):
+    """Two single cases for the accuracy check: Table 1 as is, and with initial nutation and tilt."""
+    table1 = dict(GALILEO)
+    nutating = {**table1, "wx0": 3e-3, "wy0": -1e-3, "phi_x0": -2e-3, "phi_y0": 1e-3}
+    cases = {"table1": table1, "nutating": nutating}
+    for case in cases.values():
+        case["t_f"] = float(burn_time(case["wz0"], case["Mz"] / case["Iz"], revolutions))
+    return cases

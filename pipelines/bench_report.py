@@ -1,0 +1,142 @@
+"""The benchmark's figure and ``summary.md`` (Markdown tables of the CSVs)."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+
+def _cell(v):
+    if isinstance(v, (float, np.floating)):
+        if not np.isfinite(v):
+            return "" if np.isnan(v) else str(v)
+        return f"{v:,.0f}" if abs(v) >= 1000 else f"{v:.3g}"
+    return str(v)
+
+
+def markdown(frame: pd.DataFrame, columns):
+    cols = [c for c in columns if c in frame]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(_cell(v) for v in row) + " |" for row in frame[cols].itertuples(index=False)]
+    return "\n".join(lines)
+
+
+COLUMNS = {
+    "throughput": ["api", "checkpoints", "n", "status", "cases_per_s", "cases_per_s_best", "steady_s", "compile_s",
+                   "compile_aot_s", "repeats", "peak_rss_mb", "note"],
+    "accuracy": ["method", "rtol", "n_cases", "cases_per_s", "cases_per_s_best", "speedup_vs_diffrax", "compile_s",
+                 "max_h_direction_err_rad", "max_phi_x_err_rad"],
+    "revolutions": ["revolutions", "t_f_nominal_s", "n", "cases_per_s", "cases_per_s_best", "steady_s", "cost_ratio",
+                    "compile_s"],
+    "revolution_accuracy": ["revolutions", "case", "t_f_s", "rel_err", "ref_convergence"],
+    "memory": ["section", "peak_rss_mb", "seconds"],
+    "montecarlo": ["n_samples", "chunk_size", "wall_s", "cases_per_s_end_to_end", "cases_per_s_reported",
+                   "peak_rss_mb", "rss_ratio"],
+}
+
+
+def figure(tables, path, dpi):
+    panels = [name for name in ("throughput", "revolutions", "montecarlo") if name in tables]
+    if not panels:
+        return False
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.2), squeeze=False)
+    for ax, name in zip(axes[0], panels):
+        PLOTS[name](ax, tables[name])
+        ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return True
+
+
+def _throughput(ax, t):
+    ok = t[t.status == "ok"]
+    for (api, ck), g in ok.groupby(["api", "checkpoints"], sort=False):
+        ax.loglog(g.n, g.cases_per_s, "o-", label=f"{api}, checkpoints={ck}")
+    ax.set(xlabel="cases per call N", ylabel="cases / s (steady)", title="Analytic throughput")
+    ax.legend(fontsize=8)
+
+
+def _revolutions(ax, t):
+    ax.semilogx(t.revolutions, 1e6 * t.steady_s / t.n, "o-")
+    for r in t.itertuples():
+        ax.annotate(f"x{r.cost_ratio:.2f}", (r.revolutions, 1e6 * r.steady_s / r.n), fontsize=8,
+                    textcoords="offset points", xytext=(0, 6))
+    ax.set(xlabel="spin revolutions of the maneuver", ylabel="microseconds per case",
+           ylim=(0, 1.2e6 * (t.steady_s / t.n).max()),
+           title=f"Cost against revolutions (N = {int(t.n.iloc[0]):,})")
+
+
+def _montecarlo(ax, t):
+    ax.semilogx(t.n_samples, t.peak_rss_mb, "o-", color="C0")
+    ax.set(xlabel="n_samples", ylim=(0, None), title="Monte Carlo end to end")
+    ax.set_ylabel("child peak RSS (MB), circles", color="C0")
+    twin = ax.twinx()
+    twin.semilogx(t.n_samples, t.wall_s, "s--", color="C1")
+    twin.set_ylabel("wall time (s), squares", color="C1")
+    twin.set_ylim(0, None)
+
+
+PLOTS = {"throughput": _throughput, "revolutions": _revolutions, "montecarlo": _montecarlo}
+
+
+TITLES = {
+    "throughput": "1. Analytic throughput and compile time (Galileo-like cases)",
+    "accuracy": "2. Speed at known accuracy: analytic, diffrax, scipy (errors against diffrax at the truth rtol)",
+    "revolutions": "3. Cost against spin revolutions (array kernel)",
+    "revolution_accuracy": "3b. phi_x + i phi_y against a brute-force converged evaluation",
+    "memory": "4. Peak RSS of the benchmark process",
+    "montecarlo": "5. Monte Carlo end to end (`pipelines/run_mc.py`, child process)",
+}
+
+
+def _findings(tables):
+    """One-line readings of the tables (no thresholds: speed is measured, never asserted)."""
+    out = []
+    acc = tables.get("accuracy")
+    if acc is not None:
+        a = acc[acc.method == "analytic"].iloc[0]
+        out.append(f"Analytic vs diffrax (rtol {acc.loc[acc.method == 'diffrax', 'rtol'].iloc[0]:g}) on the same "
+                   f"{int(a.n_cases)} cases: {a.speedup_vs_diffrax:,.0f}x.")
+        thr = tables.get("throughput")
+        api = thr[(thr.status == "ok") & (thr.api == "final_state")] if thr is not None else []
+        if len(api):  # like for like: final_state with its default checkpoints, as diffrax ran
+            big = api.sort_values("n").iloc[-1]
+            rate = acc.loc[acc.method == "diffrax", "cases_per_s"].iloc[0]
+            out.append(f"final_state analytic at N={int(big.n):,} ({big.cases_per_s:,.0f} cases/s) vs diffrax "
+                       f"at {int(a.n_cases)} cases: {big.cases_per_s / rate:,.0f}x.")
+    rev = tables.get("revolutions")
+    if rev is not None:
+        out.append(f"Cost at {int(rev.revolutions.iloc[-1]):,} revolutions: {rev.cost_ratio.iloc[-1]:.2f}x the cost "
+                   f"at {int(rev.revolutions.iloc[0]):,}.")
+    ra = tables.get("revolution_accuracy")
+    if ra is not None:
+        out.append(f"phi_x + i phi_y up to {int(ra.revolutions.max()):,} revolutions: largest relative error "
+                   f"{ra.rel_err.max():.1e} against the brute force (whose own convergence is "
+                   f"{ra.ref_convergence.max():.1e}).")
+    mc = tables.get("montecarlo")
+    if mc is not None and len(mc) > 1:
+        out.append(f"Monte Carlo peak RSS at n_samples={int(mc.n_samples.iloc[-1]):,}: {mc.rss_ratio.iloc[-1]:.2f}x "
+                   f"that at {int(mc.n_samples.iloc[0]):,} ({mc.peak_rss_mb.iloc[-1]:,.0f} vs "
+                   f"{mc.peak_rss_mb.iloc[0]:,.0f} MB).")
+    return out
+
+
+def summary(tables, env, command, figure_name):
+    head = ", ".join(f"{k} {v}" for k, v in env.items())
+    parts = ["# spinup_mc benchmark", "", f"Regenerate: `{command}`", "",
+             f"Measured: {head}.", "",
+             "Speed is measured, never asserted: it varies with the machine and its load (see the load "
+             "averages above; on a shared machine, compare runs made at a similar load). "
+             "cases/s = N / median steady call (cases_per_s_best: the fastest call, least disturbed by "
+             "other load); compile_s = first call - steady call (noisy at large N); "
+             "compile_aot_s = `sm.propagate.lower(...).compile()` alone; peak_rss_mb is polled (MB).", ""]
+    parts += [f"- {line}" for line in _findings(tables)] + [""]
+    for name, title in TITLES.items():
+        if name in tables:
+            parts += [f"## {title}", "", markdown(tables[name], COLUMNS[name]), ""]
+    if figure_name:
+        parts += [f"![benchmark]({figure_name})", ""]
+    return "\n".join(parts)

@@ -1,0 +1,70 @@
+"""Smoke test of pipelines/bench.py at tiny size, written into tmp_path (never results/bench).
+
+Speed is measured, never asserted: only that every table exists with sane, positive values.
+"""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from spinup_mc.galileo import GALILEO
+from spinup_mc.truth import rigid_body_rhs
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "pipelines"))
+from bench_accuracy import rhs_312  # noqa: E402
+from bench_cases import burn_time  # noqa: E402
+
+TABLES = {
+    "throughput": ["api", "checkpoints", "n", "status", "cases_per_s", "compile_s", "peak_rss_mb"],
+    "accuracy": ["method", "cases_per_s", "speedup_vs_diffrax", "max_h_direction_err_rad", "max_phi_x_err_rad"],
+    "revolutions": ["revolutions", "n", "cases_per_s", "cost_ratio"],
+    "revolution_accuracy": ["revolutions", "case", "rel_err", "ref_convergence"],
+    "memory": ["section", "peak_rss_mb"],
+    "montecarlo": ["n_samples", "wall_s", "cases_per_s_reported", "peak_rss_mb"],
+}
+
+
+def test_scipy_rhs_is_the_truth_rhs():
+    rng = np.random.default_rng(1)
+    y, inertia, torque = rng.normal(0, 0.3, 6), np.array([2985.0, 2729.0, 4183.0]), rng.normal(0, 2, 3)
+    want = rigid_body_rhs(0.0, jnp.asarray(y), (jnp.asarray(inertia), jnp.asarray(torque)))
+    np.testing.assert_allclose(rhs_312(0.0, y, *inertia, *torque), np.asarray(want), rtol=1e-14, atol=1e-16)
+
+
+def test_burn_time_gives_the_revolutions():
+    wz_dot = GALILEO["Mz"] / GALILEO["Iz"]
+    t = burn_time(GALILEO["wz0"], wz_dot, 500)
+    assert abs(GALILEO["wz0"] * t + 0.5 * wz_dot * t**2 - 2 * np.pi * 500) < 1e-9
+
+
+def test_bench_tiny(tmp_path):
+    out = tmp_path / "bench"
+    cmd = [sys.executable, "pipelines/bench.py", "size=tiny", "mc.chunk_size=128", f"out_dir={out}",
+           f"hydra.run.dir={tmp_path / 'hydra'}"]
+    done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "cases_per_s" in done.stdout  # the table is printed
+
+    tables = {name: pd.read_csv(out / f"{name}.csv") for name in TABLES}
+    for name, columns in TABLES.items():
+        assert set(columns) <= set(tables[name].columns), name
+        assert len(tables[name]) > 0, name
+    for name in ("throughput", "accuracy", "revolutions"):
+        assert (tables[name]["cases_per_s"] > 0).all(), name
+    thr = tables["throughput"]
+    assert set(thr.status) == {"ok"} and set(thr.n) == {1000}
+    assert set(zip(thr.api, thr.checkpoints)) >= {("propagate", 1), ("propagate", 8)}
+    assert list(tables["revolutions"].revolutions) == [10, 50]
+    acc = tables["accuracy"].set_index("method")
+    assert acc.loc["diffrax", "n_cases"] == 5 and acc.loc["scipy DOP853", "n_cases"] == 3
+    assert acc.loc["diffrax", "max_h_direction_err_rad"] < 1e-7  # an accuracy, not a timing
+    assert acc.loc["scipy DOP853", "max_phi_x_err_rad"] < 1e-7
+    assert (tables["revolution_accuracy"].rel_err < 1e-8).all()
+    assert (tables["montecarlo"].peak_rss_mb > 0).all()
+    assert (out / "bench.png").stat().st_size > 0
+    assert "## 5. Monte Carlo" in (out / "summary.md").read_text()
