@@ -7,18 +7,17 @@ the body frame at t = 0 when the initial angles are zero; ``H_N = C_BN^T diag(I)
 import jax.numpy as jnp
 
 
-def _frame_rotation(angle, axis: int):
-    """Elementary frame (passive) rotation about body axis 0, 1 or 2."""
-    c, s = jnp.cos(angle), jnp.sin(angle)
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    m = jnp.eye(3, dtype=c.dtype)
-    m = m.at[i, i].set(c).at[j, j].set(c)
-    return m.at[i, j].set(s).at[j, i].set(-s)
-
-
 def dcm_312(phi_x, phi_y, phi_z):
-    """``C_BN`` for 3-1-2 angles: phi_z about 3, then phi_x about 1, then phi_y about 2."""
-    return _frame_rotation(phi_y, 1) @ _frame_rotation(phi_x, 0) @ _frame_rotation(phi_z, 2)
+    """``C_BN = R2(phi_y) R1(phi_x) R3(phi_z)`` (frame rotations: phi_z about 3, then phi_x about 1,
+    then phi_y about 2), multiplied out so that it vectorises without scatters."""
+    cx, sx = jnp.cos(phi_x), jnp.sin(phi_x)
+    cy, sy = jnp.cos(phi_y), jnp.sin(phi_y)
+    cz, sz = jnp.cos(phi_z), jnp.sin(phi_z)
+    return jnp.stack([
+        jnp.stack([cy * cz - sy * sx * sz, cy * sz + sy * sx * cz, -sy * cx]),
+        jnp.stack([-cx * sz, cx * cz, sx]),
+        jnp.stack([sy * cz + cy * sx * sz, sy * sz - cy * sx * cz, cy * cx]),
+    ])
 
 
 def kinematics_312(phi, w):

@@ -32,13 +32,19 @@ _L, _C = _coefficients(_TERMS)
 
 @jax.custom_jvp
 def faddeeva_upper(z):
-    """``w(z)`` for ``Im z >= 0`` (complex128)."""
-    d = _L - 1j * z
-    big_z = (_L + 1j * z) / d
-    p = jnp.zeros_like(z)
-    for c in _C:
-        p = p * big_z + c
-    return 2.0 * p / (d * d) + 1.0 / (np.sqrt(np.pi) * d)
+    """``w(z)`` for ``Im z >= 0`` (complex128), in real arithmetic, which XLA vectorises on CPUs."""
+    x, y = jnp.real(z), jnp.imag(z)
+    dr, di = _L + y, -x  # d = L - i z
+    den = dr * dr + di * di
+    nr, ni = _L - y, x  # L + i z
+    zr, zi = (nr * dr + ni * di) / den, (ni * dr - nr * di) / den  # Z = (L + i z) / d
+    pr, pi = jnp.zeros_like(x), jnp.zeros_like(x)
+    for c in _C:  # Horner
+        pr, pi = pr * zr - pi * zi + c, pr * zi + pi * zr
+    ir, ii = dr / den, -di / den  # 1 / d
+    sr, si = ir * ir - ii * ii, 2.0 * ir * ii  # 1 / d^2
+    rsqrt_pi = 1.0 / np.sqrt(np.pi)
+    return jax.lax.complex(2.0 * (pr * sr - pi * si) + rsqrt_pi * ir, 2.0 * (pr * si + pi * sr) + rsqrt_pi * ii)
 
 
 @faddeeva_upper.defjvp

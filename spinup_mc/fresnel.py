@@ -37,11 +37,13 @@ def _faddeeva_form(m, kappa_positive, scale, branch, w=wofz):
     return branch * jnp.where(kappa_positive, g, jnp.conj(g))
 
 
-def slow_fresnel(x, wz_dot, omega, branch):
+def slow_fresnel(x, wz_dot, omega, branch, slow_side=False):
     """``G_omega`` at the (possibly complex) spin ``x``; real inputs ``wz_dot``, ``omega``, ``branch``.
 
     ``branch * sign(wz_dot) * x`` continues ``|x|`` from the real axis (see the module docstring).
     ``omega`` must be nonzero; ``wz_dot = 0`` gives the constant-spin value ``1 / (i omega x)``.
+    ``slow_side=True`` promises a real ``x`` on its slow branch (``branch = sign(x wz_dot)``), where
+    the Faddeeva argument lies in the upper half plane and the cheaper ``faddeeva_upper`` applies.
     """
     kappa = omega * wz_dot
     flat = wz_dot == 0
@@ -50,7 +52,8 @@ def slow_fresnel(x, wz_dot, omega, branch):
     m = branch * jnp.sign(safe_dot) * x * q
     asymptotic = flat | (jnp.abs(m) > _ASYMPTOTIC_M)
     scale = jnp.sqrt(jnp.pi / (2.0 * jnp.abs(jnp.where(flat, 1.0, kappa))))
-    g = _faddeeva_form(jnp.where(asymptotic, 1.0, m), kappa > 0, scale, branch)
+    w = faddeeva_upper if slow_side else wofz
+    g = _faddeeva_form(jnp.where(asymptotic, 1.0, m), kappa > 0, scale, branch, w)
     x_a = jnp.where(asymptotic, x, 1.0)
     g_asym = (1.0 + 1j * wz_dot / (omega * x_a**2)) / (1j * omega * x_a)
     return jnp.where(asymptotic, g_asym, g)

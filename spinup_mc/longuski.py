@@ -59,12 +59,12 @@ def body_constants(Ix, Iy, Iz, Mx, My, Mz):
     return Body(sigma, k, Mz / Iz, force, 0.5 * (1 + 1 / k), 0.5 * (1 - 1 / k))
 
 
-def _fresnel_integral(omega, x_s, x_e, gamma, wz_dot, branch, duration):
+def _fresnel_integral(omega, x_s, x_e, gamma, wz_dot, branch, duration, slow_side):
     """``int exp(i omega Gamma) dt`` over a segment (Gamma measured from its start)."""
     tiny = jnp.abs(omega) < 1e-12  # omega = 1 - sigma = 0 only for a flat plate, Iz = Ix + Iy
     om = jnp.where(tiny, 1.0, omega)
-    g_s = slow_fresnel(x_s, wz_dot, -om, branch)
-    g_e = slow_fresnel(x_e, wz_dot, -om, branch)
+    g_s = slow_fresnel(x_s, wz_dot, -om, branch, slow_side)
+    g_e = slow_fresnel(x_e, wz_dot, -om, branch, slow_side)
     return jnp.where(tiny, duration, g_s - jnp.exp(1j * om * gamma) * g_e)
 
 
@@ -125,13 +125,14 @@ def _segment(state, duration, body, core: bool, approximate: bool = False, may_b
     gamma = x_s * duration + 0.5 * wz_dot * duration**2
     branch = 1.0 if core else jnp.where((x_s + x_e) * wz_dot < 0, -1.0, 1.0)
 
-    g_s = slow_fresnel(x_s, wz_dot, sigma, branch)
-    g_e = slow_fresnel(x_e, wz_dot, sigma, branch)
+    slow_side = not core  # far segments stay on one side of zero spin, on the slow branch
+    g_s = slow_fresnel(x_s, wz_dot, sigma, branch, slow_side)
+    g_e = slow_fresnel(x_e, wz_dot, sigma, branch, slow_side)
     kick = z_s + body.force * g_s  # K: free-nutation amplitude
     z_e = jnp.exp(1j * sigma * gamma) * kick - body.force * g_e
 
-    p_plus = _fresnel_integral(1 + sigma, x_s, x_e, gamma, wz_dot, branch, duration)
-    p_minus = _fresnel_integral(1 - sigma, x_s, x_e, gamma, wz_dot, branch, duration)
+    p_plus = _fresnel_integral(1 + sigma, x_s, x_e, gamma, wz_dot, branch, duration, slow_side)
+    p_minus = _fresnel_integral(1 - sigma, x_s, x_e, gamma, wz_dot, branch, duration, slow_side)
     if core:
         r_plus = _core_convolution(sigma, x_s, wz_dot, duration)
         r_minus = _core_convolution(-sigma, x_s, wz_dot, duration)
