@@ -9,14 +9,14 @@ import jax
 
 jax.config.update("jax_enable_x64", True)  # float64 physics everywhere, set once for the package
 
-from .api import final_state, trajectory  # noqa: E402
+from .api import device_batch, final_state, trajectory  # noqa: E402
 from .columns import INPUTS, METHODS, OPTIONAL_INPUTS, OUTPUTS, REQUIRED_INPUTS, VALIDITY  # noqa: E402
 from .kernels import history, propagate  # noqa: E402
 from .longuski import Layout, body_constants, needs_core, rates_and_angles  # noqa: E402
 from .validation import ValidityLimits, as_columns  # noqa: E402
 
 __all__ = [
-    "final_state", "trajectory", "propagate", "history", "rates_and_angles", "body_constants",
+    "final_state", "trajectory", "propagate", "device_batch", "history", "rates_and_angles", "body_constants",
     "needs_core", "Layout", "as_columns", "ValidityLimits",
     "INPUTS", "REQUIRED_INPUTS", "OPTIONAL_INPUTS", "OUTPUTS", "VALIDITY", "METHODS",
 ]
