@@ -59,12 +59,20 @@ def body_constants(Ix, Iy, Iz, Mx, My, Mz):
     return Body(sigma, k, Mz / Iz, force, 0.5 * (1 + 1 / k), 0.5 * (1 - 1 / k))
 
 
-def _fresnel_integral(omega, x_s, x_e, gamma, wz_dot, branch, duration, slow_side):
+def _end_fresnel(x_e, wz_dot, omega, branch, slow_side, approximate):
+    """``G_omega`` at the segment's end; ``approximate``: two terms of its large-spin series,
+    ``(1 + i wz_dot / (omega x^2)) / (i omega x)``, a few 1e-2 at the core edge (diagnostics only)."""
+    if approximate:
+        return (1.0 + 1j * wz_dot / (omega * x_e**2)) / (1j * omega * x_e)
+    return slow_fresnel(x_e, wz_dot, omega, branch, slow_side)
+
+
+def _fresnel_integral(omega, x_s, x_e, gamma, wz_dot, branch, duration, slow_side, approximate=False):
     """``int exp(i omega Gamma) dt`` over a segment (Gamma measured from its start)."""
     tiny = jnp.abs(omega) < 1e-12  # omega = 1 - sigma = 0 only for a flat plate, Iz = Ix + Iy
     om = jnp.where(tiny, 1.0, omega)
     g_s = slow_fresnel(x_s, wz_dot, -om, branch, slow_side)
-    g_e = slow_fresnel(x_e, wz_dot, -om, branch, slow_side)
+    g_e = _end_fresnel(x_e, wz_dot, -om, branch, slow_side, approximate)
     return jnp.where(tiny, duration, g_s - jnp.exp(1j * om * gamma) * g_e)
 
 
@@ -127,12 +135,12 @@ def _segment(state, duration, body, core: bool, approximate: bool = False, may_b
 
     slow_side = not core  # far segments stay on one side of zero spin, on the slow branch
     g_s = slow_fresnel(x_s, wz_dot, sigma, branch, slow_side)
-    g_e = slow_fresnel(x_e, wz_dot, sigma, branch, slow_side)
+    g_e = _end_fresnel(x_e, wz_dot, sigma, branch, slow_side, approximate)
     kick = z_s + body.force * g_s  # K: free-nutation amplitude
     z_e = jnp.exp(1j * sigma * gamma) * kick - body.force * g_e
 
-    p_plus = _fresnel_integral(1 + sigma, x_s, x_e, gamma, wz_dot, branch, duration, slow_side)
-    p_minus = _fresnel_integral(1 - sigma, x_s, x_e, gamma, wz_dot, branch, duration, slow_side)
+    p_plus = _fresnel_integral(1 + sigma, x_s, x_e, gamma, wz_dot, branch, duration, slow_side, approximate)
+    p_minus = _fresnel_integral(1 - sigma, x_s, x_e, gamma, wz_dot, branch, duration, slow_side, approximate)
     if core:
         r_plus = _core_convolution(sigma, x_s, wz_dot, duration)
         r_minus = _core_convolution(-sigma, x_s, wz_dot, duration)
@@ -201,7 +209,7 @@ def rates_and_angles(body, wz0, z0, psi0, t, general: bool = True, approximate: 
                      series=(False, False)):
     """``(z, psi, wz)`` at time ``t`` for one case. ``general=False`` assumes the maneuver stays
     out of the core (see ``needs_core``): one far segment; with it, ``approximate=True`` replaces the
-    steepest descent at ``t`` by a two-term series (about 1e-2 relative: for diagnostics only), and
+    special functions at ``t`` by two-term series (a few 1e-2 relative: for diagnostics only), and
     ``series=(at_start, at_end)`` uses the exact large-spin series there (see ``series_ends``)."""
     state = (z0 + 0j, psi0 + 0j, wz0 + 0.0 * t) if general else (z0 + 0j, psi0 + 0j, wz0)
     if not general:

@@ -52,3 +52,13 @@ def test_final_state_matches_trajectory_end(histories, galileo):
     end = histories["analytic"].iloc[-1]
     for col in sm.OUTPUTS:
         assert row[col] == pytest.approx(end[col], rel=1e-9, abs=1e-13)
+
+
+def test_tilt_checkpoints_match_the_trajectory(galileo):
+    """phi_xy_max samples the tilt at t_f k/8 with a cheap series (a diagnostic): within 2 %."""
+    t = galileo["t_f"] * np.arange(1, 9) / 8
+    hist = sm.trajectory(galileo, t)
+    exact = np.max(np.maximum(np.abs(hist.phi_x), np.abs(hist.phi_y)))
+    got = sm.final_state({k: [v] for k, v in galileo.items()}, checkpoints=8).phi_xy_max[0]
+    assert abs(got - exact) < 0.02 * exact
+    assert got > sm.final_state({k: [v] for k, v in galileo.items()}, checkpoints=1).phi_xy_max[0]
