@@ -65,6 +65,9 @@ def _running_tilt(p, hist):
 
 
 def _final_case(p, method, checkpoints, general, rtol, limits, series):
+    if method == "numerical":  # one integration, saved at every checkpoint
+        hist = _history(p, p["t_f"] * jnp.arange(1, checkpoints + 1) / checkpoints, method, general, rtol)
+        return _outputs(p, hist[-1], _running_tilt(p, hist)[-1], limits)
     final = _history(p, p["t_f"][None], method, general, rtol, series=series)
     tilt = _running_tilt(p, final)[-1]
     if checkpoints > 1:  # interior tilt samples: a diagnostic, so the cheap series will do
