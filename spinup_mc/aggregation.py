@@ -7,13 +7,12 @@ existing run (or a resumed one) gives the same numbers without recomputing a cas
 import json
 from pathlib import Path
 
-import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import pyarrow.dataset as ds
 import yaml
 
-from . import kernels
+from .api import propagate_columns
 from .columns import INPUTS, OUTPUTS
 from .montecarlo import META_PREFIX, PART_GLOB, part_info
 from .stats import Moments, covariance_table, sensitivity_table, summary
@@ -69,8 +68,8 @@ def truth_check(run_dir: Path, n_cases: int, seed: int, rtol: float, checkpoints
     table = ds.dataset([str(p) for p in parts(run_dir)], format="parquet").to_table(
         filter=ds.field("case_id").isin(chosen))
     rows = table.to_pandas().sort_values("case_id").reset_index(drop=True)
-    params = {k: jnp.asarray(rows[k].to_numpy()) for k in INPUTS}
-    truth = kernels.propagate(params, method="numerical", checkpoints=checkpoints, rtol=rtol)
+    cols = {k: rows[k].to_numpy(dtype=np.float64) for k in INPUTS}
+    truth = propagate_columns(cols, method="numerical", checkpoints=checkpoints, rtol=rtol)
     out = pd.DataFrame({"case_id": rows["case_id"]})
     for name in OUTPUTS:
         out[f"{name}_analytic"] = rows[name].to_numpy()

@@ -20,8 +20,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
-from . import kernels
-from .api import device_batch
+from .api import propagate_columns
 from .columns import INPUTS, METHODS, OUTPUTS, VALIDITY
 from .longuski import Layout
 from .sampling import Plan, make_plan, sample
@@ -101,12 +100,12 @@ def _chunk_frame(plan: Plan, s: RunSettings, chunk: int, layout: Layout | None):
     nominal = plan.nominal_dict
     safe = {k: np.where(bad, nominal[k], cols[k]) for k in INPUTS}
     layout = Layout.of(safe) if layout is None else layout.merge(Layout.of(safe))
-    out = kernels.propagate(device_batch(safe), method=s.method, checkpoints=s.checkpoints,
+    out = propagate_columns(safe, chunk_size=len(ids), method=s.method, checkpoints=s.checkpoints,
                             rtol=s.truth_rtol, **layout._asdict())
     keep = real & ~bad
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
     for name in OUTPUTS + VALIDITY:
-        frame[name] = np.asarray(out[name])[: len(ids)][keep]
+        frame[name] = out[name][keep]
     return frame, counts, int(real.sum()), layout
 
 
