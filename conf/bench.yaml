@@ -14,6 +14,8 @@ presets:
     n_revolutions: 100000                   # ... cases per revolution count
     mc_samples: [100000, 1000000]           # section 5: Monte Carlo sizes (pipelines/run_mc.py)
     compile_aot: true                       # also time propagate.lower(...).compile() alone
+    n_regimes: 100000                       # section 6: cases per regime
+    n_compile: 10000                        # ... cases of the first call in a fresh process
   tiny:
     n_list: [1000]
     repeats: 2
@@ -23,6 +25,8 @@ presets:
     n_revolutions: 1000
     mc_samples: [300]
     compile_aot: false
+    n_regimes: 1000
+    n_compile: 300
 n_list: null
 repeats: null
 n_diffrax: null
@@ -31,8 +35,10 @@ revolutions: null
 n_revolutions: null
 mc_samples: null
 compile_aot: null
+n_regimes: null
+n_compile: null
 
-sections: [throughput, accuracy, revolutions, montecarlo]  # peak RSS (section 4) is always reported
+sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile]  # peak RSS (4) always
 out_dir: results/bench  # relative to the repository root (not Hydra's run dir) unless absolute
 seed: 0                 # of the dispersed Galileo cases
 repeat_budget_s: 60     # stop repeating a measurement once its steady calls took this long (>= 1 call)

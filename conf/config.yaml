@@ -16,6 +16,9 @@ max_rejected_fraction: 0.05
 truth_check:
   n_cases: 200
   rtol: 1.0e-10
+compilation_cache:   # JAX's persistent compilation cache: kernels compiled once per machine
+  enabled: true
+  dir: null          # null: $XDG_CACHE_HOME/spinup_mc/jax (~/.cache/spinup_mc/jax)
 
 hydra:
   run:

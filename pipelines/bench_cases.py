@@ -47,3 +47,26 @@ def nominal_revolution_cases(revolutions):
     for case in cases.values():
         case["t_f"] = float(burn_time(case["wz0"], case["Mz"] / case["Iz"], revolutions))
     return cases
+
+
+def _with(cases, **changes):
+    out = cases.copy()
+    for name, value in changes.items():
+        out[name] = value
+    return out
+
+
+def regimes(n, seed):
+    """The six regimes of the regime table: ``{name: cases}``, each dispersed like ``galileo_like``."""
+    base = galileo_like(n, seed)
+    rng = np.random.default_rng(seed + 1)
+    at_rest = rng.random(n) < 0.01
+    return {
+        "Galileo spin-up 0.33 -> 1.05 rad/s": base,
+        "spin-up from rest (wz0 = 0)": _with(base, wz0=0.0),
+        "spin-up from a low spin (wz0 = 0.1 rad/s)": _with(base, wz0=0.1 * base["wz0"] / GALILEO["wz0"]),
+        "spin-down through zero spin (Mz = -13.5 N m)": _with(base, Mz=-GALILEO["Mz"]),
+        "prolate body (Iz = 2000), fast spin": _with(base, Iz=2000.0 * base["Iz"] / GALILEO["Iz"], wz0=3.0 * base["wz0"]),
+        "Galileo batch with 1 % of its cases starting from rest": _with(
+            base, wz0=np.where(at_rest, 0.0, base["wz0"])),
+    }

@@ -11,9 +11,11 @@ from pathlib import Path
 import pandas as pd
 from omegaconf import OmegaConf
 
-from bench_timing import MB
+import spinup_mc as sm
+from bench_cases import galileo_like
+from bench_timing import MB, measure
 
-RATE = re.compile(r"([\d,]+) cases/s")
+RATE = re.compile(r"([\d,]+) cases/s after compilation, compile ([\d.]+) s")
 
 
 def _high_water_mb(pid):
@@ -62,7 +64,15 @@ def run_mc(repo: Path, n_samples, chunk_size, seed, timeout_s):
     rate = RATE.search(text)
     return {"n_samples": n_samples, "chunk_size": chunk_size, "wall_s": wall, "cases_per_s_end_to_end": n_samples / wall,
             "cases_per_s_reported": float(rate.group(1).replace(",", "")) if rate else float("nan"),
+            "compile_s_reported": float(rate.group(2)) if rate else float("nan"),
             "peak_rss_mb": peak}
+
+
+def kernel_rate(n, s):
+    """Steady ``final_state`` cases/s on ``n`` Galileo-like cases (the rate the pipeline is held to)."""
+    cases = galileo_like(n, s["mc"]["seed"])
+    m = measure(lambda: sm.final_state(cases), 2, s["repeat_budget_s"], fresh=False)
+    return n / m["steady_s"]
 
 
 def montecarlo(repo, s):
@@ -74,5 +84,7 @@ def montecarlo(repo, s):
               f"(reported), peak RSS {row['peak_rss_mb']:,.0f} MB", flush=True)
         rows.append(row)
     table = pd.DataFrame(rows)
+    table["kernel_cases_per_s"] = [kernel_rate(n, s) for n in table.n_samples]
+    table["reported_vs_kernel"] = table.cases_per_s_reported / table.kernel_cases_per_s
     table["rss_ratio"] = table["peak_rss_mb"] / table["peak_rss_mb"].iloc[0]  # to the smallest run
     return table

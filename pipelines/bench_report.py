@@ -33,7 +33,9 @@ COLUMNS = {
     "revolution_accuracy": ["revolutions", "case", "t_f_s", "rel_err", "ref_convergence"],
     "memory": ["section", "peak_rss_mb", "seconds"],
     "montecarlo": ["n_samples", "chunk_size", "wall_s", "cases_per_s_end_to_end", "cases_per_s_reported",
-                   "peak_rss_mb", "rss_ratio"],
+                   "compile_s_reported", "kernel_cases_per_s", "reported_vs_kernel", "peak_rss_mb", "rss_ratio"],
+    "regimes": ["regime", "n", "core_cases", "layouts", "cases_per_s", "cases_per_s_best", "vs_galileo"],
+    "compile": ["process", "n", "first_s", "steady_s", "compile_s"],
 }
 
 
@@ -88,13 +90,17 @@ TITLES = {
     "revolutions": "3. Cost against spin revolutions (array kernel)",
     "revolution_accuracy": "3b. phi_x + i phi_y against a brute-force converged evaluation",
     "memory": "4. Peak RSS of the benchmark process",
-    "montecarlo": "5. Monte Carlo end to end (`pipelines/run_mc.py`, child process)",
+    "montecarlo": "5. Monte Carlo end to end (`pipelines/run_mc.py`, child process; kernel: `final_state` on "
+                  "as many Galileo-like cases in this process)",
+    "regimes": "6. `sm.final_state` in every regime (same run; vs_galileo: the rate over the Galileo row's)",
+    "compile": "7. First `final_state` call of a fresh process: compile with no, a cold and a warm persistent cache",
 }
 
 
 def _findings(tables):
     """One-line readings of the tables (no thresholds: speed is measured, never asserted)."""
     out = []
+    mc = tables.get("montecarlo")
     acc = tables.get("accuracy")
     if acc is not None:
         a = acc[acc.method == "analytic"].iloc[0]
@@ -116,7 +122,21 @@ def _findings(tables):
         out.append(f"phi_x + i phi_y up to {int(ra.revolutions.max()):,} revolutions: largest relative error "
                    f"{ra.rel_err.max():.1e} against the brute force (whose own convergence is "
                    f"{ra.ref_convergence.max():.1e}).")
-    mc = tables.get("montecarlo")
+    reg = tables.get("regimes")
+    if reg is not None:
+        slow = reg.sort_values("vs_galileo").iloc[0]
+        out.append(f"Slowest regime: {slow.regime}, {slow.cases_per_s:,.0f} cases/s = {slow.vs_galileo:.0%} of the "
+                   f"Galileo rate ({reg.cases_per_s.iloc[0]:,.0f}); the mixed batch: {reg.vs_galileo.iloc[-1]:.0%}.")
+    if mc is not None and "reported_vs_kernel" in mc:
+        big = mc.iloc[-1]
+        out.append(f"Monte Carlo at n_samples={int(big.n_samples):,}: {big.cases_per_s_reported:,.0f} cases/s after "
+                   f"compilation (sample, propagate, write) = {big.reported_vs_kernel:.0%} of final_state's "
+                   f"{big.kernel_cases_per_s:,.0f}; {big.cases_per_s_end_to_end:,.0f} cases/s over the whole process.")
+    comp = tables.get("compile")
+    if comp is not None:
+        c = comp.set_index(comp.process.str.split().str[0])
+        out.append(f"First final_state call of a new process: {c.loc['no', 'first_s']:.1f} s without the persistent "
+                   f"cache, {c.loc['warm', 'first_s']:.1f} s with a warm one.")
     if mc is not None and len(mc) > 1:
         out.append(f"Monte Carlo peak RSS at n_samples={int(mc.n_samples.iloc[-1]):,}: {mc.rss_ratio.iloc[-1]:.2f}x "
                    f"that at {int(mc.n_samples.iloc[0]):,} ({mc.peak_rss_mb.iloc[-1]:,.0f} vs "

@@ -28,20 +28,28 @@ logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # no TPU/GPU
 def run(cfg: DictConfig, out_dir: Path) -> dict:
     # Imported here: Hydra's launcher processes start before JAX does (JAX must not be forked).
     from spinup_mc.aggregation import aggregate_run, truth_check
+    from spinup_mc.compilation import disable_compilation_cache, enable_compilation_cache
     from spinup_mc.montecarlo import make_plan_from_config, run_cases
 
     plain = OmegaConf.to_container(cfg, resolve=True)
     progress = plain.pop("progress", True)
+    cache = plain.pop("compilation_cache", None) or {}  # neither changes the results
     plan, settings = make_plan_from_config(plain)  # every input error is raised here, before JAX work
+    if cache.get("enabled", True):
+        enable_compilation_cache(cache.get("dir"))
+    else:
+        disable_compilation_cache()
     info = run_cases(plan, settings, out_dir, OmegaConf.to_yaml(OmegaConf.create(plain)), progress)
     truth = None
     if settings.method != "numerical":
         truth = truth_check(out_dir, settings.truth_cases, settings.seed, settings.truth_rtol,
                             settings.checkpoints)
     result = aggregate_run(out_dir, truth)
-    rate = info["computed"] / info["seconds"] if info["computed"] else float("nan")
+    busy = info["seconds"] - info["compile_seconds"]
+    rate = info["computed"] / busy if info["computed"] and busy > 0 else float("nan")
     print(f"spinup_mc: {info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed now, "
-          f"{rate:,.0f} cases/s); outputs in {out_dir}")
+          f"{rate:,.0f} cases/s after compilation, compile {info['compile_seconds']:.1f} s, "
+          f"{info['seconds']:.1f} s in all); outputs in {out_dir}")
     print(f"spinup_mc: report {out_dir / 'report.md'}")
     return result
 

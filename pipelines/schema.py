@@ -68,6 +68,12 @@ class TruthCheckConf:
 
 
 @dataclass
+class CompilationCacheConf:
+    enabled: bool = True  # JAX's persistent compilation cache: compile once per machine, not per run
+    dir: Optional[str] = None  # null: $XDG_CACHE_HOME/spinup_mc/jax (~/.cache/spinup_mc/jax)
+
+
+@dataclass
 class MonteCarloConf:
     spacecraft: SpacecraftConf = MISSING
     maneuver: ManeuverConf = MISSING
@@ -80,6 +86,7 @@ class MonteCarloConf:
     max_rejected_fraction: float = 0.05
     truth_check: TruthCheckConf = field(default_factory=TruthCheckConf)
     progress: bool = True
+    compilation_cache: CompilationCacheConf = field(default_factory=CompilationCacheConf)
     extras: dict[str, Any] = field(default_factory=dict)  # free-form notes carried into the metadata
 
 

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 
 from . import truth
 from .attitude import momentum_outputs
-from .longuski import body_constants, rates_and_angles
+from .longuski import Layout, body_constants, checkpoint_states, rates_and_angles
 from .validation import ValidityLimits
 
 
@@ -24,25 +24,30 @@ def _vectors(p):
     return inertia, torque, w0, phi0
 
 
-def _closed_form_history(p, ts, general, symmetric, approximate=False, series=(False, False)):
-    """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at times ``ts`` from eqs. (5), (68)-(70)."""
+def _closed_form_history(p, ts, layout, symmetric, approximate=False):
+    """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at times ``ts`` from eqs. (5), (68)-(70);
+    ``approximate``: the tilt checkpoints inside a maneuver that ends at ``t_f``."""
     ix, iy = p["Ix"], p["Iy"]
     if symmetric:  # Bodewadt: the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
         ix = iy = jnp.sqrt(p["Ix"] * p["Iy"])
     body = body_constants(ix, iy, p["Iz"], p["Mx"], p["My"], p["Mz"])
     z0 = p["wx0"] + 1j * body.k * p["wy0"]
     psi0 = p["phi_x0"] + 1j * p["phi_y0"]
-    z, psi, wz = jax.vmap(
-        lambda t: rates_and_angles(body, p["wz0"], z0, psi0, t, general, approximate, series))(ts)
+    general, series, fall, rise = layout
+    if approximate and general:
+        z, psi, wz = checkpoint_states(body, p["wz0"], z0, psi0, ts, p["t_f"], fall, rise, series)
+    else:
+        z, psi, wz = jax.vmap(lambda t: rates_and_angles(
+            body, p["wz0"], z0, psi0, t, general, approximate, series, fall, rise))(ts)
     phi_z = p["phi_z0"] + p["wz0"] * ts + 0.5 * body.wz_dot * ts**2
     return jnp.stack([z.real, z.imag / body.k, wz, psi.real, psi.imag, phi_z], axis=-1)
 
 
-def _history(p, ts, method, general, rtol, approximate=False, series=(False, False)):
+def _history(p, ts, method, layout, rtol, approximate=False):
     if method == "numerical":
         inertia, torque, w0, phi0 = _vectors(p)
         return truth.integrate(inertia, torque, w0, phi0, ts, rtol=rtol)
-    return _closed_form_history(p, ts, general, method == "bodewadt", approximate, series)
+    return _closed_form_history(p, ts, layout, method == "bodewadt", approximate)
 
 
 def _outputs(p, row, tilt_max, limits):
@@ -64,20 +69,21 @@ def _running_tilt(p, hist):
     return jnp.maximum(jax.lax.cummax(tilt), start)
 
 
-def _final_case(p, method, checkpoints, general, rtol, limits, series):
+def _final_case(p, method, checkpoints, layout, rtol, limits):
     if method == "numerical":  # one integration, saved at every checkpoint
-        hist = _history(p, p["t_f"] * jnp.arange(1, checkpoints + 1) / checkpoints, method, general, rtol)
+        hist = _history(p, p["t_f"] * jnp.arange(1, checkpoints + 1) / checkpoints, method, layout, rtol)
         return _outputs(p, hist[-1], _running_tilt(p, hist)[-1], limits)
-    final = _history(p, p["t_f"][None], method, general, rtol, series=series)
+    final = _history(p, p["t_f"][None], method, layout, rtol)
     tilt = _running_tilt(p, final)[-1]
-    if checkpoints > 1:  # interior tilt samples: a diagnostic, so the cheap series will do
+    if checkpoints > 1:  # interior tilt samples: a diagnostic, so cheaper evaluations will do
         ts = p["t_f"] * jnp.arange(1, checkpoints) / checkpoints
-        inner = _history(p, ts, method, general, rtol, approximate=True, series=(series[0], False))
+        inner_layout = layout if layout.general else layout._replace(series=(layout.series[0], False))
+        inner = _history(p, ts, method, inner_layout, rtol, approximate=True)
         tilt = jnp.maximum(tilt, _running_tilt(p, inner)[-1])
     return _outputs(p, final[-1], tilt, limits)
 
 
-@partial(jax.jit, static_argnames=("method", "checkpoints", "general", "rtol", "limits", "series"))
+@partial(jax.jit, static_argnames=("method", "checkpoints", "general", "rtol", "limits", "series", "fall", "rise"))
 def propagate(
     params,
     method="analytic",
@@ -86,19 +92,20 @@ def propagate(
     rtol=truth.DEFAULT_RTOL,
     limits=ValidityLimits(),
     series=(False, False),
+    fall=True,
+    rise=True,
 ):
     """Final state of every case. ``checkpoints``: evenly spaced times (the last is ``t_f``) at
-    which the small-angle tilt is sampled for ``phi_xy_max``. ``general=False`` and ``series`` are
-    the faster exact layouts for batches that allow them: pass ``**Layout.of(columns)._asdict()``."""
-    case = partial(
-        _final_case, method=method, checkpoints=checkpoints, general=general, rtol=rtol, limits=limits,
-        series=(False, False) if general else series,
-    )
+    which the small-angle tilt is sampled for ``phi_xy_max``. ``general``, ``series``, ``fall`` and
+    ``rise`` pick the closed form's layout: pass ``**Layout.of(columns)._asdict()`` (the fastest
+    one exact for every case; ``final_state`` groups the cases by their own layouts instead)."""
+    layout = Layout(general, tuple(series), fall, rise) if general else Layout(False, tuple(series))
+    case = partial(_final_case, method=method, checkpoints=checkpoints, layout=layout, rtol=rtol, limits=limits)
     return jax.vmap(case)(params)
 
 
 @partial(jax.jit, static_argnames=("method", "general", "rtol", "limits"))
 def history(params, ts, method="analytic", general=True, rtol=truth.DEFAULT_RTOL, limits=ValidityLimits()):
     """Outputs of one case (scalar params) at the increasing times ``ts``."""
-    hist = _history(params, ts, method, general, rtol)
+    hist = _history(params, ts, method, Layout(general), rtol)
     return jax.vmap(partial(_outputs, params, limits=limits))(hist, _running_tilt(params, hist))

@@ -21,21 +21,23 @@ Evaluation: writing ``int exp(-i sigma Gamma) = [-exp(-i sigma Gamma) G_sigma]``
 nutation ``exp(i sigma Gamma) K`` and a slow forced part ``-F G_sigma``, and the angle integral into
 Fresnel terms and ``int exp(i Gamma) G_(+-sigma)`` (see ``fresnel``). The maneuver is cut into at
 most three segments, chained by their end states: spin magnitude falling, a "core" around zero
-spin (|wz| < sqrt(2 R0 |Mz/Iz|), where the phase is slow and a Gauss-Legendre rule is exact to
-rounding), spin magnitude rising. Outside the core the cost does not depend on the revolutions.
+spin (|wz| < sqrt(2 R0 |Mz/Iz|), where the phase is slow and the linear equations are integrated
+spectrally on Chebyshev points, exact to rounding), spin magnitude rising. Outside the core the cost does not depend on the revolutions.
 """
 
 from typing import NamedTuple
 
-import numpy as np
+import jax
 import jax.numpy as jnp
+import numpy as np
+from numpy.polynomial import chebyshev as C
 
 from .fresnel import slow_convolutions, slow_fresnel
 
 CORE_PHASE = 12.0  # R0: phase (rad) between the core edge and zero spin
 SERIES_TERMS = 14
 SERIES_MIN_PHASE = 60.0  # |sigma| x^2 / (2 |wz_dot|) above which the series is exact to ~1e-14
-_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(64)
+CORE_NODES, CORE_NODES_APPROXIMATE = 48, 24  # Chebyshev points of the core (exact; checkpoints)
 
 
 class Body(NamedTuple):
@@ -110,42 +112,64 @@ def _far_convolutions(x_s, x_e, gamma, body, approximate=False, series=(False, F
     return turn * e_plus - s_plus, turn * e_minus - s_minus
 
 
-def _core_convolution(omega, x_s, wz_dot, duration):
-    """The same integral by 64-point Gauss-Legendre where the phase is slow (<= 2 R0 rad)."""
-    t = 0.5 * duration * (1.0 + jnp.asarray(_GL_NODES))
-    w = 0.5 * duration * jnp.asarray(_GL_WEIGHTS)
-    gamma = x_s * t + 0.5 * wz_dot * t**2
-    g = slow_fresnel(x_s + wz_dot * t, wz_dot, omega, 1.0)
-    return jnp.sum(w * jnp.exp(1j * gamma) * g)
+def _chebyshev(n):
+    """Lobatto points ``c`` on [-1, 1] (ascending) and the matrix ``Q`` of the integrals from -1 to
+    each point of the degree n - 1 interpolant: ``int_-1^c_i f ~ sum_j Q_ij f(c_j)``."""
+    c = -np.cos(np.pi * np.arange(n) / (n - 1))
+    basis = np.eye(n)
+    integrals = np.stack([C.chebval(c, C.chebint(basis[j], lbnd=-1)) for j in range(n)], axis=1)
+    return c, integrals @ np.linalg.inv(C.chebvander(c, n - 1))
 
 
-def _segment(state, duration, body, core: bool, approximate: bool = False, may_be_empty: bool = True,
-             series=(False, False)):
-    """Propagate ``(z, psi, wz)`` over ``duration`` s in closed form (identity when 0)."""
+_CORE_RULES = {False: _chebyshev(CORE_NODES), True: _chebyshev(CORE_NODES_APPROXIMATE)}
+
+
+def _cumulative(q, half, f):
+    """``int_0^s_i f`` at every node (a real matrix times the real and imaginary parts)."""
+    parts = jnp.stack([f.real, f.imag], axis=-1)
+    out = half * (jnp.asarray(q) @ parts)
+    return out[..., 0] + 1j * out[..., 1]
+
+
+def _core_segment(state, duration, body, approximate=False):
+    """Propagate ``(z, psi, wz)`` over ``duration`` s where the phase is slow (<= 2 R0 rad): the
+    linear equations integrated spectrally on Chebyshev points, with no special function.
+    ``z = exp(i sigma Gamma) (z_s + F int exp(-i sigma Gamma))`` and
+    ``psi = exp(-i Gamma) (psi_s + int exp(i Gamma) (A z + B conj(z)))`` at every node; 48 nodes
+    resolve the <= 2 R0 (1 + |sigma|) rad of phase to rounding, 24 (``approximate``) to ~1e-3."""
     z_s, psi_s, x_s = state
-    active = duration > 0
-    if may_be_empty and not core:
-        # Masked (empty) far segments may start at zero spin: keep their values finite.
-        edge = jnp.sqrt(2.0 * CORE_PHASE * jnp.abs(body.wz_dot)) + 1.0
-        x_s = jnp.where(active, x_s, jnp.where(x_s < 0, -edge, edge))
+    c, q = _CORE_RULES[approximate]
+    half = 0.5 * duration
+    s = half * (1.0 + jnp.asarray(c))
+    gamma = x_s * s + 0.5 * body.wz_dot * s**2
+    u = jnp.exp(-1j * body.sigma * gamma)
+    z = jnp.conj(u) * (z_s + body.force * _cumulative(q, half, u))
+    turn = jnp.exp(1j * gamma)
+    psi = jnp.conj(turn) * (psi_s + _cumulative(q, half, turn * (body.a * z + body.b * jnp.conj(z))))
+    return z[-1], psi[-1], x_s + body.wz_dot * duration
+
+
+def _far_segment(state, duration, body, approximate=False, series=(False, False), usable=None):
+    """Propagate ``(z, psi, wz)`` over ``duration`` s on one side of zero spin, out of the core, in
+    closed form (identity when 0). ``usable``: where False the segment is empty for good and may
+    start at zero spin; its start is then moved off zero so that every value stays finite."""
+    z_s, psi_s, x_s = state
     wz_dot, sigma = body.wz_dot, body.sigma
+    if usable is not None:
+        edge = jnp.sqrt(2.0 * CORE_PHASE * jnp.abs(wz_dot)) + 1.0
+        x_s = jnp.where(usable, x_s, jnp.where(x_s < 0, -edge, edge))
     x_e = x_s + wz_dot * duration
     gamma = x_s * duration + 0.5 * wz_dot * duration**2
-    branch = 1.0 if core else jnp.where((x_s + x_e) * wz_dot < 0, -1.0, 1.0)
+    branch = jnp.where((x_s + x_e) * wz_dot < 0, -1.0, 1.0)
 
-    slow_side = not core  # far segments stay on one side of zero spin, on the slow branch
-    g_s = slow_fresnel(x_s, wz_dot, sigma, branch, slow_side)
-    g_e = _end_fresnel(x_e, wz_dot, sigma, branch, slow_side, approximate)
+    g_s = slow_fresnel(x_s, wz_dot, sigma, branch, True)
+    g_e = _end_fresnel(x_e, wz_dot, sigma, branch, True, approximate)
     kick = z_s + body.force * g_s  # K: free-nutation amplitude
     z_e = jnp.exp(1j * sigma * gamma) * kick - body.force * g_e
 
-    p_plus = _fresnel_integral(1 + sigma, x_s, x_e, gamma, wz_dot, branch, duration, slow_side, approximate)
-    p_minus = _fresnel_integral(1 - sigma, x_s, x_e, gamma, wz_dot, branch, duration, slow_side, approximate)
-    if core:
-        r_plus = _core_convolution(sigma, x_s, wz_dot, duration)
-        r_minus = _core_convolution(-sigma, x_s, wz_dot, duration)
-    else:
-        r_plus, r_minus = _far_convolutions(x_s, x_e, gamma, body, approximate, series)
+    p_plus = _fresnel_integral(1 + sigma, x_s, x_e, gamma, wz_dot, branch, duration, True, approximate)
+    p_minus = _fresnel_integral(1 - sigma, x_s, x_e, gamma, wz_dot, branch, duration, True, approximate)
+    r_plus, r_minus = _far_convolutions(x_s, x_e, gamma, body, approximate, series)
     psi_rot = (
         psi_s
         + body.a * kick * p_plus
@@ -154,6 +178,7 @@ def _segment(state, duration, body, core: bool, approximate: bool = False, may_b
         - body.b * jnp.conj(body.force) * r_minus
     )
     psi_e = jnp.exp(-1j * gamma) * psi_rot
+    active = duration > 0
     return (
         jnp.where(active, z_e, z_s),
         jnp.where(active, psi_e, psi_s),
@@ -161,62 +186,123 @@ def _segment(state, duration, body, core: bool, approximate: bool = False, may_b
     )
 
 
-def segment_times(wz0, wz_dot, t):
-    """End times ``(t_a, t_b)`` of the falling-spin segment and of the core, clipped to [0, t]."""
+def segment_times(wz0, wz_dot, t, xp=jnp):
+    """End times ``(t_a, t_b)`` of the falling-spin segment and of the core, clipped to [0, t]
+    (``xp=np`` on the host)."""
     flat = wz_dot == 0
-    safe = jnp.where(flat, 1.0, wz_dot)
+    safe = xp.where(flat, 1.0, wz_dot)
     t_zero = -wz0 / safe
-    half = jnp.sqrt(2.0 * CORE_PHASE / jnp.abs(safe))
-    t_a = jnp.where(flat, 0.0, jnp.clip(t_zero - half, 0.0, t))
-    t_b = jnp.where(flat, 0.0, jnp.clip(t_zero + half, 0.0, t))
+    half = xp.sqrt(2.0 * CORE_PHASE / xp.abs(safe))
+    t_a = xp.where(flat, 0.0, xp.clip(t_zero - half, 0.0, t))
+    t_b = xp.where(flat, 0.0, xp.clip(t_zero + half, 0.0, t))
     return t_a, t_b
+
+
+def _closest_spin(wz0, wz_dot, t_f):
+    wz_f = wz0 + wz_dot * t_f
+    return np.where(wz0 * wz_f <= 0, 0.0, np.minimum(np.abs(wz0), np.abs(wz_f)))
 
 
 def needs_core(wz0, wz_dot, t_f):
     """Host-side (NumPy): does any case come within the core of zero spin during its maneuver?"""
     wz0, wz_dot, t_f = (np.asarray(v, dtype=float) for v in (wz0, wz_dot, t_f))
-    wz_f = wz0 + wz_dot * t_f
-    closest = np.where(wz0 * wz_f <= 0, 0.0, np.minimum(np.abs(wz0), np.abs(wz_f)))
-    return bool(np.any(closest < np.sqrt(2.0 * CORE_PHASE * np.abs(wz_dot))))
+    return bool(np.any(_closest_spin(wz0, wz_dot, t_f) < np.sqrt(2.0 * CORE_PHASE * np.abs(wz_dot))))
 
 
 class Layout(NamedTuple):
     """Static choices of the closed form for a batch (host-side, from NumPy inputs)."""
 
-    general: bool = True  # some case comes near zero spin: three chained segments
+    general: bool = True  # some case comes near zero spin: the core, between far segments
     series: tuple[bool, bool] = (False, False)  # (start, end): every case may use the series there
+    fall: bool = True  # general: some case has a far segment before the core (spin falling to it)
+    rise: bool = True  # general: some case has a far segment after the core
 
     @classmethod
     def of(cls, c):
-        """The fastest exact layout for the columns ``c`` (``Ix, Iy, Iz, Mz, wz0, t_f``)."""
-        wz_dot = c["Mz"] / c["Iz"]
-        if needs_core(c["wz0"], wz_dot, c["t_f"]):
-            return cls()
-        lam = (c["Iz"] - c["Iy"]) / c["Ix"] * (c["Iz"] - c["Ix"]) / c["Iy"]
-        with np.errstate(divide="ignore"):
-            phase = lambda x: np.sqrt(lam) * x**2 / (2.0 * np.abs(wz_dot))  # noqa: E731
-            ends = (phase(c["wz0"]), phase(c["wz0"] + wz_dot * c["t_f"]))
-        return cls(False, tuple(bool(np.all(e >= SERIES_MIN_PHASE)) for e in ends))
+        """The fastest exact layout for all of the columns ``c`` (``Ix, Iy, Iz, Mz, wz0, t_f``)."""
+        codes, layouts = case_layouts(c)
+        out = layouts[0]
+        for other in layouts[1:]:
+            out = out.merge(other)
+        return out
 
     def merge(self, other: "Layout") -> "Layout":
-        """A layout exact for both batches (the pipeline only ever widens it: few recompilations)."""
+        """A layout exact for both batches."""
+        series = tuple(a and b for a, b in zip(self.series, other.series))
         if self.general or other.general:
-            return Layout()
-        return Layout(False, tuple(a and b for a, b in zip(self.series, other.series)))
+            return Layout(True, series, self.fall or other.fall, self.rise or other.rise)
+        return Layout(False, series)
+
+
+def case_layouts(c):
+    """Host-side: every case's own fastest exact layout, as ``(codes, layouts)``: case ``i`` takes
+    ``layouts[codes[i]]``. The choice depends on the case alone, never on its batch."""
+    wz0, t_f = np.asarray(c["wz0"], float), np.asarray(c["t_f"], float)
+    wz_dot = np.asarray(c["Mz"], float) / np.asarray(c["Iz"], float)
+    edge = np.sqrt(2.0 * CORE_PHASE * np.abs(wz_dot))
+    general = _closest_spin(wz0, wz_dot, t_f) < edge
+    lam = (c["Iz"] - c["Iy"]) / c["Ix"] * (c["Iz"] - c["Ix"]) / c["Iy"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        phase = lambda x: np.sqrt(lam) * x**2 / (2.0 * np.abs(wz_dot))  # noqa: E731
+        ends = phase(wz0) >= SERIES_MIN_PHASE, phase(wz0 + wz_dot * t_f) >= SERIES_MIN_PHASE
+        t_a, t_b = (np.asarray(v) for v in segment_times(wz0, wz_dot, t_f, np))
+    fall = general & (t_a > 0)
+    rise = general & (t_b < t_f)
+    codes = (general * 1 + (ends[0] & (fall | ~general)) * 2 + (ends[1] & (rise | ~general)) * 4 + fall * 8
+             + rise * 16)
+    keys = np.flatnonzero(np.bincount(codes, minlength=32))
+    index = np.empty(32, dtype=np.int64)
+    index[keys] = np.arange(len(keys))
+    layouts = []
+    for key in keys:
+        g, s0, s1, f, r = (bool(key >> i & 1) for i in range(5))
+        layouts.append(Layout(True, (s0, s1), f, r) if g else Layout(False, (s0, s1)))
+    return index[codes], layouts
+
+
+def _general_chain(body, state, t_a, t_b, t_end, fall, rise, series):
+    """The state at ``t_end`` through the falling segment, the core and the rising segment."""
+    if fall:
+        state = _far_segment(state, t_a, body, series=(series[0], False), usable=t_a > 0)
+    core_state = _core_segment(state, t_b - t_a, body)
+    end = core_state
+    if rise:
+        end = _far_segment(core_state, t_end - t_b, body, series=(False, series[1]), usable=t_end > t_b)
+    return state, core_state, end
 
 
 def rates_and_angles(body, wz0, z0, psi0, t, general: bool = True, approximate: bool = False,
-                     series=(False, False)):
+                     series=(False, False), fall: bool = True, rise: bool = True):
     """``(z, psi, wz)`` at time ``t`` for one case. ``general=False`` assumes the maneuver stays
     out of the core (see ``needs_core``): one far segment; with it, ``approximate=True`` replaces the
     special functions at ``t`` by two-term series (a few 1e-2 relative: for diagnostics only), and
-    ``series=(at_start, at_end)`` uses the exact large-spin series there (see ``series_ends``)."""
+    ``series=(at_start, at_end)`` uses the exact large-spin series there (see ``case_layouts``).
+    ``general=True``: the falling segment (if ``fall``), the core and the rising segment (if ``rise``)."""
     state = (z0 + 0j, psi0 + 0j, wz0 + 0.0 * t) if general else (z0 + 0j, psi0 + 0j, wz0)
     if not general:
         # t > 0 here, and the start values stay free of t, so vmap over t computes them once
-        return _segment(state, t, body, core=False, approximate=approximate, may_be_empty=False,
-                        series=series)
+        return _far_segment(state, t, body, approximate=approximate, series=series)
     t_a, t_b = segment_times(wz0, body.wz_dot, t)
-    state = _segment(state, t_a, body, core=False)
-    state = _segment(state, t_b - t_a, body, core=True)
-    return _segment(state, t - t_b, body, core=False)
+    return _general_chain(body, state, t_a, t_b, t, fall, rise, series)[-1]
+
+
+def checkpoint_states(body, wz0, z0, psi0, ts, t_end, fall: bool = True, rise: bool = True,
+                      series=(False, False)):
+    """Approximate ``(z, psi, wz)`` at the times ``ts`` inside a general maneuver ending at
+    ``t_end`` (the tilt checkpoints, a few 1e-3 relative): the states where the segments meet are
+    computed once, each time then starts from the one before it."""
+    state = (z0 + 0j, psi0 + 0j, wz0 + 0.0)
+    t_a, t_b = segment_times(wz0, body.wz_dot, t_end)
+    at_a, at_b, _ = _general_chain(body, state, t_a, t_b, t_b, fall, False, series)
+
+    def one(t):
+        out = _core_segment(at_a, jnp.clip(t - t_a, 0.0, t_b - t_a), body, approximate=True)
+        if fall:
+            early = _far_segment(state, jnp.minimum(t, t_a), body, True, (series[0], False), usable=t_a > 0)
+            out = tuple(jnp.where(t <= t_a, e, o) for e, o in zip(early, out))
+        if rise:
+            late = _far_segment(at_b, jnp.maximum(t - t_b, 0.0), body, True, usable=t_end > t_b)
+            out = tuple(jnp.where(t > t_b, lt, o) for lt, o in zip(late, out))
+        return out
+
+    return jax.vmap(one)(ts)

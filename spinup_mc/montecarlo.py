@@ -6,10 +6,13 @@ A part is written to a temporary name and renamed, so a crash leaves only comple
 rerun into the same directory keeps them and computes the rest.
 """
 
+import itertools
 import json
 import os
 import subprocess
 import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,7 +25,7 @@ from tqdm import tqdm
 
 from .api import propagate_columns
 from .columns import INPUTS, METHODS, OUTPUTS, VALIDITY
-from .longuski import Layout
+from .compilation import CompileTimer
 from .sampling import Plan, make_plan, sample
 from .validation import physics_violations
 
@@ -85,7 +88,7 @@ def run_metadata(config_yaml: str, seed: int) -> dict[str, str]:
     }
 
 
-def _chunk_frame(plan: Plan, s: RunSettings, chunk: int, layout: Layout | None):
+def _chunk_frame(plan: Plan, s: RunSettings, chunk: int):
     """Sample, reject, propagate one chunk; returns the accepted rows and the rejection counts."""
     ids = np.arange(chunk * s.chunk_size, (chunk + 1) * s.chunk_size, dtype=np.int64)
     real = ids < s.n_samples
@@ -99,14 +102,13 @@ def _chunk_frame(plan: Plan, s: RunSettings, chunk: int, layout: Layout | None):
         bad |= mask
     nominal = plan.nominal_dict
     safe = {k: np.where(bad, nominal[k], cols[k]) for k in INPUTS}
-    layout = Layout.of(safe) if layout is None else layout.merge(Layout.of(safe))
     out = propagate_columns(safe, chunk_size=len(ids), method=s.method, checkpoints=s.checkpoints,
-                            rtol=s.truth_rtol, **layout._asdict())
+                            rtol=s.truth_rtol)
     keep = real & ~bad
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
     for name in OUTPUTS + VALIDITY:
         frame[name] = out[name][keep]
-    return frame, counts, int(real.sum()), layout
+    return frame, counts, int(real.sum())
 
 
 def _write_part(path: Path, frame: pd.DataFrame, meta: dict[str, str]):
@@ -132,40 +134,87 @@ def _check_same_run(info: dict, meta: dict, path: Path):
                          "choose another hydra.run.dir")
 
 
+def _prefetched(fn, items, depth=1):
+    """``fn(item)`` for each item in order, computed up to ``depth`` items ahead in a thread."""
+    items = iter(items)
+    with ThreadPoolExecutor(1, thread_name_prefix="spinup_mc-compute") as pool:
+        ahead = deque(pool.submit(fn, item) for item in itertools.islice(items, depth + 1))
+        while ahead:
+            result = ahead.popleft().result()
+            ahead.extend(pool.submit(fn, item) for item in itertools.islice(items, 1))
+            yield result
+
+
+class _Writer:
+    """Parquet parts written in a thread while the next chunks compute; at most ``depth`` queued."""
+
+    def __init__(self, depth=2):
+        self.pool = ThreadPoolExecutor(1, thread_name_prefix="spinup_mc-writer")
+        self.queued, self.depth = deque(), depth
+
+    def submit(self, *args):
+        self.queued.append(self.pool.submit(_write_part, *args))
+        while len(self.queued) > self.depth:
+            self.queued.popleft().result()
+
+    def close(self):
+        try:
+            while self.queued:
+                self.queued.popleft().result()
+        finally:
+            self.pool.shutdown()
+
+
+def _progress_postfix(bar, computed, seconds, compile_s):
+    if computed and seconds > compile_s:
+        bar.set_postfix_str(f"{computed / (seconds - compile_s):,.0f} cases/s after compilation, "
+                            f"compile {compile_s:.1f} s", refresh=False)
+
+
 def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progress=True) -> dict:
-    """Write ``out_dir/cases/part-NNNNN.parquet`` for every chunk not already complete."""
+    """Write ``out_dir/cases/part-NNNNN.parquet`` for every chunk not already complete. Sampling and
+    propagation run one chunk ahead in a thread and parts are written in another, so the stages
+    overlap; memory stays bounded by a few chunks whatever ``n_samples``."""
     check_settings(s)
     parts_dir = Path(out_dir) / "cases"
     parts_dir.mkdir(parents=True, exist_ok=True)
     meta = run_metadata(config_yaml, s.seed)
     n_chunks = -(-s.n_samples // s.chunk_size)
+    paths = [parts_dir / f"part-{chunk:05d}.parquet" for chunk in range(n_chunks)]
+    infos = [part_info(path) if path.exists() else None for path in paths]
+    todo = [chunk for chunk, info in enumerate(infos) if info is None]
+    frames = _prefetched(lambda chunk: _chunk_frame(plan, s, chunk), todo)
     drawn = rejected = computed = 0
-    layout = None  # widened chunk by chunk, so the kernel compiles once or, rarely, a few times
     bar = tqdm(total=s.n_samples, unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()
-    for chunk in range(n_chunks):
-        path = parts_dir / f"part-{chunk:05d}.parquet"
-        info = part_info(path) if path.exists() else None
-        if info is not None:
-            _check_same_run(info, meta, path)
-            stats = json.loads(info[f"{META_PREFIX}chunk"])
-        else:
-            frame, counts, n_real, layout = _chunk_frame(plan, s, chunk, layout)
-            stats = {"drawn": n_real, "rejected": counts}
-            _write_part(path, frame, {**meta, f"{META_PREFIX}chunk": json.dumps(stats)})
-            computed += n_real
-        drawn += stats["drawn"]
-        rejected += sum(stats["rejected"].values())
-        bar.update(stats["drawn"])
-        if rejected > s.max_rejected_fraction * drawn:
-            raise RuntimeError(
-                f"max_rejected_fraction: {rejected} of {drawn} samples ({rejected / drawn:.1%}) break the "
-                f"model's rules, more than the limit {s.max_rejected_fraction:.1%}; see "
-                f"{path} metadata or narrow the dispersions")
+    writer = _Writer()
+    with CompileTimer() as compiling:
+        try:
+            for chunk, (path, info) in enumerate(zip(paths, infos)):
+                if info is not None:
+                    _check_same_run(info, meta, path)
+                    stats = json.loads(info[f"{META_PREFIX}chunk"])
+                else:
+                    frame, counts, n_real = next(frames)
+                    stats = {"drawn": n_real, "rejected": counts}
+                    writer.submit(path, frame, {**meta, f"{META_PREFIX}chunk": json.dumps(stats)})
+                    computed += n_real
+                drawn += stats["drawn"]
+                rejected += sum(stats["rejected"].values())
+                _progress_postfix(bar, computed, time.perf_counter() - start, compiling.seconds)
+                bar.update(stats["drawn"])
+                if rejected > s.max_rejected_fraction * drawn:
+                    raise RuntimeError(
+                        f"max_rejected_fraction: {rejected} of {drawn} samples ({rejected / drawn:.1%}) break "
+                        f"the model's rules, more than the limit {s.max_rejected_fraction:.1%}; see "
+                        f"{path} metadata or narrow the dispersions")
+        finally:
+            frames.close()
+            writer.close()
     bar.close()
     elapsed = time.perf_counter() - start
     return {"chunks": n_chunks, "drawn": drawn, "rejected": rejected, "computed": computed,
-            "seconds": elapsed}
+            "seconds": elapsed, "compile_seconds": compiling.seconds}
 
 
 def make_plan_from_config(cfg: dict) -> tuple[Plan, RunSettings]:

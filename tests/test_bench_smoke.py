@@ -25,7 +25,9 @@ TABLES = {
     "revolutions": ["revolutions", "n", "cases_per_s", "cost_ratio"],
     "revolution_accuracy": ["revolutions", "case", "rel_err", "ref_convergence"],
     "memory": ["section", "peak_rss_mb"],
-    "montecarlo": ["n_samples", "wall_s", "cases_per_s_reported", "peak_rss_mb"],
+    "montecarlo": ["n_samples", "wall_s", "cases_per_s_reported", "kernel_cases_per_s", "peak_rss_mb"],
+    "regimes": ["regime", "cases_per_s", "vs_galileo", "core_cases"],
+    "compile": ["process", "first_s", "compile_s"],
 }
 
 
@@ -68,3 +70,8 @@ def test_bench_tiny(tmp_path):
     assert (tables["montecarlo"].peak_rss_mb > 0).all()
     assert (out / "bench.png").stat().st_size > 0
     assert "## 5. Monte Carlo" in (out / "summary.md").read_text()
+    regimes = tables["regimes"].set_index("regime")
+    assert len(regimes) == 6 and (regimes.cases_per_s > 0).all()
+    assert regimes.core_cases.iloc[0] == 0 and regimes.core_cases.iloc[1] == 1000  # Galileo; from rest
+    assert 0 < regimes.core_cases.iloc[5] < 100  # about 1 % from rest
+    assert list(tables["compile"].process.str.split().str[0]) == ["no", "cold", "warm"]

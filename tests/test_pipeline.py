@@ -144,9 +144,11 @@ def _cli(*args, cwd=ROOT):
 
 
 def test_cli_smoke_run(tmp_path):
-    out = tmp_path / "run"
-    stdout = _cli("pipelines/run_mc.py", "experiment=ci_smoke", f"hydra.run.dir={out}")
-    assert f"outputs in {out}" in stdout
+    out, cache = tmp_path / "run", tmp_path / "jax_cache"
+    stdout = _cli("pipelines/run_mc.py", "experiment=ci_smoke", f"hydra.run.dir={out}",
+                  f"compilation_cache.dir={cache}")
+    assert f"outputs in {out}" in stdout and "cases/s after compilation, compile" in stdout
+    assert any(cache.iterdir())  # the persistent compilation cache is on by default
     for name in ("summary.parquet", "summary.csv", "covariance.parquet", "sensitivity.parquet",
                  "truth_check.parquet", "report.md", "h_direction.png", "h_angle_hist.png",
                  "nutation_hist.png", "convergence.png"):
@@ -167,9 +169,11 @@ def test_cli_smoke_run(tmp_path):
 
 
 def test_cli_multirun_with_joblib_and_sweep_aggregate(tmp_path):
-    sweep = tmp_path / "sweep"
+    sweep, cache = tmp_path / "sweep", tmp_path / "jax_cache"
     _cli("pipelines/run_mc.py", "-m", "experiment=ci_smoke", "seed=1,2", "n_samples=100", "chunk_size=64",
-         "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}")
+         "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}",
+         "compilation_cache.enabled=false", f"compilation_cache.dir={cache}")
+    assert not cache.exists()  # one setting turns the cache off
     stdout = _cli("pipelines/aggregate.py", f"dir={sweep}")
     assert "2 jobs summarised" in stdout
     table = pd.read_parquet(sweep / "sweep_summary.parquet")
