@@ -16,8 +16,15 @@ max_rejected_fraction: 0.05
 truth_check:
   n_cases: 200
   rtol: 1.0e-10
+shard:        # shard `index` of `count` computes chunks c with c % count == index (see README "Scaling out")
+  index: 0
+  count: 1
+run_dir: null  # null: Hydra's job dir; for shard.count > 1 in a multirun, ${hydra.sweep.dir}
 
 hydra:
+  callbacks:
+    aggregate:  # when a multirun ends: aggregate the sharded run, or write sweep_summary.parquet
+      _target_: run_mc.callbacks.AggregateWhenDone
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:

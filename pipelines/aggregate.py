@@ -1,9 +1,13 @@
-"""Re-aggregate a run directory without recomputing cases, or summarise a multirun sweep.
+"""Aggregate a run directory without recomputing cases, or summarise a multirun sweep.
 
-    python pipelines/aggregate.py dir=outputs/2026-12-12/14-00-00     # one run
+    python pipelines/aggregate.py dir=outputs/2026-12-12/14-00-00     # one run (or a sharded run)
     python pipelines/aggregate.py dir=multirun/2026-12-12/14-05-00    # -> sweep_summary.parquet
+
+A sharded run with parts missing gets no summary: the message names the missing shards and
+chunks and the command that completes them (exit status 1).
 """
 
+import sys
 from pathlib import Path
 
 import hydra
@@ -12,12 +16,16 @@ from omegaconf import DictConfig
 
 @hydra.main(config_path="../conf", config_name="aggregate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    from spinup_mc.aggregation import aggregate_run, aggregate_sweep
+    from spinup_mc.aggregation import aggregate_sweep
+    from spinup_mc.shards import IncompleteRunError, finish_run
 
     target = Path(hydra.utils.to_absolute_path(cfg.dir))
     if (target / "cases").is_dir():
-        aggregate_run(target)
-        print(f"spinup_mc: re-aggregated {target}")
+        try:
+            finish_run(target)
+        except IncompleteRunError as gaps:
+            sys.exit(f"spinup_mc: {gaps}")
+        print(f"spinup_mc: aggregated {target}")
     else:
         frame = aggregate_sweep(target)
         print(f"spinup_mc: {len(frame)} jobs summarised in {target / 'sweep_summary.parquet'}")

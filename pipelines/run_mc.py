@@ -4,6 +4,7 @@
     python pipelines/run_mc.py n_samples=200000 seed=7
     python pipelines/run_mc.py experiment=ci_smoke hydra.run.dir=outputs/smoke   # rerun resumes
     python pipelines/run_mc.py -m seed=1,2 hydra/launcher=joblib
+    python pipelines/run_mc.py -m n_samples=1000000 shard.count=4 'shard.index=range(0,4)' hydra/launcher=ray
 """
 
 import logging
@@ -11,46 +12,77 @@ import os
 import sys
 from pathlib import Path
 
-# One XLA CPU device per core: spinup_mc splits each chunk across them (set before JAX starts).
-os.environ.setdefault("XLA_FLAGS", f"--xla_force_host_platform_device_count={os.cpu_count() or 1}")
-
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+HERE = str(Path(__file__).resolve().parent)
+sys.path.insert(0, HERE)
+# Launcher workers (submitit, SLURM) unpickle the config's schema and the callback from here.
+os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (HERE, os.environ.get("PYTHONPATH")) if p)
+from run_mc.callbacks import absolute  # noqa: E402
+from run_mc.workers import grant_xla_devices  # noqa: E402
 from schema import register  # noqa: E402
 
 register()
-logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # no TPU/GPU probing noise
+log = logging.getLogger("run_mc")
 
 
-def run(cfg: DictConfig, out_dir: Path) -> dict:
+def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_cfg=None) -> dict | None:
+    """Compute this job's shard of the run in ``run_dir``; aggregate when the run is complete
+    (in a multirun of shards the end-of-multirun callback aggregates instead)."""
+    grant_xla_devices(launcher_cfg)
+    logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # also in launcher workers
     # Imported here: Hydra's launcher processes start before JAX does (JAX must not be forked).
-    from spinup_mc.aggregation import aggregate_run, truth_check
-    from spinup_mc.montecarlo import make_plan_from_config, run_cases
+    from spinup_mc.montecarlo import make_plan_from_config, n_chunks, run_cases
+    from spinup_mc.shards import IncompleteRunError, Shard, claim, finish_run
 
     plain = OmegaConf.to_container(cfg, resolve=True)
     progress = plain.pop("progress", True)
+    plain.pop("run_dir", None)
+    shard = Shard(**plain["shard"]).check()
+    plain["shard"] = {"count": shard.count}  # the run's identity: every shard of it has the same
     plan, settings = make_plan_from_config(plain)  # every input error is raised here, before JAX work
-    info = run_cases(plan, settings, out_dir, OmegaConf.to_yaml(OmegaConf.create(plain)), progress)
-    truth = None
-    if settings.method != "numerical":
-        truth = truth_check(out_dir, settings.truth_cases, settings.seed, settings.truth_rtol,
-                            settings.checkpoints)
-    result = aggregate_run(out_dir, truth)
+    config_yaml = OmegaConf.to_yaml(OmegaConf.create(plain))
+    claim(run_dir, config_yaml, n_chunks(settings), shard.count, list(overrides))
+    chunks = shard.chunks(n_chunks(settings))
+    info = run_cases(plan, settings, run_dir, config_yaml, progress, chunks=chunks)
+    import jax
+
     rate = info["computed"] / info["seconds"] if info["computed"] else float("nan")
-    print(f"spinup_mc: {info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed now, "
-          f"{rate:,.0f} cases/s); outputs in {out_dir}")
-    print(f"spinup_mc: report {out_dir / 'report.md'}")
+    part = f"shard {shard.index} of {shard.count} ({len(chunks)} chunks): " if shard.count > 1 else ""
+    log.info(f"spinup_mc: {part}{info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed now, "
+          f"{rate:,.0f} cases/s on {jax.device_count()} XLA devices) in {run_dir}")
+    if multirun and shard.count > 1:
+        return None
+    try:
+        result = finish_run(run_dir)
+    except IncompleteRunError as gaps:  # this shard is done, others are not (yet)
+        print(f"spinup_mc: {gaps}")
+        return None
+    print(f"spinup_mc: outputs in {run_dir}")
+    print(f"spinup_mc: report {run_dir / 'report.md'}")
     return result
 
 
+def job_run_dir(cfg: DictConfig, hc) -> Path:
+    """``run_dir`` if set; the sweep directory for the shards of a multirun; else Hydra's job dir."""
+    if cfg.run_dir:
+        return absolute(cfg.run_dir, hc.runtime.cwd)
+    if hc.mode == RunMode.MULTIRUN and cfg.shard.count > 1:
+        return absolute(hc.sweep.dir, hc.runtime.cwd)
+    return Path(hc.runtime.output_dir)
+
+
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
-def main(cfg: DictConfig) -> float:
-    result = run(cfg, Path(HydraConfig.get().runtime.output_dir))
-    stats = result["summary"].set_index("variable")
-    return float(stats.loc["h_angle", "p99.865"])
+def main(cfg: DictConfig) -> float | None:
+    hc = HydraConfig.get()
+    mine = [o for o in hc.overrides.task if not o.startswith(("shard.index=", "run_dir="))]
+    result = run(cfg, job_run_dir(cfg, hc), mine, hc.mode == RunMode.MULTIRUN, hc.launcher)
+    if result is None:
+        return None
+    return float(result["summary"].set_index("variable").loc["h_angle", "p99.865"])
 
 
 if __name__ == "__main__":

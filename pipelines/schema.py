@@ -68,6 +68,12 @@ class TruthCheckConf:
 
 
 @dataclass
+class ShardConf:
+    index: int = 0  # this job computes the chunks c with c % count == index
+    count: int = 1
+
+
+@dataclass
 class MonteCarloConf:
     spacecraft: SpacecraftConf = MISSING
     maneuver: ManeuverConf = MISSING
@@ -79,6 +85,8 @@ class MonteCarloConf:
     checkpoints: int = 8  # times per case at which the small-angle tilt is sampled
     max_rejected_fraction: float = 0.05
     truth_check: TruthCheckConf = field(default_factory=TruthCheckConf)
+    shard: ShardConf = field(default_factory=ShardConf)
+    run_dir: Optional[str] = None  # where the parts go; default: the job's dir, the sweep dir for shards
     progress: bool = True
     extras: dict[str, Any] = field(default_factory=dict)  # free-form notes carried into the metadata
 

@@ -15,6 +15,7 @@ import yaml
 from .api import propagate_columns
 from .columns import INPUTS, OUTPUTS
 from .montecarlo import META_PREFIX, PART_GLOB, part_info
+from .shards import require_complete
 from .stats import Moments, covariance_table, sensitivity_table, summary
 
 KEY_OUTPUTS = ("h_angle", "nutation", "hx", "hy", "wx", "wy", "wz")
@@ -86,6 +87,7 @@ def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None) -> dict:
     from .report import write_report
 
     run_dir = Path(run_dir)
+    require_complete(run_dir)  # a sharded run with parts missing gets no summary
     moments, inputs, counts = _moments(run_dir)
     table = summary(moments, lambda name: _column(run_dir, name))
     table.to_parquet(run_dir / "summary.parquet", index=False)

@@ -10,6 +10,7 @@ import json
 import os
 import subprocess
 import time
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -112,9 +113,13 @@ def _chunk_frame(plan: Plan, s: RunSettings, chunk: int, layout: Layout | None):
 def _write_part(path: Path, frame: pd.DataFrame, meta: dict[str, str]):
     table = pa.Table.from_pandas(frame, preserve_index=False)
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
-    tmp = path.with_name(path.name + ".tmp")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    # A name of its own: two jobs given the same chunk never write one file; the last rename wins.
+    tmp = path.with_name(f"{path.name}.{uuid.uuid4().hex}.tmp")
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def part_info(path: Path) -> dict | None:
@@ -132,18 +137,25 @@ def _check_same_run(info: dict, meta: dict, path: Path):
                          "choose another hydra.run.dir")
 
 
-def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progress=True) -> dict:
-    """Write ``out_dir/cases/part-NNNNN.parquet`` for every chunk not already complete."""
+def n_chunks(s: RunSettings) -> int:
+    return -(-s.n_samples // s.chunk_size)
+
+
+def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progress=True, chunks=None) -> dict:
+    """Write ``out_dir/cases/part-NNNNN.parquet`` for every chunk not already complete.
+
+    ``chunks``: the chunk indices this job computes (a shard's, ``shards.Shard.chunks``); default all.
+    """
     check_settings(s)
     parts_dir = Path(out_dir) / "cases"
     parts_dir.mkdir(parents=True, exist_ok=True)
     meta = run_metadata(config_yaml, s.seed)
-    n_chunks = -(-s.n_samples // s.chunk_size)
+    mine = range(n_chunks(s)) if chunks is None else chunks
     drawn = rejected = computed = 0
     layout = None  # widened chunk by chunk, so the kernel compiles once or, rarely, a few times
-    bar = tqdm(total=s.n_samples, unit="case", disable=not progress, smoothing=0.1)
+    bar = tqdm(total=min(s.n_samples, len(mine) * s.chunk_size), unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()
-    for chunk in range(n_chunks):
+    for chunk in mine:
         path = parts_dir / f"part-{chunk:05d}.parquet"
         info = part_info(path) if path.exists() else None
         if info is not None:
@@ -164,7 +176,7 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
                 f"{path} metadata or narrow the dispersions")
     bar.close()
     elapsed = time.perf_counter() - start
-    return {"chunks": n_chunks, "drawn": drawn, "rejected": rejected, "computed": computed,
+    return {"chunks": n_chunks(s), "drawn": drawn, "rejected": rejected, "computed": computed,
             "seconds": elapsed}
 
 

@@ -1,0 +1,35 @@
+"""Hydra callback: when a multirun ends, aggregate its sharded run or summarise its trade sweep.
+
+It runs in the launching process after every job has returned, so JAX starts there only after
+the workers are done.
+"""
+
+import logging
+from pathlib import Path
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig
+
+log = logging.getLogger(__name__)
+
+
+def absolute(path, cwd) -> Path:
+    """A path given on the command line, relative to where the command ran."""
+    path = Path(str(path))
+    return path if path.is_absolute() else Path(cwd) / path
+
+
+class AggregateWhenDone(Callback):
+    def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
+        from spinup_mc.aggregation import aggregate_sweep
+        from spinup_mc.shards import finish_run
+
+        sweep_dir = absolute(config.hydra.sweep.dir, config.hydra.runtime.cwd)
+        if config.shard.count > 1:
+            run_dir = absolute(config.run_dir, config.hydra.runtime.cwd) if config.run_dir else sweep_dir
+            finish_run(run_dir)  # IncompleteRunError names the missing shards and the command
+            log.info(f"spinup_mc: all {config.shard.count} shards done; aggregated {run_dir}")
+            print(f"spinup_mc: all {config.shard.count} shards done; report {run_dir / 'report.md'}")
+        else:
+            frame = aggregate_sweep(sweep_dir)
+            print(f"spinup_mc: {len(frame)} jobs summarised in {sweep_dir / 'sweep_summary.parquet'}")
