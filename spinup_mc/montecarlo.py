@@ -113,8 +113,9 @@ def _chunk_frame(plan: Plan, s: RunSettings, chunk: int, layout: Layout | None):
 def _write_part(path: Path, frame: pd.DataFrame, meta: dict[str, str]):
     table = pa.Table.from_pandas(frame, preserve_index=False)
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
-    # A name of its own: two jobs given the same chunk never write one file; the last rename wins.
-    tmp = path.with_name(f"{path.name}.{uuid.uuid4().hex}.tmp")
+    # A hidden name of its own: two jobs given the same chunk never write one file (the last rename
+    # wins), and readers of cases/ (pyarrow, pandas) skip what a killed job leaves.
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
     try:
         pq.write_table(table, tmp)
         os.replace(tmp, path)

@@ -106,7 +106,7 @@ def test_resume_keeps_parts_and_matches_uninterrupted(tmp_path):
     parts = sorted((resumed / "cases").glob("*.parquet"))
     kept = parts[0].stat().st_mtime_ns
     parts[2].unlink()  # as if the run died while writing part 2 ...
-    (resumed / "cases" / "part-00002.parquet.tmp").write_bytes(b"half a file")  # ... leaving a temp file
+    (resumed / "cases" / ".part-00002.parquet.0123.tmp").write_bytes(b"half a file")  # ... leaving a temp file
     _, info = _run(tmp_path, "resumed", "n_samples=200", "chunk_size=64")
     assert info["computed"] == 64 and parts[0].stat().st_mtime_ns == kept
     pd.testing.assert_frame_equal(_cases(full), _cases(resumed))
