@@ -35,6 +35,7 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     grant_xla_devices(launcher_cfg)
     logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # also in launcher workers
     # Imported here: Hydra's launcher processes start before JAX does (JAX must not be forked).
+    import jax
     from spinup_mc.montecarlo import make_plan_from_config, n_chunks, run_cases
     from spinup_mc.shards import IncompleteRunError, Shard, claim, finish_run
 
@@ -48,12 +49,10 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     claim(run_dir, config_yaml, n_chunks(settings), shard.count, list(overrides))
     chunks = shard.chunks(n_chunks(settings))
     info = run_cases(plan, settings, run_dir, config_yaml, progress, chunks=chunks)
-    import jax
-
     rate = info["computed"] / info["seconds"] if info["computed"] else float("nan")
     part = f"shard {shard.index} of {shard.count} ({len(chunks)} chunks): " if shard.count > 1 else ""
-    log.info(f"spinup_mc: {part}{info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed now, "
-          f"{rate:,.0f} cases/s on {jax.device_count()} XLA devices) in {run_dir}")
+    log.info(f"spinup_mc: {part}{info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed "
+             f"now, {rate:,.0f} cases/s on {jax.device_count()} XLA devices) in {run_dir}")
     if multirun and shard.count > 1:
         return None
     try:

@@ -15,10 +15,7 @@ from omegaconf import DictConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # sibling modules, whatever the cwd
 
-import validate_accuracy  # noqa: E402
-import validate_figures  # noqa: E402
-import validate_readme  # noqa: E402
-import validate_regions  # noqa: E402
+from validate import accuracy, figures, readme, regions  # noqa: E402  (the package beside this file)
 from spinup_mc.galileo import GALILEO  # noqa: E402
 from spinup_mc.validation import ValidityLimits  # noqa: E402
 
@@ -44,19 +41,19 @@ def main(cfg: DictConfig) -> None:
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
 
-    hist = validate_accuracy.histories(GALILEO, n_times, cfg.rtol)
-    table = validate_accuracy.accuracy_table(hist, GALILEO)
+    hist = accuracy.histories(GALILEO, n_times, cfg.rtol)
+    table = accuracy.accuracy_table(hist, GALILEO)
     table.to_csv(out / "accuracy.csv", index=False)
-    (out / "accuracy.md").write_text(validate_accuracy.markdown(table))
-    figures = validate_figures.paper_figures(hist, out, cfg.dpi)
+    (out / "accuracy.md").write_text(accuracy.markdown(table))
+    shown = figures.paper_figures(hist, out, cfg.dpi)
 
     r = cfg.regions
-    maps = validate_regions.compute(GALILEO, grid, tuple(r.tilt_deg), tuple(r.sphere_tilt_deg), tuple(r.torque), cfg.rtol)
-    validate_regions.figure(maps, out / "fig7_validity_regions.png", cfg.dpi, ValidityLimits().small_angle, r.error_level)
-    validate_regions.to_frame(maps).to_csv(out / "validity_regions.csv", index=False)
-    figures.append("fig7_validity_regions.png")
+    maps = regions.compute(GALILEO, grid, tuple(r.tilt_deg), tuple(r.sphere_tilt_deg), tuple(r.torque), cfg.rtol)
+    regions.figure(maps, out / "fig7_validity_regions.png", cfg.dpi, ValidityLimits().small_angle, r.error_level)
+    regions.to_frame(maps).to_csv(out / "validity_regions.csv", index=False)
+    shown.append("fig7_validity_regions.png")
 
-    (out / "README_SECTION.md").write_text(validate_readme.section(table, maps, figures, r.error_level))
+    (out / "README_SECTION.md").write_text(readme.section(table, maps, shown, r.error_level))
     print(f"validate: n_times={n_times} grid={grid} -> {out} ({time.perf_counter() - start:.0f} s)")
     print(table[["quantity", "max_rel_error", "paper_value"]].to_string(index=False))
 

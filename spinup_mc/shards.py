@@ -49,20 +49,33 @@ def claim(run_dir: Path, config_yaml: str, n_chunks: int, count: int, overrides:
     """Create ``run.json`` or check that the directory holds this configuration."""
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    mine = {"config": config_yaml, "n_chunks": n_chunks, "shard_count": count, "overrides": overrides}
-    tmp = run_dir / f".{MANIFEST}.{uuid.uuid4().hex}.tmp"
-    tmp.write_text(json.dumps(mine, indent=1))
-    try:
-        os.link(tmp, run_dir / MANIFEST)  # atomic: exactly one job creates it
-    except FileExistsError:
-        pass
-    finally:
-        tmp.unlink()
     held = _manifest(run_dir)
-    if held["config"] != config_yaml or held["shard_count"] != count:
-        raise ValueError(f"run_dir: {run_dir} holds a run with a different configuration (see its {MANIFEST}); "
-                         "choose another run_dir (or hydra.run.dir / hydra.sweep.dir)")
+    if held is None and _parts_config(run_dir) in (None, config_yaml):
+        mine = {"config": config_yaml, "n_chunks": n_chunks, "shard_count": count, "overrides": overrides}
+        tmp = run_dir / f".{MANIFEST}.{uuid.uuid4().hex}.tmp"
+        tmp.write_text(json.dumps(mine, indent=1))
+        try:
+            os.link(tmp, run_dir / MANIFEST)  # atomic: exactly one job creates it
+        except FileExistsError:
+            pass
+        finally:
+            tmp.unlink()
+        held = _manifest(run_dir)
+    if held is None or held["config"] != config_yaml or held["shard_count"] != count:
+        raise ValueError(f"run_dir: {run_dir} holds a run with a different configuration (see its {MANIFEST} "
+                         "or its parts' metadata); choose another run_dir (or hydra.run.dir / hydra.sweep.dir)")
     return held
+
+
+def _parts_config(run_dir: Path) -> str | None:
+    """The configuration stored in the first readable part (a run written before run.json existed)."""
+    from .montecarlo import META_PREFIX, PART_GLOB, part_info
+
+    for path in sorted((Path(run_dir) / "cases").glob(PART_GLOB)):
+        info = part_info(path)
+        if info is not None:
+            return info.get(f"{META_PREFIX}config")
+    return None
 
 
 def _present(run_dir: Path) -> set[int]:

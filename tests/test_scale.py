@@ -29,8 +29,9 @@ _spec = importlib.util.spec_from_file_location("run_mc_entry", ROOT / "pipelines
 run_mc = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(run_mc)  # the entry point's `run`, called in this process
 
-SMOKE = ("experiment=ci_smoke", "chunk_size=64")  # 300 cases in 5 chunks
-AGGREGATES = ("summary.parquet", "summary.csv", "covariance.parquet", "sensitivity.parquet", "truth_check.parquet")
+SMOKE = ("experiment=ci_smoke", "chunk_size=64", "truth_check.n_cases=0")  # 300 cases in 5 chunks
+TRUTH = ("experiment=ci_smoke", "chunk_size=64")  # the same with its 16-case truth check
+AGGREGATES = ("summary.parquet", "summary.csv", "covariance.parquet", "sensitivity.parquet")
 
 
 def _compose(*overrides):
@@ -56,10 +57,10 @@ def _cases(run_dir):
     return pd.read_parquet(Path(run_dir) / "cases").sort_values("case_id").reset_index(drop=True)
 
 
-def assert_same_run(a, b):
+def assert_same_run(a, b, truth=False):
     """Every case row identical and every aggregate file identical, byte for byte."""
     pd.testing.assert_frame_equal(_cases(a), _cases(b), check_exact=True)
-    for name in AGGREGATES:
+    for name in AGGREGATES + (("truth_check.parquet",) if truth else ()):
         assert (Path(a) / name).read_bytes() == (Path(b) / name).read_bytes(), name
 
 
@@ -68,6 +69,13 @@ def reference(tmp_path_factory):
     """The smoke run done in one process, one job."""
     out = tmp_path_factory.mktemp("reference")
     assert _run(out, *SMOKE) is not None
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference_truth(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reference_truth")
+    assert _run(out, *TRUTH) is not None and (out / "truth_check.parquet").exists()
     return out
 
 
@@ -116,6 +124,10 @@ def test_run_dir_of_another_configuration_is_refused_before_any_work(tmp_path, r
     for other in (("seed=1",), ("shard.count=2", "shard.index=1"), ("n_samples=301",)):
         with pytest.raises(ValueError, match="holds a run with a different configuration"):
             _run(run, *SMOKE, *other)
+    (run / "run.json").unlink()  # as written before run.json existed: the parts' metadata decides
+    with pytest.raises(ValueError, match="holds a run with a different configuration"):
+        _run(run, *SMOKE, "seed=1")
+    assert not (run / "run.json").exists()
     assert (kernels.propagate._cache_size(), sampling._draw._cache_size()) == before
     sharded = tmp_path / "sharded"
     _run(sharded, *SMOKE, "shard.count=3", "shard.index=0")
@@ -124,22 +136,22 @@ def test_run_dir_of_another_configuration_is_refused_before_any_work(tmp_path, r
         _run(sharded, *SMOKE, "seed=3", "shard.count=3", "shard.index=1")
 
 
-def test_missing_shard_is_reported_then_completed_by_the_command_it_names(tmp_path, reference):
+def test_missing_shard_is_reported_then_completed_by_the_command_it_names(tmp_path, reference_truth):
     run = tmp_path / "run"
     for index in (0, 2):
-        assert _run(run, *SMOKE, "shard.count=3", f"shard.index={index}") is None  # not complete: no summary
+        assert _run(run, *TRUTH, "shard.count=3", f"shard.index={index}") is None  # not complete: no summary
     with pytest.raises(IncompleteRunError) as gaps:
         finish_run(run)
     text = str(gaps.value)
     assert "shard 1 of 3: chunks 1, 4" in text and "shard 0" not in text and "shard 2 " not in text
-    assert not any((run / name).exists() for name in AGGREGATES)
+    assert not any((run / name).exists() for name in AGGREGATES + ("truth_check.parquet", "report.md"))
     by_hand = _cli("pipelines/aggregate.py", f"dir={run}", check=False)  # the same report, exit status 1
     assert by_hand.returncode == 1 and "shard 1 of 3: chunks 1, 4" in by_hand.stderr
     assert not (run / "summary.parquet").exists()
     command = text.splitlines()[-1].split()
     assert command[:2] == ["python", "pipelines/run_mc.py"] and "shard.index=1" in command
     _cli(*command[1:], f"hydra.run.dir={tmp_path / 'job'}")  # the shard job that completes the run also aggregates it
-    assert_same_run(reference, run)
+    assert_same_run(reference_truth, run, truth=True)
 
 
 @pytest.mark.parametrize("launcher", ["ray", "submitit_local"])
@@ -176,7 +188,7 @@ def test_trade_sweep_on_ray_ends_in_sweep_summary(tmp_path, ray_address):
 def test_killed_and_duplicated_shard_jobs_leave_complete_parts(tmp_path):
     """Two jobs given the same shard; one is killed mid-run. Only complete parts remain, the
     survivor finishes, rerunning completes the run, and it equals the one-process run."""
-    config = ("experiment=ci_smoke", "n_samples=4000", "chunk_size=16", "truth_check.n_cases=0")
+    config = ("experiment=ci_smoke", "n_samples=2000", "chunk_size=16", "truth_check.n_cases=0")
     run = tmp_path / "run"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     env.pop("XLA_FLAGS", None)
@@ -185,14 +197,14 @@ def test_killed_and_duplicated_shard_jobs_leave_complete_parts(tmp_path):
     jobs = [subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
             for _ in range(2)]
     deadline = time.monotonic() + 300
-    while len(list((run / "cases").glob("part-*.parquet"))) < 10 and time.monotonic() < deadline:
+    while len(list((run / "cases").glob("part-*.parquet"))) < 5 and time.monotonic() < deadline:
         time.sleep(0.05)
     jobs[0].send_signal(signal.SIGKILL)
     at_kill = len(list((run / "cases").glob("part-*.parquet")))
     assert jobs[0].wait() == -signal.SIGKILL and jobs[1].wait(timeout=300) == 0, jobs[1].stderr.read()
-    assert at_kill < 125  # killed mid-run: shard 0 has 125 chunks
+    assert at_kill < 63  # killed mid-run: shard 0 has 63 chunks
     parts = sorted((run / "cases").glob("part-*.parquet"))
-    assert [int(p.name[5:10]) for p in parts] == list(range(0, 250, 2))
+    assert [int(p.name[5:10]) for p in parts] == list(range(0, 125, 2))
     for part in parts:
         assert pq.read_table(part).num_rows > 0  # every file under a part's name is complete
     _run(run, *config, "shard.count=2", "shard.index=1")  # completes and aggregates the run

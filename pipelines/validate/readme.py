@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from validate_accuracy import markdown
-from validate_regions import valid_fraction
+from .accuracy import markdown
+from .regions import valid_fraction
 
 FIGURE_DIR = "results/paper"  # links are relative to the repository root, where README.md lives
 

@@ -1,0 +1,1 @@
+"""Helpers of ``pipelines/validate.py``: accuracy table, figures, validity regions, README text."""
