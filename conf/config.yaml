@@ -4,6 +4,7 @@ defaults:
   - spacecraft: galileo
   - maneuver: galileo_spin_up
   - uncertainty: galileo_default
+  - requirements: galileo_pointing
   - _self_
   - experiment: null
 
@@ -16,6 +17,11 @@ max_rejected_fraction: 0.05
 truth_check:
   n_cases: 200
   rtol: 1.0e-10
+analysis:
+  linear: true  # linear covariance and error budget (one jax.jacfwd at the nominal)
+  linear_tolerance: 0.1  # the linearisation holds where std_linear / std is in [0.9, 1.1]
+  sobol:
+    n_base: 1024  # SALib Sobol indices from n_base * (sources + 2) cases; 0 = off
 
 hydra:
   run:

@@ -62,6 +62,37 @@ class UncertaintyConf:
 
 
 @dataclass
+class RequirementConf:
+    name: str = MISSING
+    variable: str = MISSING  # an output column, e.g. h_angle
+    max: Optional[float] = None  # exactly one of max (variable <= max) or min (variable >= min)
+    min: Optional[float] = None
+    probability: float = MISSING  # fraction of cases that must meet it, e.g. 0.9973
+    confidence: float = MISSING  # e.g. 0.95
+
+
+@dataclass
+class RequirementsConf:
+    name: str = "none"
+    description: str = ""
+    entries: list[RequirementConf] = field(default_factory=list)
+
+
+@dataclass
+class SobolConf:
+    n_base: int = 0  # SALib base sample (a power of 2); n_base * (sources + 2) cases; 0 = off
+    num_resamples: int = 100  # bootstrap resamples for the confidence intervals
+    conf_level: float = 0.95
+
+
+@dataclass
+class AnalysisConf:
+    linear: bool = True  # linear covariance and budget by jax.jacfwd at the nominal
+    linear_tolerance: float = 0.1  # the linearisation holds where std_linear / std is in 1 +- this
+    sobol: SobolConf = field(default_factory=SobolConf)
+
+
+@dataclass
 class TruthCheckConf:
     n_cases: int = 200  # random cases re-propagated with the numerical truth; 0 disables
     rtol: float = 1e-10
@@ -72,6 +103,8 @@ class MonteCarloConf:
     spacecraft: SpacecraftConf = MISSING
     maneuver: ManeuverConf = MISSING
     uncertainty: UncertaintyConf = MISSING
+    requirements: RequirementsConf = field(default_factory=RequirementsConf)
+    analysis: AnalysisConf = field(default_factory=AnalysisConf)
     n_samples: int = 10000
     seed: int = 0
     chunk_size: int = 16384

@@ -82,12 +82,14 @@ def truth_check(run_dir: Path, n_cases: int, seed: int, rtol: float, checkpoints
 
 
 def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None) -> dict:
-    """Write summary.parquet/.csv, covariance.parquet, sensitivity.parquet and report.md."""
+    """Write summary.parquet/.csv, covariance.parquet, sensitivity.parquet, report.md and the analysis
+    outputs of the run's stored config (``analysis.run``: requirements, linear covariance, budget, Sobol)."""
     from .report import write_report
 
     run_dir = Path(run_dir)
     moments, inputs, counts = _moments(run_dir)
     table = summary(moments, lambda name: _column(run_dir, name))
+    analysis = _analysis(run_dir, table)  # adds std_linear to the table
     table.to_parquet(run_dir / "summary.parquet", index=False)
     table.to_csv(run_dir / "summary.csv", index=False)
     covariance_table(moments, OUTPUTS).to_parquet(run_dir / "covariance.parquet", index=False)
@@ -97,8 +99,14 @@ def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None) -> dict:
         truth.to_parquet(truth_path, index=False)
     elif truth_path.exists():
         truth = pd.read_parquet(truth_path)
-    write_report(run_dir, table, counts, truth, lambda name: _column(run_dir, name))
-    return {"summary": table, "counts": counts}
+    write_report(run_dir, table, counts, truth, lambda name: _column(run_dir, name), analysis)
+    return {"summary": table, "counts": counts, "analysis": analysis}
+
+
+def _analysis(run_dir: Path, table: pd.DataFrame):
+    from .analysis.run import analyse_run
+
+    return analyse_run(run_dir, run_config(run_dir), table, lambda name: _column(run_dir, name))
 
 
 def _overrides(job_dir: Path) -> dict:

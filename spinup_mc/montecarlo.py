@@ -20,6 +20,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from .analysis.run import settings as analysis_settings
 from .api import propagate_columns
 from .columns import INPUTS, METHODS, OUTPUTS, VALIDITY
 from .longuski import Layout
@@ -177,4 +178,5 @@ def make_plan_from_config(cfg: dict) -> tuple[Plan, RunSettings]:
         truth_cases=truth.get("n_cases", 200), truth_rtol=truth.get("rtol", 1e-10),
     )
     check_settings(settings)
+    analysis_settings(cfg)  # requirements and analysis options fail here too, before any case is drawn
     return make_plan(cfg["spacecraft"], cfg["maneuver"], cfg["uncertainty"]), settings

@@ -29,13 +29,16 @@ def _ellipse(mean, cov, k):
     return mean[:, None] + k * vecs @ (np.sqrt(np.clip(vals, 0, None))[:, None] * circle)
 
 
-def _h_direction(path, hx, hy):
+def _h_direction(path, hx, hy, linear=None):
     fig, ax = plt.subplots(figsize=(5.5, 5))
     ax.plot(hx[:_SCATTER_POINTS] * 1e3, hy[:_SCATTER_POINTS] * 1e3, ".", ms=2, alpha=0.4, label="cases")
     mean, cov = np.array([hx.mean(), hy.mean()]), np.cov(hx, hy)
     for k, style in ((1, "-"), (3, "--")):
         e = _ellipse(mean, cov, k) * 1e3
         ax.plot(e[0], e[1], style, color="C3", label=f"{k}-sigma ellipse")
+    if linear is not None:  # (mean, cov) of the linear covariance analysis
+        e = _ellipse(*linear, 3) * 1e3
+        ax.plot(e[0], e[1], ":", color="k", label="3-sigma ellipse, linear covariance")
     ax.set(xlabel="hx (mrad, inertial)", ylabel="hy (mrad, inertial)",
            title="Final H direction (inertial transverse components)")
     ax.axis("equal")
@@ -84,11 +87,13 @@ def _truth_section(truth: pd.DataFrame | None) -> list[str]:
             markdown_table(pd.DataFrame(rows)), ""]
 
 
-def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column) -> Path:
+def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column, analysis=None) -> Path:
+    from .analysis.report import analysis_sections, linear_h_direction, requirement_section
+
     run_dir = Path(run_dir)
     hx, hy = column("hx"), column("hy")
     h_angle, nutation = column("h_angle"), column("nutation")
-    _h_direction(run_dir / "h_direction.png", hx, hy)
+    _h_direction(run_dir / "h_direction.png", hx, hy, linear_h_direction(analysis))
     _histogram(run_dir / "h_angle_hist.png", h_angle * 1e3, "h_angle (mrad)",
                "Angle between final and initial H")
     _histogram(run_dir / "nutation_hist.png", nutation * 1e3, "nutation (mrad)",
@@ -100,6 +105,7 @@ def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column
         f"- cases drawn: {counts['drawn']}, accepted: {counts['accepted']}, rejected: {rejected}",
         f"- accepted cases inside the validity limits (`valid`): {counts['valid']} "
         f"({counts['valid'] / max(counts['accepted'], 1):.2%})", "",
+        *requirement_section(analysis),
         "## Summary (SI units: rad, rad/s)", "",
         markdown_table(table[["variable", "mean", "std", "p0.135", "p50", "p99.865", "three_sigma", "se_std"]]),
         "", "## Final angular momentum direction", "",
@@ -108,6 +114,7 @@ def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column
         "![H direction](h_direction.png)", "", "![h_angle](h_angle_hist.png)", "",
         "![nutation](nutation_hist.png)", "", "![convergence](convergence.png)", "",
         *_truth_section(truth),
+        *analysis_sections(run_dir, analysis, table),
     ]
     path = run_dir / "report.md"
     path.write_text("\n".join(lines))

@@ -24,6 +24,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 import numpy as np
+import scipy.stats
 from jax.scipy.special import ndtr, ndtri
 
 from .columns import INPUTS
@@ -197,6 +198,32 @@ def _draw_one(d: Dispersion, key, nominal):
     return nominal * jnp.exp(d.scale * z) if d.dist == "lognormal" else nominal + d.scale * z
 
 
+def inverse_cdf(d: Dispersion, u, nominal):
+    """The value of quantile ``u`` in (0, 1) of a dispersion (for samples drawn in the unit cube)."""
+    if d.dist == "fixed":
+        return nominal + 0.0 * u
+    if d.dist == "uniform":
+        return nominal + d.scale * (2.0 * u - 1.0)
+    if d.dist == "truncnormal":
+        lo, hi = ndtr(d.low), ndtr(d.high)
+        return nominal + d.scale * ndtri(lo + (hi - lo) * u)
+    z = ndtri(u)
+    return nominal * jnp.exp(d.scale * z) if d.dist == "lognormal" else nominal + d.scale * z
+
+
+def variance(d: Dispersion, nominal) -> float:
+    """The exact variance of a dispersion."""
+    if d.dist == "fixed":
+        return 0.0
+    if d.dist == "uniform":
+        return d.scale**2 / 3.0
+    if d.dist == "truncnormal":
+        return d.scale**2 * float(scipy.stats.truncnorm(d.low, d.high).var())
+    if d.dist == "lognormal":
+        return nominal**2 * float(np.expm1(d.scale**2) * np.exp(d.scale**2))
+    return d.scale**2
+
+
 def _draw_case(plan: Plan, base_key, case_id):
     key = jax.random.fold_in(base_key, case_id)
     values = {k: jnp.asarray(v) for k, v in plan.nominal}
@@ -209,11 +236,19 @@ def _draw_case(plan: Plan, base_key, case_id):
         delta = jnp.asarray(g.factor) @ z
         for j, name in enumerate(g.names):
             values[name] = values[name] + delta[j]
-    if plan.torque_model == "misalignment":
+    return kernel_inputs(values, plan.torque_model, plan.wz_final)
+
+
+def kernel_inputs(values, torque_model="components", wz_final=None):
+    """The kernel's inputs from the sampled variables (shared by the sampler, the linearisation and
+    the Sobol samples): the torque components of a misalignment, and t_f when the burn ends at the
+    target spin rate instead of at the nominal time."""
+    values = dict(values)
+    if torque_model == "misalignment":
         values["Mx"] = values["Mt"] * jnp.cos(values["theta"])
         values["My"] = values["Mt"] * jnp.sin(values["theta"])
-    if plan.wz_final is not None:  # burn until the spin rate reaches wz_final
-        values["t_f"] = (plan.wz_final - values["wz0"]) * values["Iz"] / values["Mz"]
+    if wz_final is not None:  # burn until the spin rate reaches wz_final
+        values["t_f"] = (wz_final - values["wz0"]) * values["Iz"] / values["Mz"]
     return values
 
 

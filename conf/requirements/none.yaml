@@ -1,0 +1,3 @@
+# No requirements to verify
+name: none
+entries: []

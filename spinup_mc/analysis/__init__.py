@@ -1,0 +1,22 @@
+"""From a distribution to a verdict: requirement verification, linear covariance, error budgets and
+Sobol indices.
+
+>>> import spinup_mc as sm
+>>> sm.analysis.verify(h_angle, {"name": "pointing", "variable": "h_angle", "max": 6e-3,
+...                              "probability": 0.9973, "confidence": 0.95})
+>>> lin = sm.analysis.linear_covariance(GALILEO, sigma, ["Mx", "My"])   # lin.covariance, lin.jacobian
+"""
+
+from .budget import combined_budget, linear_budget, linear_holds, sobol_budget
+from .linear import LinearCovariance, Source, input_covariance, jacobian, linear_covariance, plan_linear_covariance, sources
+from .requirements import (Requirement, cases_needed, clopper_pearson, order_statistic_index, parse_requirements,
+                           tolerance_bound, verify, verify_all)
+from .sobol import kernel_model, problem, sobol_indices, unit_to_values
+
+__all__ = [
+    "verify", "verify_all", "Requirement", "parse_requirements", "clopper_pearson", "cases_needed",
+    "tolerance_bound", "order_statistic_index",
+    "linear_covariance", "plan_linear_covariance", "jacobian", "input_covariance", "sources", "Source",
+    "LinearCovariance", "linear_budget", "sobol_budget", "combined_budget", "linear_holds",
+    "sobol_indices", "problem", "unit_to_values", "kernel_model",
+]

@@ -1,0 +1,60 @@
+"""Error budgets: each independent source's share of an output's variance.
+
+``linear``: the source's block of ``J Sigma J^T`` (independent sources add in variance, so the
+fractions sum to 1). ``sobol``: the first-order index S1 of the source (its variance share without
+interactions) times the Monte Carlo variance; the remainder ``1 - sum S1`` is the row ``interactions``.
+An output whose linear std is outside ``[1 - tolerance, 1 + tolerance]`` of the Monte Carlo std takes
+its budget from the Sobol indices when there are some.
+"""
+
+import numpy as np
+import pandas as pd
+
+COLUMNS = ("variable", "source", "std_contribution", "variance_fraction", "method")
+INTERACTIONS = "interactions"
+
+
+def linear_budget(jac: pd.DataFrame, sources) -> pd.DataFrame:
+    """Rows ``COLUMNS`` with ``method = linear``, one per (output, source)."""
+    rows = []
+    for out in jac.index:
+        parts = {}
+        for s in sources:
+            j = jac.loc[out, list(s.variables)].to_numpy()
+            parts[s.name] = float(j @ s.covariance @ j)
+        total = sum(parts.values())
+        for name, var in parts.items():
+            rows.append({"variable": out, "source": name, "std_contribution": np.sqrt(max(var, 0.0)),
+                         "variance_fraction": var / total if total > 0 else np.nan, "method": "linear"})
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def sobol_budget(sobol: pd.DataFrame, mc_variance: pd.Series) -> pd.DataFrame:
+    """Rows ``COLUMNS`` with ``method = sobol`` from ``sobol.parquet``'s S1 and the Monte Carlo
+    variance of each output; one extra row per output for the interactions."""
+    rows = []
+    for out, table in sobol.groupby("variable", sort=False):
+        var = float(mc_variance[out])
+        for src, s1 in zip(table["source"], table["S1"]):
+            rows.append({"variable": out, "source": src, "std_contribution": np.sqrt(max(s1, 0.0) * var),
+                         "variance_fraction": float(s1), "method": "sobol"})
+        rest = 1.0 - float(table["S1"].sum())
+        rows.append({"variable": out, "source": INTERACTIONS, "std_contribution": np.sqrt(max(rest, 0.0) * var),
+                     "variance_fraction": rest, "method": "sobol"})
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def linear_holds(ratio: pd.Series, tolerance=0.1) -> pd.Series:
+    """True where ``std_linear / std`` is inside ``[1 - tolerance, 1 + tolerance]``."""
+    return (ratio >= 1 - tolerance) & (ratio <= 1 + tolerance)
+
+
+def combined_budget(linear: pd.DataFrame, sobol: pd.DataFrame | None, holds: pd.Series) -> pd.DataFrame:
+    """The budget of each output: linear where the linearisation holds (or nothing else is known),
+    Sobol where it does not."""
+    parts = []
+    for out in linear["variable"].unique():
+        use_sobol = sobol is not None and not bool(holds.get(out, True)) and out in set(sobol["variable"])
+        table = sobol if use_sobol else linear
+        parts.append(table[table["variable"] == out])
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=list(COLUMNS))

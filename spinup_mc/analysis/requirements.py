@@ -1,0 +1,156 @@
+"""Requirement verification by binomial confidence bounds and order statistics.
+
+A requirement says "``variable`` is at most (``max``) or at least (``min``) ``threshold`` in at least
+a fraction ``probability`` of cases, with confidence ``confidence``" (Hanson and Beard,
+NASA/TP-2010-216447). With ``s`` of ``n`` cases meeting it, the one-sided Clopper-Pearson bounds on
+the success probability are the beta quantiles ``B(1 - c; s, n - s + 1)`` and ``B(c; s + 1, n - s)``.
+"""
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+import scipy.stats
+
+COLUMNS = ("name", "variable", "bound", "threshold", "probability", "confidence", "n", "n_violations",
+           "p_hat", "p_lower", "p_upper", "verdict", "n_needed", "tolerance_bound")
+_KEYS = ("name", "variable", "max", "min", "probability", "confidence")
+
+
+@dataclass(frozen=True)
+class Requirement:
+    name: str
+    variable: str
+    bound: str  # "max": variable <= threshold; "min": variable >= threshold
+    threshold: float
+    probability: float
+    confidence: float
+
+    @classmethod
+    def of(cls, entry, field="requirement", variables=None) -> "Requirement":
+        """From a ``Requirement`` or a mapping ``{name, variable, max or min, probability, confidence}``;
+        a bad entry raises ``ValueError`` naming ``field`` and the rule."""
+        if isinstance(entry, Requirement):
+            entry = {"name": entry.name, "variable": entry.variable, entry.bound: entry.threshold,
+                     "probability": entry.probability, "confidence": entry.confidence}
+        if not isinstance(entry, Mapping):
+            raise ValueError(f"{field}: must be a mapping with keys {_KEYS}, got {entry!r}")
+        unknown = sorted(set(entry) - set(_KEYS))
+        if unknown:
+            raise ValueError(f"{field}: unknown keys {unknown}; allowed {_KEYS}")
+        for key in ("name", "variable", "probability", "confidence"):
+            if entry.get(key) is None:
+                raise ValueError(f"{field}.{key}: is required")
+        given = [k for k in ("max", "min") if entry.get(k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"{field}: needs exactly one of 'max' or 'min', got {given or 'neither'}")
+        if variables is not None and entry["variable"] not in variables:
+            raise ValueError(f"{field}.variable: unknown variable {entry['variable']!r}; "
+                             f"expected one of {tuple(variables)}")
+        threshold = float(entry[given[0]])
+        if not np.isfinite(threshold):
+            raise ValueError(f"{field}.{given[0]}: must be finite, got {threshold}")
+        for key in ("probability", "confidence"):
+            if not 0.0 < float(entry[key]) < 1.0:
+                raise ValueError(f"{field}.{key}: must be in (0, 1), got {entry[key]}")
+        return cls(str(entry["name"]), str(entry["variable"]), given[0], threshold,
+                   float(entry["probability"]), float(entry["confidence"]))
+
+
+def parse_requirements(entries, field="requirements.entries", variables=None) -> tuple[Requirement, ...]:
+    """Validated requirements from config entries; names must be unique."""
+    out = tuple(Requirement.of(e, f"{field}[{i}]", variables) for i, e in enumerate(entries or ()))
+    names = [r.name for r in out]
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise ValueError(f"{field}[{i}].name: {name!r} is used twice")
+    return out
+
+
+def clopper_pearson(successes, n, confidence) -> tuple[float, float]:
+    """One-sided Clopper-Pearson bounds ``(lower, upper)`` on a binomial probability, each holding
+    with probability ``confidence``. Accepts a non-integer ``successes`` (the beta form)."""
+    failures = n - successes
+    lower = scipy.stats.beta.ppf(1 - confidence, successes, failures + 1) if successes > 0 else 0.0
+    upper = scipy.stats.beta.ppf(confidence, successes + 1, failures) if failures > 0 else 1.0
+    return float(lower), float(upper)
+
+
+def _verdict(lower, upper, probability):
+    return "pass" if lower >= probability else "fail" if upper < probability else "undecided"
+
+
+def cases_needed(n_violations, n, probability, confidence, limit=10**12) -> int | None:
+    """The smallest number of cases that decides the requirement (pass or fail) if violations keep
+    occurring at the observed rate ``n_violations / n``; ``None`` if no number does (the rate equals
+    ``probability``). With no violations this is the smallest m with ``probability**m <= 1 - c``."""
+    rate = 1.0 - n_violations / n
+
+    def decided(m):
+        return _verdict(*clopper_pearson(rate * m, m, confidence), probability) != "undecided"
+
+    if rate == probability:
+        return None
+    hi = 1
+    while not decided(hi):
+        if hi > limit:
+            return None
+        hi *= 2
+    lo = hi // 2  # not decided (or 0)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if decided(mid) else (mid, hi)
+    return hi
+
+
+def order_statistic_index(n, probability, confidence) -> int | None:
+    """The smallest k (1-based) such that the k-th smallest of n cases is at least the
+    ``probability`` quantile with probability ``confidence``: P(Binomial(n, p) <= k - 1) >= c.
+    ``None`` when even the largest case is not enough (n too small)."""
+    cdf = scipy.stats.binom.cdf(np.arange(n), n, probability)
+    hits = np.flatnonzero(cdf >= confidence)
+    return int(hits[0]) + 1 if hits.size else None
+
+
+def tolerance_bound(values, probability, confidence, bound="max") -> float:
+    """A value that bounds ``values`` from above (``max``) or below (``min``) in ``probability`` of
+    cases with ``confidence``: a distribution-free order statistic; NaN when there are too few cases.
+    Non-finite values count against the bound."""
+    x = np.asarray(values, dtype=np.float64)
+    if bound not in ("max", "min"):
+        raise ValueError(f"bound: must be 'max' or 'min', got {bound!r}")
+    x = np.where(np.isfinite(x), x, np.inf if bound == "max" else -np.inf)
+    k = order_statistic_index(len(x), probability, confidence)
+    if k is None:
+        return float("nan")
+    ordered = np.sort(x)
+    return float(ordered[k - 1] if bound == "max" else ordered[len(x) - k])
+
+
+def verify(values, requirement) -> dict:
+    """One row of ``requirements.parquet`` (columns ``COLUMNS``) for the values of its variable."""
+    req = Requirement.of(requirement)
+    x = np.asarray(values, dtype=np.float64)
+    n = len(x)
+    if n == 0:
+        raise ValueError(f"{req.name}: no values to verify")
+    met = x <= req.threshold if req.bound == "max" else x >= req.threshold  # NaN: not met
+    successes = int(met.sum())
+    lower, upper = clopper_pearson(successes, n, req.confidence)
+    needed = cases_needed(n - successes, n, req.probability, req.confidence)
+    return {
+        "name": req.name, "variable": req.variable, "bound": req.bound, "threshold": req.threshold,
+        "probability": req.probability, "confidence": req.confidence, "n": n,
+        "n_violations": n - successes, "p_hat": successes / n, "p_lower": lower, "p_upper": upper,
+        "verdict": _verdict(lower, upper, req.probability),
+        "n_needed": pd.NA if needed is None else needed,
+        "tolerance_bound": tolerance_bound(x, req.probability, req.confidence, req.bound),
+    }
+
+
+def verify_all(column, requirements) -> pd.DataFrame:
+    """``requirements.parquet``: one row per requirement; ``column(name)`` gives a variable's values."""
+    rows = [verify(column(r.variable), r) for r in map(Requirement.of, requirements)]
+    frame = pd.DataFrame(rows, columns=list(COLUMNS))
+    return frame.astype({"n": "int64", "n_violations": "int64", "n_needed": "Int64"})

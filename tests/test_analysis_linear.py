@@ -1,0 +1,141 @@
+"""Linear covariance: jacfwd against finite differences, J Sigma J^T against Monte Carlo, budgets."""
+
+import copy
+
+import numpy as np
+import pytest
+import scipy.stats
+
+import spinup_mc as sm
+from spinup_mc import sampling
+from spinup_mc.analysis import budget, linear
+from spinup_mc.galileo import GALILEO
+
+SPACECRAFT = {"name": "galileo", "Ix": 2985.0, "Iy": 2729.0, "Iz": 4183.0, "Mx": -1.253, "My": -1.494,
+              "Mz": 13.5, "wx0": 0.0, "wy0": 0.0, "wz0": 0.33}
+SPIN_UP = {"kind": "final_spin", "wz_final": 1.047, "cutoff": "timer"}
+DEFAULT = {  # conf/uncertainty/galileo_default.yaml
+    "dispersions": {"Mx": {"dist": "normal", "scale": 0.2}, "My": {"dist": "normal", "scale": 0.2},
+                    "Mz": {"dist": "normal", "scale": 0.02, "relative": True},
+                    "wx0": {"dist": "normal", "scale": 1e-3}, "wy0": {"dist": "normal", "scale": 1e-3},
+                    "wz0": {"dist": "truncnormal", "scale": 3e-3, "low": -3, "high": 3},
+                    "t_f": {"dist": "normal", "scale": 0.5}},
+    "correlated": [{"names": ["Ix", "Iy", "Iz"], "scale": [0.01] * 3, "relative": True,
+                    "correlation": [[1, 0.5, 0.5], [0.5, 1, 0.5], [0.5, 0.5, 1]]}],
+}
+
+
+def _scaled(factor):
+    u = copy.deepcopy(DEFAULT)
+    for spec in u["dispersions"].values():
+        spec["scale"] *= factor
+    u["correlated"][0]["scale"] = [s * factor for s in u["correlated"][0]["scale"]]
+    return sampling.make_plan(SPACECRAFT, SPIN_UP, u)
+
+
+def _central_difference(cases_of, x0, names, rel=1e-6):
+    cols = []
+    for i, name in enumerate(names):
+        h = rel * max(abs(x0[i]), 1e-3)
+        up, down = x0.copy(), x0.copy()
+        up[i] += h
+        down[i] -= h
+        f = sm.final_state(cases_of(np.stack([up, down])), checkpoints=1)
+        cols.append((f.iloc[0][list(sm.OUTPUTS)] - f.iloc[1][list(sm.OUTPUTS)]).to_numpy(dtype=float) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
+def test_jacfwd_matches_central_differences_of_final_state():
+    names = ["Ix", "Iy", "Iz", "Mx", "My", "Mz", "wx0", "wy0", "wz0", "t_f"]
+    mean, jac = sm.analysis.jacobian(GALILEO, names)
+    x0 = np.array([GALILEO[n] for n in names])
+    fd = _central_difference(lambda x: dict(zip(names, x.T)), x0, names)
+    scale = np.maximum(np.abs(fd).max(axis=1, keepdims=True), 1e-9)
+    assert np.max(np.abs(jac.to_numpy() - fd) / scale) < 1e-5
+    ref = sm.final_state({k: [v] for k, v in GALILEO.items()}, checkpoints=1).iloc[0]
+    np.testing.assert_allclose(mean.to_numpy(), ref[list(sm.OUTPUTS)].to_numpy(dtype=float), rtol=1e-12, atol=1e-15)
+
+
+def test_jacfwd_through_misalignment_torque_and_spin_rate_cutoff():
+    """Mt, theta and t_f = (wz_final - wz0) Iz / Mz are differentiated as the sampler maps them."""
+    plan = sampling.make_plan({**SPACECRAFT, "torque_model": "misalignment"}, {**SPIN_UP, "cutoff": "spin_rate"},
+                              {"dispersions": {"Mt": {"dist": "lognormal", "scale": 0.3},
+                                               "theta": {"dist": "normal", "scale": 0.1},
+                                               "wz0": {"dist": "normal", "scale": 3e-3},
+                                               "Mz": {"dist": "normal", "scale": 0.02, "relative": True}}})
+    names = ["Mt", "theta", "wz0", "Mz"]
+    _, jac = sm.analysis.jacobian(plan.nominal_dict, names, torque_model="misalignment", wz_final=1.047)
+    nominal = plan.nominal_dict
+
+    def cases_of(x):
+        mt, theta, wz0, mz = x.T
+        return {**{k: np.full(len(x), nominal[k]) for k in sm.REQUIRED_INPUTS}, "Mx": mt * np.cos(theta),
+                "My": mt * np.sin(theta), "wz0": wz0, "Mz": mz, "t_f": (1.047 - wz0) * nominal["Iz"] / mz}
+
+    fd = _central_difference(cases_of, np.array([nominal[n] for n in names]), names)
+    scale = np.maximum(np.abs(fd).max(axis=1, keepdims=True), 1e-9)
+    assert np.max(np.abs(jac.to_numpy() - fd) / scale) < 1e-5
+    assert np.abs(jac.loc["wz", "wz0"]) < 1e-9  # the burn ends at wz_final whatever wz0
+
+
+def test_exact_input_variances_against_the_sampler():
+    plan = sampling.make_plan(SPACECRAFT, SPIN_UP, {"dispersions": {
+        "Mx": {"dist": "truncnormal", "scale": 0.2, "low": -1.0, "high": 2.0},
+        "My": {"dist": "uniform", "scale": 0.3}, "Mz": {"dist": "lognormal", "scale": 0.2},
+        "wx0": {"dist": "normal", "scale": 1e-3}}})
+    names, sigma = sm.analysis.input_covariance(plan)
+    draws = sampling.sample(plan, 5, np.arange(200_000))
+    n = len(draws["Mx"])
+    for i, name in enumerate(names):
+        x = draws[name]
+        se = np.sqrt((np.mean((x - x.mean()) ** 4) - x.var() ** 2) / n)  # standard error of the variance
+        assert abs(sigma[i, i] - x.var()) < 4 * se, name
+    assert np.isclose(sigma[2, 2], scipy.stats.lognorm(0.2, scale=13.5).var())
+
+
+def _mc_and_linear(factor, n=20000):
+    plan = _scaled(factor)
+    lin = linear.plan_linear_covariance(plan)
+    draws = sampling.sample(plan, 11, np.arange(n))
+    out = sm.final_state({k: draws[k] for k in sm.INPUTS}, checkpoints=1)
+    return lin, out[list(sm.OUTPUTS)]
+
+
+def test_linear_covariance_matches_monte_carlo_for_small_dispersions_and_departs_as_they_grow():
+    n = 20000
+    lin, mc = _mc_and_linear(0.05, n)
+    se = 1 / np.sqrt(2 * (n - 1))  # relative standard error of a std
+    ratio = lin.std / mc.std()
+    assert np.all(np.abs(ratio - 1) < 4 * se), ratio
+    # the (hx, hy) covariance, not only the stds: correlation within its standard error
+    r_mc = np.corrcoef(mc.hx, mc.hy)[0, 1]
+    r_lin = lin.covariance.loc["hx", "hy"] / (lin.std["hx"] * lin.std["hy"])
+    assert abs(r_mc - r_lin) < 4 * (1 - r_mc**2) / np.sqrt(n)
+    # the disagreement grows with the dispersions; at the defaults wx and h_angle fail the check
+    devs = []
+    for factor in (0.05, 0.4, 1.0):
+        lin, mc = _mc_and_linear(factor, n)
+        devs.append(np.abs(lin.std / mc.std() - 1)[["wx", "phi_x", "h_angle", "nutation"]].to_numpy())
+    devs = np.array(devs)
+    assert np.all(np.diff(devs[:, :3], axis=0) > 0) and np.all(devs[-1] > 0.1) and np.all(devs[0] < 0.01)
+
+
+def test_linear_budget_sums_to_one_and_groups_are_one_source():
+    plan = _scaled(1.0)
+    lin = linear.plan_linear_covariance(plan)
+    table = budget.linear_budget(lin.jacobian, linear.sources(plan))
+    assert list(table.columns) == list(budget.COLUMNS) and set(table.method) == {"linear"}
+    assert "Ix,Iy,Iz" in set(table.source) and not {"Ix", "Iy", "Iz"} & set(table.source)
+    sums = table.groupby("variable").variance_fraction.sum()
+    np.testing.assert_allclose(sums.to_numpy(), 1.0, rtol=1e-12)
+    var = (table.std_contribution**2).groupby(table.variable).sum()
+    np.testing.assert_allclose(var[list(sm.OUTPUTS)].to_numpy(), lin.std[list(sm.OUTPUTS)].to_numpy() ** 2, rtol=1e-10)
+
+
+def test_linear_covariance_api_rejects_bad_input():
+    with pytest.raises(ValueError, match="input_cov: must be 2x2"):
+        sm.analysis.linear_covariance(GALILEO, np.eye(3), ["Mx", "My"])
+    with pytest.raises(ValueError, match="positive semi-definite"):
+        sm.analysis.linear_covariance(GALILEO, [[1.0, 2.0], [2.0, 1.0]], ["Mx", "My"])
+    with pytest.raises(ValueError, match=r"names: \['Mq'\]"):
+        sm.analysis.linear_covariance(GALILEO, np.eye(1), ["Mq"])
