@@ -42,6 +42,10 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     rate = info["computed"] / info["seconds"] if info["computed"] else float("nan")
     print(f"spinup_mc: {info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed now, "
           f"{rate:,.0f} cases/s); outputs in {out_dir}")
+    analysis = result.get("analysis")
+    if analysis is not None and analysis.sobol_info:
+        print(f"spinup_mc: Sobol indices from {analysis.sobol_info['cases']} cases in "
+              f"{analysis.sobol_info['seconds']:.1f} s")
     print(f"spinup_mc: report {out_dir / 'report.md'}")
     return result
 

@@ -6,3 +6,7 @@ checkpoints: 2
 truth_check:
   n_cases: 16
 progress: false
+analysis:
+  sobol:
+    n_base: 32  # 320 cases
+    num_resamples: 20

@@ -95,10 +95,19 @@ def sobol_indices(plan: Plan, model, n_base: int, seed: int, *, num_resamples=10
     start = time.perf_counter()
     outputs = model(unit_to_values(plan, u))
     info = {"cases": len(u), "seconds": time.perf_counter() - start}
+    # SALib seeds its bootstrap only for a truthy seed (0 would give random intervals): derive one
+    boot_seed = int(np.random.SeedSequence([seed, 0x50B]).generate_state(1)[0]) or 1
     rows = []
     for name, y in outputs.items():
-        si = analyze.analyze(prob, np.asarray(y, dtype=np.float64), calc_second_order=False,
-                             num_resamples=num_resamples, conf_level=conf_level, seed=seed)
+        y = np.asarray(y, dtype=np.float64)
+        if not np.all(np.isfinite(y)):
+            raise ValueError(f"analysis.sobol: output {name!r} is not finite in {int((~np.isfinite(y)).sum())} samples")
+        if np.ptp(y) == 0:  # no variance to share out
+            rows += [{"variable": name, "source": src, "S1": np.nan, "S1_conf": np.nan, "ST": np.nan,
+                      "ST_conf": np.nan} for src in dict.fromkeys(prob["groups"])]
+            continue
+        si = analyze.analyze(prob, y, calc_second_order=False, num_resamples=num_resamples,
+                             conf_level=conf_level, seed=boot_seed)
         total, first = si.to_df()
         for src in first.index:
             rows.append({"variable": name, "source": src, "S1": first.loc[src, "S1"],

@@ -1,0 +1,104 @@
+"""The analysis step of the Monte Carlo job: config, plan-time errors, outputs, re-aggregation."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
+from omegaconf.errors import ConfigKeyError, ValidationError
+
+from spinup_mc import kernels, sampling
+from spinup_mc.aggregation import aggregate_run
+from spinup_mc.analysis import budget, requirements, sobol
+from spinup_mc.montecarlo import make_plan_from_config
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "pipelines"))
+from run_mc import run  # noqa: E402
+from schema import register  # noqa: E402
+
+register()
+ENTRY = "{name:a,variable:h_angle,max:0.006,probability:0.9973,confidence:0.95}"
+
+
+def _compose(*overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+def test_default_run_verifies_galileo_pointing_with_linear_and_sobol():
+    cfg = _compose()
+    assert cfg.requirements.name == "galileo_pointing"
+    assert [e.variable for e in cfg.requirements.entries] == ["h_angle", "nutation", "wz"]
+    assert cfg.analysis.linear is True and cfg.analysis.sobol.n_base == 1024
+    assert _compose("requirements=none").requirements.entries == []
+
+
+@pytest.mark.parametrize("override", [
+    f"requirements.entries=[{ENTRY[:-1]},maxx:1}}]",
+    "requirements.entries=[{name:a,variable:h_angle,max:big,probability:0.9,confidence:0.9}]",
+    "analysis.sobol.nbase=8",
+    "analysis.linear=maybe",
+])
+def test_typos_and_wrong_types_fail_at_compose(override):
+    with pytest.raises((ConfigCompositionException, ConfigKeyError, ValidationError)):
+        _compose(override)
+
+
+@pytest.mark.parametrize("override, message", [
+    (f"requirements.entries=[{ENTRY[:-1]},min:1}}]", r"requirements.entries\[0\]: needs exactly one of"),
+    ("requirements.entries=[{name:a,variable:h_angle,probability:0.9,confidence:0.9}]", "got neither"),
+    (f"requirements.entries=[{ENTRY.replace('0.9973', '1.5')}]", r"entries\[0\].probability: must be in \(0, 1\)"),
+    (f"requirements.entries=[{ENTRY.replace('h_angle', 'pointing')}]", r"entries\[0\].variable: unknown variable"),
+    (f"requirements.entries=[{ENTRY},{ENTRY}]", r"entries\[1\].name: 'a' is used twice"),
+    ("analysis.sobol.n_base=1000", r"analysis.sobol.n_base: must be 0 \(off\) or a power of 2"),
+    ("analysis.linear_tolerance=2", r"analysis.linear_tolerance: must be in \(0, 1\)"),
+])
+def test_bad_requirements_and_analysis_options_fail_at_plan_time(override, message):
+    plain = OmegaConf.to_container(_compose(override), resolve=True)
+    before = kernels.propagate._cache_size(), sampling._draw._cache_size()
+    with pytest.raises(ValueError, match=message):
+        make_plan_from_config(plain)
+    assert (kernels.propagate._cache_size(), sampling._draw._cache_size()) == before
+
+
+def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):
+    out = tmp_path / "run"
+    cfg = _compose("experiment=ci_smoke", "truth_check.n_cases=0")
+    run(cfg, out)
+    req = pd.read_parquet(out / "requirements.parquet")
+    assert list(req.columns) == list(requirements.COLUMNS) and list(req.name) == ["h_direction", "nutation", "final_spin"]
+    cases = pd.read_parquet(out / "cases")
+    h = req.set_index("name").loc["h_direction"]
+    assert h.n == 300 and h.n_violations == int((cases.h_angle > 6e-3).sum())
+    assert h.verdict == "undecided" and np.isnan(h.tolerance_bound)  # 300 cases cannot show 99.73 %
+    summary = pd.read_parquet(out / "summary.parquet").set_index("variable")
+    assert summary.loc["hy", "std_linear"] > 0 and np.isnan(summary.loc["Mx", "std_linear"])
+    lin = pd.read_parquet(out / "linear_covariance.parquet")
+    assert list(lin.columns) == ["variable_1", "variable_2", "covariance", "correlation"] and len(lin) == 121
+    b = pd.read_parquet(out / "budget.parquet")
+    assert list(b.columns) == list(budget.COLUMNS)
+    methods = b.groupby("variable").method.first()
+    ratio = summary.std_linear / summary["std"]
+    for name in ("wx", "h_angle", "hy", "wz"):  # linear where it holds, Sobol where it does not
+        assert methods[name] == ("linear" if 0.9 <= ratio[name] <= 1.1 else "sobol"), name
+    assert methods["wx"] == "sobol" and methods["wz"] == "linear"
+    sob = pd.read_parquet(out / "sobol.parquet")
+    assert list(sob.columns) == list(sobol.COLUMNS) and "Ix,Iy,Iz" in set(sob.source)
+    report = (out / "report.md").read_text()
+    for heading in ("## Requirements", "## Linear covariance against Monte Carlo", "## Error budget",
+                    "## Sobol indices", "does **not** hold for"):
+        assert heading in report
+    assert (out / "budget.png").exists()
+    # re-aggregation re-creates every analysis output from the run's stored config, identically
+    saved = {n: pd.read_parquet(out / n) for n in ("requirements.parquet", "budget.parquet", "sobol.parquet",
+                                                   "linear_covariance.parquet", "summary.parquet")}
+    for name in saved:
+        (out / name).unlink()
+    aggregate_run(out)
+    for name, frame in saved.items():
+        pd.testing.assert_frame_equal(pd.read_parquet(out / name), frame)
