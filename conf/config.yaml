@@ -22,8 +22,15 @@ analysis:
   linear_tolerance: 0.1  # the linearisation holds where std_linear / std is in [0.9, 1.1]
   sobol:
     n_base: 1024  # SALib Sobol indices from n_base * (sources + 2) cases; 0 = off
+shard:        # shard `index` of `count` computes chunks c with c % count == index (see README "Scaling out")
+  index: 0
+  count: 1
+run_dir: null  # null: Hydra's job dir; for shard.count > 1 in a multirun, ${hydra.sweep.dir}
 
 hydra:
+  callbacks:
+    aggregate:  # when a multirun ends: aggregate the sharded run, or write sweep_summary.parquet
+      _target_: run_mc.callbacks.AggregateWhenDone
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
