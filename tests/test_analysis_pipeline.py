@@ -14,11 +14,10 @@ from omegaconf.errors import ConfigKeyError, ValidationError
 from spinup_mc import kernels, sampling
 from spinup_mc.aggregation import aggregate_run
 from spinup_mc.analysis import budget, requirements, sobol
-from spinup_mc.montecarlo import make_plan_from_config
+from spinup_mc.montecarlo import make_plan_from_config, run_cases
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "pipelines"))
-from run_mc import run  # noqa: E402
 from schema import register  # noqa: E402
 
 register()
@@ -68,8 +67,11 @@ def test_bad_requirements_and_analysis_options_fail_at_plan_time(override, messa
 
 def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):
     out = tmp_path / "run"
-    cfg = _compose("experiment=ci_smoke", "truth_check.n_cases=0")
-    run(cfg, out)
+    plain = OmegaConf.to_container(_compose("experiment=ci_smoke", "truth_check.n_cases=0"), resolve=True)
+    plain.pop("progress")
+    plan, settings = make_plan_from_config(plain)
+    run_cases(plan, settings, out, OmegaConf.to_yaml(OmegaConf.create(plain)), progress=False)
+    aggregate_run(out)  # reads the requirements and analysis options from the stored config
     req = pd.read_parquet(out / "requirements.parquet")
     assert list(req.columns) == list(requirements.COLUMNS) and list(req.name) == ["h_direction", "nutation", "final_spin"]
     cases = pd.read_parquet(out / "cases")
