@@ -45,7 +45,8 @@ def run_mc(repo: Path, n_samples, chunk_size, seed, timeout_s):
     """One ``pipelines/run_mc.py`` run into a temporary directory (removed afterwards)."""
     run_dir = Path(tempfile.mkdtemp(prefix="bench_mc_"))
     cmd = [sys.executable, str(repo / "pipelines" / "run_mc.py"), f"n_samples={n_samples}", f"seed={seed}",
-           f"chunk_size={chunk_size}", "truth_check.n_cases=0", "progress=false", f"hydra.run.dir={run_dir}"]
+           f"chunk_size={chunk_size}", "truth_check.n_cases=0", "analysis.linear=false", "analysis.sobol.n_base=0",
+           "progress=false", f"hydra.run.dir={run_dir}"]
     log = run_dir.with_suffix(".log")
     try:
         with open(log, "w") as out:
