@@ -61,6 +61,10 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
         print(f"spinup_mc: {gaps}")
         return None
     print(f"spinup_mc: outputs in {run_dir}")
+    analysis = result.get("analysis")
+    if analysis is not None and analysis.sobol_info:
+        print(f"spinup_mc: Sobol indices from {analysis.sobol_info['cases']} cases in "
+              f"{analysis.sobol_info['seconds']:.1f} s")
     print(f"spinup_mc: report {run_dir / 'report.md'}")
     return result
 
