@@ -1,7 +1,8 @@
 """The Monte Carlo job: sample -> propagate -> write Parquet parts, chunk by chunk, resumable.
 
 Chunk ``c`` holds the case ids ``[c * chunk_size, (c + 1) * chunk_size)``; every chunk has that
-one shape (the last is filled with the following ids and trimmed), so the kernel compiles once.
+one shape (the last is filled with the following ids and trimmed) and its cases are propagated in
+bucketed shapes per layout (`api.propagate_columns`), so each kernel compiles once.
 A part is written to a temporary name and renamed, so a crash leaves only complete parts, and a
 rerun into the same directory keeps them and computes the rest.
 """
@@ -11,6 +12,7 @@ import json
 import os
 import subprocess
 import time
+import uuid
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -23,6 +25,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from .analysis.run import settings as analysis_settings
 from .api import propagate_columns
 from .columns import INPUTS, METHODS, OUTPUTS, VALIDITY
 from .compilation import CompileTimer
@@ -114,9 +117,14 @@ def _chunk_frame(plan: Plan, s: RunSettings, chunk: int):
 def _write_part(path: Path, frame: pd.DataFrame, meta: dict[str, str]):
     table = pa.Table.from_pandas(frame, preserve_index=False)
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
-    tmp = path.with_name(path.name + ".tmp")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    # A hidden name of its own: two jobs given the same chunk never write one file (the last rename
+    # wins), and readers of cases/ (pyarrow, pandas) skip what a killed job leaves.
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def part_info(path: Path) -> dict | None:
@@ -171,26 +179,33 @@ def _progress_postfix(bar, computed, seconds, compile_s):
                             f"compile {compile_s:.1f} s", refresh=False)
 
 
-def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progress=True) -> dict:
+def n_chunks(s: RunSettings) -> int:
+    return -(-s.n_samples // s.chunk_size)
+
+
+def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progress=True, chunks=None) -> dict:
     """Write ``out_dir/cases/part-NNNNN.parquet`` for every chunk not already complete. Sampling and
     propagation run one chunk ahead in a thread and parts are written in another, so the stages
-    overlap; memory stays bounded by a few chunks whatever ``n_samples``."""
+    overlap; memory stays bounded by a few chunks whatever ``n_samples``.
+
+    ``chunks``: the chunk indices this job computes (a shard's, ``shards.Shard.chunks``); default all.
+    """
     check_settings(s)
     parts_dir = Path(out_dir) / "cases"
     parts_dir.mkdir(parents=True, exist_ok=True)
     meta = run_metadata(config_yaml, s.seed)
-    n_chunks = -(-s.n_samples // s.chunk_size)
-    paths = [parts_dir / f"part-{chunk:05d}.parquet" for chunk in range(n_chunks)]
+    mine = list(range(n_chunks(s)) if chunks is None else chunks)
+    paths = [parts_dir / f"part-{chunk:05d}.parquet" for chunk in mine]
     infos = [part_info(path) if path.exists() else None for path in paths]
-    todo = [chunk for chunk, info in enumerate(infos) if info is None]
+    todo = [chunk for chunk, info in zip(mine, infos) if info is None]
     frames = _prefetched(lambda chunk: _chunk_frame(plan, s, chunk), todo)
     drawn = rejected = computed = 0
-    bar = tqdm(total=s.n_samples, unit="case", disable=not progress, smoothing=0.1)
+    bar = tqdm(total=min(s.n_samples, len(mine) * s.chunk_size), unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()
     writer = _Writer()
     with CompileTimer() as compiling:
         try:
-            for chunk, (path, info) in enumerate(zip(paths, infos)):
+            for path, info in zip(paths, infos):
                 if info is not None:
                     _check_same_run(info, meta, path)
                     stats = json.loads(info[f"{META_PREFIX}chunk"])
@@ -213,7 +228,7 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
             writer.close()
     bar.close()
     elapsed = time.perf_counter() - start
-    return {"chunks": n_chunks, "drawn": drawn, "rejected": rejected, "computed": computed,
+    return {"chunks": n_chunks(s), "drawn": drawn, "rejected": rejected, "computed": computed,
             "seconds": elapsed, "compile_seconds": compiling.seconds}
 
 
@@ -226,4 +241,5 @@ def make_plan_from_config(cfg: dict) -> tuple[Plan, RunSettings]:
         truth_cases=truth.get("n_cases", 200), truth_rtol=truth.get("rtol", 1e-10),
     )
     check_settings(settings)
+    analysis_settings(cfg)  # requirements and analysis options fail here too, before any case is drawn
     return make_plan(cfg["spacecraft"], cfg["maneuver"], cfg["uncertainty"]), settings
