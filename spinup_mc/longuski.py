@@ -36,7 +36,7 @@ from .fresnel import slow_convolutions, slow_fresnel
 
 CORE_PHASE = 12.0  # R0: phase (rad) between the core edge and zero spin
 SERIES_TERMS = 14
-SERIES_MIN_PHASE = 60.0  # |sigma| x^2 / (2 |wz_dot|) above which the series is exact to ~1e-14
+SERIES_MIN_PHASE = 60.0  # min(|sigma|, |1 +- sigma|) x^2 / (2 |wz_dot|) above which the series are exact to ~1e-14
 CORE_NODES, CORE_NODES_APPROXIMATE = 48, 24  # Chebyshev points of the core (exact; checkpoints)
 
 
@@ -61,20 +61,31 @@ def body_constants(Ix, Iy, Iz, Mx, My, Mz):
     return Body(sigma, k, Mz / Iz, force, 0.5 * (1 + 1 / k), 0.5 * (1 - 1 / k))
 
 
-def _end_fresnel(x_e, wz_dot, omega, branch, slow_side, approximate):
-    """``G_omega`` at the segment's end; ``approximate``: two terms of its large-spin series,
-    ``(1 + i wz_dot / (omega x^2)) / (i omega x)``, a few 1e-2 at the core edge (diagnostics only)."""
-    if approximate:
-        return (1.0 + 1j * wz_dot / (omega * x_e**2)) / (1j * omega * x_e)
-    return slow_fresnel(x_e, wz_dot, omega, branch, slow_side)
+def series_fresnel(x, wz_dot, omega, terms):
+    """``G_omega`` from its large-spin series ``sum_n alpha_n x^-(2n+1)`` (``alpha`` as in
+    ``series_convolutions``): the terms fall like (2n - 1) / (2 |omega| R), R = x^2 / (2 |wz_dot|), so
+    14 terms give ~1e-14 where ``|omega| R >= 60``, and 2 terms a few 1e-2 at the core edge."""
+    inv = 1.0 / x**2
+    alpha, power, total = 1.0 / (1j * omega), 1.0 / x, 0.0
+    for n in range(terms):
+        if n:
+            alpha = 1j * wz_dot * (2 * n - 1) * alpha / omega
+        total = total + alpha * power
+        power = power * inv
+    return total
 
 
-def _fresnel_integral(omega, x_s, x_e, gamma, wz_dot, branch, duration, slow_side, approximate=False):
-    """``int exp(i omega Gamma) dt`` over a segment (Gamma measured from its start)."""
+def _slow_g(x, wz_dot, omega, branch, terms):
+    """``G_omega`` at a far segment's end: Faddeeva form (``terms=0``) or ``terms`` of the series."""
+    return series_fresnel(x, wz_dot, omega, terms) if terms else slow_fresnel(x, wz_dot, omega, branch, True)
+
+
+def _fresnel_integral(omega, x_s, x_e, gamma, wz_dot, branch, duration, terms=(0, 0)):
+    """``int exp(i omega Gamma) dt`` over a far segment (Gamma measured from its start)."""
     tiny = jnp.abs(omega) < 1e-12  # omega = 1 - sigma = 0 only for a flat plate, Iz = Ix + Iy
     om = jnp.where(tiny, 1.0, omega)
-    g_s = slow_fresnel(x_s, wz_dot, -om, branch, slow_side)
-    g_e = _end_fresnel(x_e, wz_dot, -om, branch, slow_side, approximate)
+    g_s = _slow_g(x_s, wz_dot, -om, branch, terms[0])
+    g_e = _slow_g(x_e, wz_dot, -om, branch, terms[1])
     return jnp.where(tiny, duration, g_s - jnp.exp(1j * om * gamma) * g_e)
 
 
@@ -162,13 +173,16 @@ def _far_segment(state, duration, body, approximate=False, series=(False, False)
     gamma = x_s * duration + 0.5 * wz_dot * duration**2
     branch = jnp.where((x_s + x_e) * wz_dot < 0, -1.0, 1.0)
 
-    g_s = slow_fresnel(x_s, wz_dot, sigma, branch, True)
-    g_e = _end_fresnel(x_e, wz_dot, sigma, branch, True, approximate)
+    # the ends where the spin is fast (``series``) use the large-spin series, no special function
+    terms = tuple(SERIES_TERMS if fast else 0 for fast in series)
+    terms = (terms[0], 2) if approximate else terms
+    g_s = _slow_g(x_s, wz_dot, sigma, branch, terms[0])
+    g_e = _slow_g(x_e, wz_dot, sigma, branch, terms[1])
     kick = z_s + body.force * g_s  # K: free-nutation amplitude
     z_e = jnp.exp(1j * sigma * gamma) * kick - body.force * g_e
 
-    p_plus = _fresnel_integral(1 + sigma, x_s, x_e, gamma, wz_dot, branch, duration, True, approximate)
-    p_minus = _fresnel_integral(1 - sigma, x_s, x_e, gamma, wz_dot, branch, duration, True, approximate)
+    p_plus = _fresnel_integral(1 + sigma, x_s, x_e, gamma, wz_dot, branch, duration, terms)
+    p_minus = _fresnel_integral(1 - sigma, x_s, x_e, gamma, wz_dot, branch, duration, terms)
     r_plus, r_minus = _far_convolutions(x_s, x_e, gamma, body, approximate, series)
     psi_rot = (
         psi_s
@@ -243,7 +257,9 @@ def case_layouts(c):
     general = _closest_spin(wz0, wz_dot, t_f) < edge
     lam = (c["Iz"] - c["Iy"]) / c["Ix"] * (c["Iz"] - c["Ix"]) / c["Iy"]
     with np.errstate(divide="ignore", invalid="ignore"):
-        phase = lambda x: np.sqrt(lam) * x**2 / (2.0 * np.abs(wz_dot))  # noqa: E731
+        sigma = np.sqrt(lam)  # |sigma|; the series hold where every frequency sigma, 1 +- sigma is fast
+        slowest = np.minimum(sigma, np.minimum(np.abs(1.0 - sigma), 1.0 + sigma))
+        phase = lambda x: slowest * x**2 / (2.0 * np.abs(wz_dot))  # noqa: E731
         ends = phase(wz0) >= SERIES_MIN_PHASE, phase(wz0 + wz_dot * t_f) >= SERIES_MIN_PHASE
         t_a, t_b = (np.asarray(v) for v in segment_times(wz0, wz_dot, t_f, np))
     fall = general & (t_a > 0)
