@@ -12,7 +12,7 @@ import jax.numpy as jnp
 
 from . import truth
 from .attitude import momentum_outputs
-from .longuski import Layout, body_constants, checkpoint_states, rates_and_angles
+from .longuski import Layout, body_constants, general_states, rates_and_angles
 from .validation import ValidityLimits
 
 
@@ -24,23 +24,35 @@ def _vectors(p):
     return inertia, torque, w0, phi0
 
 
-def _closed_form_history(p, ts, layout, symmetric, approximate=False):
-    """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at times ``ts`` from eqs. (5), (68)-(70);
-    ``approximate``: the tilt checkpoints inside a maneuver that ends at ``t_f``."""
+def _setup(p, symmetric):
     ix, iy = p["Ix"], p["Iy"]
     if symmetric:  # Bodewadt: the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
         ix = iy = jnp.sqrt(p["Ix"] * p["Iy"])
     body = body_constants(ix, iy, p["Iz"], p["Mx"], p["My"], p["Mz"])
-    z0 = p["wx0"] + 1j * body.k * p["wy0"]
-    psi0 = p["phi_x0"] + 1j * p["phi_y0"]
-    general, series, fall, rise = layout
-    if approximate and general:
-        z, psi, wz = checkpoint_states(body, p["wz0"], z0, psi0, ts, p["t_f"], fall, rise, series)
-    else:
-        z, psi, wz = jax.vmap(lambda t: rates_and_angles(
-            body, p["wz0"], z0, psi0, t, general, approximate, series, fall, rise))(ts)
+    return body, p["wx0"] + 1j * body.k * p["wy0"], p["phi_x0"] + 1j * p["phi_y0"]
+
+
+def _rows(p, body, state, ts):
+    z, psi, wz = state
     phi_z = p["phi_z0"] + p["wz0"] * ts + 0.5 * body.wz_dot * ts**2
     return jnp.stack([z.real, z.imag / body.k, wz, psi.real, psi.imag, phi_z], axis=-1)
+
+
+def _closed_form_history(p, ts, layout, symmetric, approximate=False):
+    """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at times ``ts`` from eqs. (5), (68)-(70)."""
+    body, z0, psi0 = _setup(p, symmetric)
+    general, series, fall, rise = layout
+    state = jax.vmap(lambda t: rates_and_angles(
+        body, p["wz0"], z0, psi0, t, general, approximate, series, fall, rise))(ts)
+    return _rows(p, body, state, ts)
+
+
+def _general_final_and_checkpoints(p, ts, layout, symmetric):
+    """Rows at ``t_f`` (exact) and at the tilt checkpoints ``ts`` of a general layout, chained once."""
+    body, z0, psi0 = _setup(p, symmetric)
+    _, series, fall, rise = layout
+    end, inner = general_states(body, p["wz0"], z0, psi0, p["t_f"], ts, fall, rise, series)
+    return _rows(p, body, tuple(v[None] for v in end), p["t_f"][None]), _rows(p, body, inner, ts)
 
 
 def _history(p, ts, method, layout, rtol, approximate=False):
@@ -73,12 +85,15 @@ def _final_case(p, method, checkpoints, layout, rtol, limits):
     if method == "numerical":  # one integration, saved at every checkpoint
         hist = _history(p, p["t_f"] * jnp.arange(1, checkpoints + 1) / checkpoints, method, layout, rtol)
         return _outputs(p, hist[-1], _running_tilt(p, hist)[-1], limits)
-    final = _history(p, p["t_f"][None], method, layout, rtol)
+    ts = p["t_f"] * jnp.arange(1, checkpoints) / checkpoints  # interior tilt samples: a diagnostic,
+    if layout.general and checkpoints > 1:  # so cheaper evaluations will do
+        final, inner = _general_final_and_checkpoints(p, ts, layout, method == "bodewadt")
+    else:
+        final = _history(p, p["t_f"][None], method, layout, rtol)
+        if checkpoints > 1:
+            inner = _history(p, ts, method, layout._replace(series=(layout.series[0], False)), rtol, approximate=True)
     tilt = _running_tilt(p, final)[-1]
-    if checkpoints > 1:  # interior tilt samples: a diagnostic, so cheaper evaluations will do
-        ts = p["t_f"] * jnp.arange(1, checkpoints) / checkpoints
-        inner_layout = layout if layout.general else layout._replace(series=(layout.series[0], False))
-        inner = _history(p, ts, method, inner_layout, rtol, approximate=True)
+    if checkpoints > 1:
         tilt = jnp.maximum(tilt, _running_tilt(p, inner)[-1])
     return _outputs(p, final[-1], tilt, limits)
 

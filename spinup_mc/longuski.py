@@ -37,7 +37,7 @@ from .fresnel import slow_convolutions, slow_fresnel
 CORE_PHASE = 12.0  # R0: phase (rad) between the core edge and zero spin
 SERIES_TERMS = 14
 SERIES_MIN_PHASE = 60.0  # min(|sigma|, |1 +- sigma|) x^2 / (2 |wz_dot|) above which the series are exact to ~1e-14
-CORE_NODES, CORE_NODES_APPROXIMATE = 48, 24  # Chebyshev points of the core (exact; checkpoints)
+CORE_NODES = 48  # Chebyshev points of the core
 
 
 class Body(NamedTuple):
@@ -132,32 +132,54 @@ def _chebyshev(n):
     return c, integrals @ np.linalg.inv(C.chebvander(c, n - 1))
 
 
-_CORE_RULES = {False: _chebyshev(CORE_NODES), True: _chebyshev(CORE_NODES_APPROXIMATE)}
+_CORE_NODES, _CORE_CUMSUM = _chebyshev(CORE_NODES)
+_BARYCENTRIC = np.where(np.arange(CORE_NODES) % 2, -1.0, 1.0) * np.r_[0.5, np.ones(CORE_NODES - 2), 0.5]
 
 
-def _cumulative(q, half, f):
+def _cumulative(half, f):
     """``int_0^s_i f`` at every node (a real matrix times the real and imaginary parts)."""
     parts = jnp.stack([f.real, f.imag], axis=-1)
-    out = half * (jnp.asarray(q) @ parts)
+    out = half * (jnp.asarray(_CORE_CUMSUM) @ parts)
     return out[..., 0] + 1j * out[..., 1]
 
 
-def _core_segment(state, duration, body, approximate=False):
-    """Propagate ``(z, psi, wz)`` over ``duration`` s where the phase is slow (<= 2 R0 rad): the
-    linear equations integrated spectrally on Chebyshev points, with no special function.
-    ``z = exp(i sigma Gamma) (z_s + F int exp(-i sigma Gamma))`` and
-    ``psi = exp(-i Gamma) (psi_s + int exp(i Gamma) (A z + B conj(z)))`` at every node; 48 nodes
-    resolve the <= 2 R0 (1 + |sigma|) rad of phase to rounding, 24 (``approximate``) to ~1e-3."""
+def _core_nodes(state, duration, body):
+    """The core (where the phase is slow, <= 2 R0 rad) integrated spectrally on Chebyshev points,
+    with no special function: at the times ``s`` from its start, ``z = exp(i sigma Gamma) Z`` and
+    ``psi = exp(-i Gamma) P`` with ``Z = z_s + F int exp(-i sigma Gamma)`` and
+    ``P = psi_s + int exp(i Gamma) (A z + B conj(z))``. 48 points resolve the <= 2 R0 (1 + |sigma|)
+    rad of phase to rounding. Returns ``(s, Z, P)`` at the points (the last is the end)."""
     z_s, psi_s, x_s = state
-    c, q = _CORE_RULES[approximate]
     half = 0.5 * duration
-    s = half * (1.0 + jnp.asarray(c))
+    s = half * (1.0 + jnp.asarray(_CORE_NODES))
     gamma = x_s * s + 0.5 * body.wz_dot * s**2
     u = jnp.exp(-1j * body.sigma * gamma)
-    z = jnp.conj(u) * (z_s + body.force * _cumulative(q, half, u))
+    slow_z = z_s + body.force * _cumulative(half, u)
+    z = jnp.conj(u) * slow_z
     turn = jnp.exp(1j * gamma)
-    psi = jnp.conj(turn) * (psi_s + _cumulative(q, half, turn * (body.a * z + body.b * jnp.conj(z))))
-    return z[-1], psi[-1], x_s + body.wz_dot * duration
+    return s, slow_z, psi_s + _cumulative(half, turn * (body.a * z + body.b * jnp.conj(z)))
+
+
+def _core_segment(state, duration, body):
+    """Propagate ``(z, psi, wz)`` over the core's ``duration`` s (see ``_core_nodes``)."""
+    _, slow_z, slow_psi = _core_nodes(state, duration, body)
+    return _core_state(state[2], slow_z[-1], slow_psi[-1], duration, body)
+
+
+def _core_state(x_s, slow_z, slow_psi, s, body):
+    gamma = x_s * s + 0.5 * body.wz_dot * s**2
+    return jnp.exp(1j * body.sigma * gamma) * slow_z, jnp.exp(-1j * gamma) * slow_psi, x_s + body.wz_dot * s
+
+
+def _core_at(nodes, x_s, s, body):
+    """The state ``s`` s into the core, by barycentric interpolation of ``Z`` and ``P`` (exact at a node)."""
+    at, slow_z, slow_psi = nodes
+    d = s - at
+    hit = d == 0
+    q = jnp.asarray(_BARYCENTRIC) / jnp.where(hit, 1.0, d)
+    first = jnp.argmax(hit)
+    pick = lambda f: jnp.where(jnp.any(hit), f[first], jnp.sum(q * f) / jnp.sum(q))  # noqa: E731
+    return _core_state(x_s, pick(slow_z), pick(slow_psi), s, body)
 
 
 def _far_segment(state, duration, body, approximate=False, series=(False, False), usable=None):
@@ -171,7 +193,7 @@ def _far_segment(state, duration, body, approximate=False, series=(False, False)
         x_s = jnp.where(usable, x_s, jnp.where(x_s < 0, -edge, edge))
     x_e = x_s + wz_dot * duration
     gamma = x_s * duration + 0.5 * wz_dot * duration**2
-    branch = jnp.where((x_s + x_e) * wz_dot < 0, -1.0, 1.0)
+    branch = jnp.where(x_s * wz_dot < 0, -1.0, 1.0)  # the slow side; x_e is on the same side
 
     # the ends where the spin is fast (``series``) use the large-spin series, no special function
     terms = tuple(SERIES_TERMS if fast else 0 for fast in series)
@@ -302,17 +324,21 @@ def rates_and_angles(body, wz0, z0, psi0, t, general: bool = True, approximate: 
     return _general_chain(body, state, t_a, t_b, t, fall, rise, series)[-1]
 
 
-def checkpoint_states(body, wz0, z0, psi0, ts, t_end, fall: bool = True, rise: bool = True,
-                      series=(False, False)):
-    """Approximate ``(z, psi, wz)`` at the times ``ts`` inside a general maneuver ending at
-    ``t_end`` (the tilt checkpoints, a few 1e-3 relative): the states where the segments meet are
-    computed once, each time then starts from the one before it."""
+def general_states(body, wz0, z0, psi0, t_end, ts, fall: bool = True, rise: bool = True, series=(False, False)):
+    """``(z, psi, wz)`` at ``t_end`` (exact) and approximately (the tilt checkpoints, ~1e-3 relative)
+    at the times ``ts`` of a general maneuver: the segments are chained once; a time in the core is
+    interpolated from its Chebyshev points, one in a far segment starts from that segment's start."""
     state = (z0 + 0j, psi0 + 0j, wz0 + 0.0)
     t_a, t_b = segment_times(wz0, body.wz_dot, t_end)
-    at_a, at_b, _ = _general_chain(body, state, t_a, t_b, t_b, fall, False, series)
+    at_a = _far_segment(state, t_a, body, series=(series[0], False), usable=t_a > 0) if fall else state
+    nodes = _core_nodes(at_a, t_b - t_a, body)
+    at_b = _core_state(at_a[2], nodes[1][-1], nodes[2][-1], t_b - t_a, body)
+    end = at_b
+    if rise:
+        end = _far_segment(at_b, t_end - t_b, body, series=(False, series[1]), usable=t_end > t_b)
 
     def one(t):
-        out = _core_segment(at_a, jnp.clip(t - t_a, 0.0, t_b - t_a), body, approximate=True)
+        out = _core_at(nodes, at_a[2], jnp.clip(t - t_a, 0.0, t_b - t_a), body)
         if fall:
             early = _far_segment(state, jnp.minimum(t, t_a), body, True, (series[0], False), usable=t_a > 0)
             out = tuple(jnp.where(t <= t_a, e, o) for e, o in zip(early, out))
@@ -321,4 +347,4 @@ def checkpoint_states(body, wz0, z0, psi0, ts, t_end, fall: bool = True, rise: b
             out = tuple(jnp.where(t > t_b, lt, o) for lt, o in zip(late, out))
         return out
 
-    return jax.vmap(one)(ts)
+    return end, jax.vmap(one)(ts)
