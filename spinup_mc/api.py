@@ -8,15 +8,18 @@ import numpy as np
 import pandas as pd
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from . import kernels
-from .columns import OUTPUTS, VALIDITY
+from . import auto, kernels
+from .columns import KERNEL_METHODS, METHOD_USED, OUTPUTS, VALIDITY
 from .longuski import Layout, needs_core
 from .truth import DEFAULT_RTOL
 from .validation import ValidityLimits, as_columns, check_method
 
 
 def _to_frame(out, index=None):
-    return pd.DataFrame({name: np.asarray(out[name]) for name in OUTPUTS + VALIDITY}, index=index)
+    frame = pd.DataFrame({name: np.asarray(out[name]) for name in OUTPUTS + VALIDITY}, index=index)
+    if METHOD_USED in out:
+        frame[METHOD_USED] = out[METHOD_USED]
+    return frame
 
 
 def device_batch(cols: dict[str, np.ndarray], min_per_device: int = 256) -> dict:
@@ -48,20 +51,31 @@ def propagate_columns(cols, *, chunk_size=16384, **options) -> dict[str, np.ndar
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
-def final_state(cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, limits=ValidityLimits()):
-    """Final state of every case: one row per case, columns ``OUTPUTS + VALIDITY``.
+def final_state(cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, limits=ValidityLimits(),
+                max_truth_fraction=1.0):
+    """Final state of every case: one row per case, columns ``OUTPUTS + VALIDITY + (method_used,)``.
 
     ``cases``: a DataFrame or a mapping of equal-length 1-D arrays with the columns
     ``Ix, Iy, Iz, Mx, My, Mz, wx0, wy0, wz0, t_f`` and optionally ``phi_x0, phi_y0, phi_z0``
     (SI units). ``method``: ``"analytic"`` (eqs. 5, 68-70), ``"bodewadt"`` (symmetric body with
-    ``I_T = sqrt(Ix Iy)``) or ``"numerical"`` (diffrax truth at ``rtol``).
+    ``I_T = sqrt(Ix Iy)``), ``"numerical"`` (diffrax truth at ``rtol``) or ``"auto"``: analytic,
+    and the numerical truth for the cases outside ``limits`` (``method_used`` says which); more
+    than ``max_truth_fraction`` of them raises before any truth case is computed.
     """
     check_method(method)
     if not (isinstance(checkpoints, int) and checkpoints >= 1):
         raise ValueError(f"checkpoints: must be a positive integer, got {checkpoints!r}")
+    if not 0.0 <= max_truth_fraction <= 1.0:
+        raise ValueError(f"max_truth_fraction: must be in [0, 1], got {max_truth_fraction!r}")
     cols = as_columns(cases)
-    out = propagate_columns(cols, method=method, checkpoints=checkpoints, rtol=rtol, limits=limits,
+    kernel_method = "analytic" if method == "auto" else method
+    out = propagate_columns(cols, method=kernel_method, checkpoints=checkpoints, rtol=rtol, limits=limits,
                             **Layout.of(cols)._asdict())
+    if method == "auto":
+        out = auto.refine(cols, out, checkpoints=checkpoints, rtol=rtol, limits=limits,
+                          max_truth_fraction=max_truth_fraction)
+    else:
+        out[METHOD_USED] = np.full(len(cols["Ix"]), method, dtype=object)
     index = cases.index if isinstance(cases, pd.DataFrame) else None
     return _to_frame(out, index)
 
@@ -79,7 +93,7 @@ def _one_case(case):
 def trajectory(case, t, method="analytic", *, rtol=DEFAULT_RTOL, limits=ValidityLimits()):
     """Outputs of one case at the times ``t`` (s, increasing, >= 0): columns ``t``, ``OUTPUTS``,
     ``VALIDITY`` (``phi_xy_max`` is the running maximum). ``t_f`` may be omitted from ``case``."""
-    check_method(method)
+    check_method(method, KERNEL_METHODS)
     t = np.asarray(t, dtype=np.float64)
     if t.ndim != 1 or t.size == 0:
         raise ValueError(f"t: must be a non-empty 1-D array of times, got shape {t.shape}")

@@ -9,4 +9,6 @@ OUTPUTS = STATE + MOMENTUM
 # phi_xy_max: largest |phi_x|, |phi_y| over the checkpoints (rad); asymmetry: |Ix - Iy| / (Ix + Iy);
 # spin_through_zero: wz changes sign during the maneuver; valid: inside the validity limits.
 VALIDITY = ("phi_xy_max", "asymmetry", "spin_through_zero", "valid")
-METHODS = ("analytic", "numerical", "bodewadt")
+KERNEL_METHODS = ("analytic", "numerical", "bodewadt")  # what kernels.propagate evaluates
+METHODS = KERNEL_METHODS + ("auto",)  # auto: analytic, numerical where outside the validity limits
+METHOD_USED = "method_used"  # column: the method that produced each row

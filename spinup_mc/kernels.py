@@ -55,6 +55,8 @@ def _outputs(p, row, tilt_max, limits):
     out["asymmetry"] = asymmetry
     out["spin_through_zero"] = p["wz0"] * row[2] < 0
     out["valid"] = (tilt_max <= limits.small_angle) & (asymmetry <= limits.asymmetry)
+    if not limits.allow_spin_through_zero:
+        out["valid"] = out["valid"] & ~out["spin_through_zero"]
     return out
 
 

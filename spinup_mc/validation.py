@@ -11,19 +11,27 @@ from .columns import INPUTS, METHODS, OPTIONAL_INPUTS, REQUIRED_INPUTS
 
 @dataclass(frozen=True)
 class ValidityLimits:
-    """Where the closed form's assumptions are taken to hold (used for the ``valid`` column)."""
+    """Where the closed form's assumptions are taken to hold: the ``valid`` column, and the cases
+    that ``method="auto"`` propagates again with the numerical truth."""
 
     small_angle: float = 0.1  # rad, on max |phi_x|, |phi_y| (sin(0.1) = 0.1 to 0.17 %)
     asymmetry: float = 0.1  # |Ix - Iy| / (Ix + Iy)
+    allow_spin_through_zero: bool = True  # a spin-down through wz = 0 (continued by the closed form)
+
+    def __post_init__(self):
+        for name in ("small_angle", "asymmetry"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise ValueError(f"limits.{name}: must be a number > 0, got {value!r}")
 
 
 def _first_bad(mask):
     return int(np.flatnonzero(mask)[0])
 
 
-def check_method(method):
-    if method not in METHODS:
-        raise ValueError(f"method: must be one of {METHODS}, got {method!r}")
+def check_method(method, allowed=METHODS):
+    if method not in allowed:
+        raise ValueError(f"method: must be one of {allowed}, got {method!r}")
 
 
 def as_columns(cases) -> dict[str, np.ndarray]:
