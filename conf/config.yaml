@@ -13,6 +13,7 @@ chunk_size: 16384
 method: analytic
 checkpoints: 8
 max_rejected_fraction: 0.05
+max_truth_fraction: 0.05
 truth_check:
   n_cases: 200
   rtol: 1.0e-10

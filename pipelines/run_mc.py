@@ -33,6 +33,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     plain = OmegaConf.to_container(cfg, resolve=True)
     progress = plain.pop("progress", True)
     plan, settings = make_plan_from_config(plain)  # every input error is raised here, before JAX work
+    plain["n_samples"] = settings.n_samples  # the number of rows, for cases from a file
     info = run_cases(plan, settings, out_dir, OmegaConf.to_yaml(OmegaConf.create(plain)), progress)
     truth = None
     if settings.method != "numerical":
@@ -40,8 +41,9 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
                             settings.checkpoints)
     result = aggregate_run(out_dir, truth)
     rate = info["computed"] / info["seconds"] if info["computed"] else float("nan")
+    auto = f", {info['truth']} by the numerical truth (method=auto)" if settings.method == "auto" else ""
     print(f"spinup_mc: {info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed now, "
-          f"{rate:,.0f} cases/s); outputs in {out_dir}")
+          f"{rate:,.0f} cases/s{auto}); outputs in {out_dir}")
     print(f"spinup_mc: report {out_dir / 'report.md'}")
     return result
 

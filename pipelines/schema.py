@@ -59,6 +59,7 @@ class UncertaintyConf:
     # works on the command line; each entry's keys and types are checked as a DistributionConf.
     dispersions: dict[str, Any] = field(default_factory=dict)
     correlated: list[CorrelatedConf] = field(default_factory=list)
+    path: Optional[str] = None  # uncertainty=from_file: Parquet or CSV of cases, one row per case
 
 
 @dataclass
@@ -75,9 +76,10 @@ class MonteCarloConf:
     n_samples: int = 10000
     seed: int = 0
     chunk_size: int = 16384
-    method: str = "analytic"  # analytic | bodewadt | numerical
+    method: str = "analytic"  # analytic | bodewadt | numerical | auto
     checkpoints: int = 8  # times per case at which the small-angle tilt is sampled
     max_rejected_fraction: float = 0.05
+    max_truth_fraction: float = 0.05  # method=auto: stop when more cases need the numerical truth
     truth_check: TruthCheckConf = field(default_factory=TruthCheckConf)
     progress: bool = True
     extras: dict[str, Any] = field(default_factory=dict)  # free-form notes carried into the metadata

@@ -46,16 +46,23 @@ def _moments(run_dir: Path):
     files = parts(run_dir)
     inputs = dispersed_inputs(pd.read_parquet(files[0]))
     moments = Moments(tuple(inputs) + OUTPUTS)
-    drawn, rejected, valid = 0, {}, 0
+    drawn, rejected, valid, truth = 0, {}, 0, 0
     for path in files:
         frame = pd.read_parquet(path, columns=list(moments.names) + ["valid"])
         moments.update(frame)
         valid += int(frame["valid"].sum())
         chunk = json.loads(part_info(path)[f"{META_PREFIX}chunk"])
         drawn += chunk["drawn"]
+        truth += chunk.get("truth", 0)
         for rule, count in chunk["rejected"].items():
             rejected[rule] = rejected.get(rule, 0) + count
-    return moments, inputs, {"drawn": drawn, "accepted": moments.n, "valid": valid, "rejected": rejected}
+    info = part_info(files[0])
+    config = yaml.safe_load(info[f"{META_PREFIX}config"])
+    counts = {"drawn": drawn, "accepted": moments.n, "valid": valid, "rejected": rejected, "truth": truth,
+              "method": config.get("method") if isinstance(config, dict) else None}
+    if f"{META_PREFIX}cases_file" in info:
+        counts["cases_file"] = json.loads(info[f"{META_PREFIX}cases_file"])
+    return moments, inputs, counts
 
 
 def truth_check(run_dir: Path, n_cases: int, seed: int, rtol: float, checkpoints: int) -> pd.DataFrame | None:

@@ -10,7 +10,7 @@ import json
 import os
 import subprocess
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import jax
@@ -20,11 +20,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from . import auto
 from .api import propagate_columns
-from .columns import INPUTS, METHODS, OUTPUTS, VALIDITY
+from .casefile import CaseFile, open_cases
+from .columns import INPUTS, METHOD_USED, METHODS, OUTPUTS, VALIDITY
 from .longuski import Layout
 from .sampling import Plan, make_plan, sample
-from .validation import physics_violations
+from .validation import ValidityLimits, physics_violations
 
 PART_GLOB = "part-*.parquet"
 META_PREFIX = "spinup_mc."
@@ -40,6 +42,8 @@ class RunSettings:
     max_rejected_fraction: float = 0.05
     truth_cases: int = 200
     truth_rtol: float = 1e-10
+    max_truth_fraction: float = 0.05  # method=auto: stop when more cases than this need the truth
+    cases: CaseFile | None = None  # cases from a file (uncertainty=from_file) instead of sampled
 
 
 def _positive_int(name, value):
@@ -57,6 +61,8 @@ def check_settings(s: RunSettings) -> None:
         raise ValueError(f"seed: must be an integer in [0, 2**32), got {s.seed!r}")
     if s.method not in METHODS:
         raise ValueError(f"method: must be one of {METHODS}, got {s.method!r}")
+    if not 0.0 <= s.max_truth_fraction <= 1.0:
+        raise ValueError(f"max_truth_fraction: must be in [0, 1], got {s.max_truth_fraction}")
     if not 0.0 <= s.max_rejected_fraction <= 1.0:
         raise ValueError(f"max_rejected_fraction: must be in [0, 1], got {s.max_rejected_fraction}")
     if isinstance(s.truth_cases, bool) or not isinstance(s.truth_cases, (int, np.integer)) or s.truth_cases < 0:
@@ -85,11 +91,59 @@ def run_metadata(config_yaml: str, seed: int) -> dict[str, str]:
     }
 
 
-def _chunk_frame(plan: Plan, s: RunSettings, chunk: int, layout: Layout | None):
-    """Sample, reject, propagate one chunk; returns the accepted rows and the rejection counts."""
-    ids = np.arange(chunk * s.chunk_size, (chunk + 1) * s.chunk_size, dtype=np.int64)
-    real = ids < s.n_samples
-    cols = sample(plan, s.seed, ids)
+class SampledCases:
+    """Chunk ``c``: the case ids ``[c * chunk_size, (c + 1) * chunk_size)`` drawn from the plan."""
+
+    def __init__(self, plan: Plan, s: RunSettings):
+        self.plan, self.s = plan, s
+
+    def metadata(self) -> dict[str, str]:
+        return {}
+
+    def chunk(self, c: int):
+        """``(case ids, input columns, mask of the real cases)``, ``chunk_size`` long."""
+        ids = np.arange(c * self.s.chunk_size, (c + 1) * self.s.chunk_size, dtype=np.int64)
+        return ids, sample(self.plan, self.s.seed, ids), ids < self.s.n_samples
+
+
+class FileCases:
+    """Chunk ``c``: the rows ``[c * chunk_size, (c + 1) * chunk_size)`` of a validated file, the
+    last chunk padded with its final row; read sequentially (a resumed run skips forward)."""
+
+    def __init__(self, cases: CaseFile, chunk_size: int):
+        self.cases, self.size, self._reader, self._next = cases, chunk_size, None, None
+
+    def metadata(self) -> dict[str, str]:
+        info = {"path": self.cases.path, "sha256": self.cases.sha256, "rows": self.cases.n_rows,
+                "filled": dict(self.cases.filled), "t_f_from_wz_final": self.cases.wz_final is not None}
+        return {f"{META_PREFIX}cases_file": json.dumps(info), f"{META_PREFIX}cases_sha256": self.cases.sha256}
+
+    def chunk(self, c: int):
+        if self._next != c:
+            self._reader = self.cases.chunks(self.size, start=c)
+        ids, cols = next(self._reader)
+        self._next = c + 1
+        pad = self.size - len(ids)
+        real = np.arange(self.size) < len(ids)
+        return (np.concatenate([ids, np.repeat(ids[-1:], pad)]),
+                {k: np.concatenate([v, np.repeat(v[-1:], pad)]) for k, v in cols.items()}, real)
+
+
+def _propagate(safe, keep, s: RunSettings, layout: Layout, n_truth_before: int, n_cases: int):
+    method = "analytic" if s.method == "auto" else s.method
+    out = propagate_columns(safe, chunk_size=len(keep), method=method, checkpoints=s.checkpoints,
+                            rtol=s.truth_rtol, **layout._asdict())
+    if s.method != "auto":
+        return {**out, METHOD_USED: np.full(len(keep), s.method, dtype=object)}
+    return auto.refine(safe, out, rows=keep, checkpoints=s.checkpoints, rtol=s.truth_rtol,
+                       limits=ValidityLimits(), max_truth_fraction=s.max_truth_fraction,
+                       n_cases=n_cases, n_truth_before=n_truth_before)
+
+
+def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, layout: Layout | None, done=(0, 0)):
+    """Draw or read, reject, propagate one chunk; returns the accepted rows and the counts.
+    ``done``: (cases, truth cases) of the chunks before, for the ``max_truth_fraction`` stop."""
+    ids, cols, real = source.chunk(chunk)
     bad = np.zeros(len(ids), dtype=bool)
     counts = {}
     for rule, (_, mask) in physics_violations(cols).items():
@@ -100,11 +154,10 @@ def _chunk_frame(plan: Plan, s: RunSettings, chunk: int, layout: Layout | None):
     nominal = plan.nominal_dict
     safe = {k: np.where(bad, nominal[k], cols[k]) for k in INPUTS}
     layout = Layout.of(safe) if layout is None else layout.merge(Layout.of(safe))
-    out = propagate_columns(safe, chunk_size=len(ids), method=s.method, checkpoints=s.checkpoints,
-                            rtol=s.truth_rtol, **layout._asdict())
     keep = real & ~bad
+    out = _propagate(safe, keep, s, layout, done[1], done[0] + int(keep.sum()))
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
-    for name in OUTPUTS + VALIDITY:
+    for name in OUTPUTS + VALIDITY + (METHOD_USED,):
         frame[name] = out[name][keep]
     return frame, counts, int(real.sum()), layout
 
@@ -130,6 +183,11 @@ def _check_same_run(info: dict, meta: dict, path: Path):
     if info.get(f"{META_PREFIX}config") != meta[f"{META_PREFIX}config"]:
         raise ValueError(f"{path.parent.parent}: holds a run with a different configuration; "
                          "choose another hydra.run.dir")
+    sha = f"{META_PREFIX}cases_sha256"
+    if info.get(sha) != meta.get(sha):
+        raise ValueError(f"{path.parent.parent}: holds a run of a different cases file (sha256 "
+                         f"{info.get(sha)}, now {meta.get(sha)}): a changed file is a different run; "
+                         "choose another hydra.run.dir")
 
 
 def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progress=True) -> dict:
@@ -137,9 +195,10 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
     check_settings(s)
     parts_dir = Path(out_dir) / "cases"
     parts_dir.mkdir(parents=True, exist_ok=True)
-    meta = run_metadata(config_yaml, s.seed)
+    source = FileCases(s.cases, s.chunk_size) if s.cases is not None else SampledCases(plan, s)
+    meta = {**run_metadata(config_yaml, s.seed), **source.metadata()}
     n_chunks = -(-s.n_samples // s.chunk_size)
-    drawn = rejected = computed = 0
+    drawn = rejected = computed = truth = 0
     layout = None  # widened chunk by chunk, so the kernel compiles once or, rarely, a few times
     bar = tqdm(total=s.n_samples, unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()
@@ -150,12 +209,15 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
             _check_same_run(info, meta, path)
             stats = json.loads(info[f"{META_PREFIX}chunk"])
         else:
-            frame, counts, n_real, layout = _chunk_frame(plan, s, chunk, layout)
-            stats = {"drawn": n_real, "rejected": counts}
+            frame, counts, n_real, layout = _chunk_frame(source, plan, s, chunk, layout,
+                                                         (drawn - rejected, truth))
+            stats = {"drawn": n_real, "rejected": counts,
+                     "truth": int((frame[METHOD_USED] == "numerical").sum()) if s.method == "auto" else 0}
             _write_part(path, frame, {**meta, f"{META_PREFIX}chunk": json.dumps(stats)})
             computed += n_real
         drawn += stats["drawn"]
         rejected += sum(stats["rejected"].values())
+        truth += stats.get("truth", 0)
         bar.update(stats["drawn"])
         if rejected > s.max_rejected_fraction * drawn:
             raise RuntimeError(
@@ -165,7 +227,7 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
     bar.close()
     elapsed = time.perf_counter() - start
     return {"chunks": n_chunks, "drawn": drawn, "rejected": rejected, "computed": computed,
-            "seconds": elapsed}
+            "truth": truth, "seconds": elapsed}
 
 
 def make_plan_from_config(cfg: dict) -> tuple[Plan, RunSettings]:
@@ -175,6 +237,15 @@ def make_plan_from_config(cfg: dict) -> tuple[Plan, RunSettings]:
         n_samples=cfg["n_samples"], seed=cfg["seed"], chunk_size=cfg["chunk_size"], method=cfg["method"],
         checkpoints=cfg.get("checkpoints", 8), max_rejected_fraction=cfg.get("max_rejected_fraction", 0.05),
         truth_cases=truth.get("n_cases", 200), truth_rtol=truth.get("rtol", 1e-10),
+        max_truth_fraction=cfg.get("max_truth_fraction", 0.05),
     )
     check_settings(settings)
-    return make_plan(cfg["spacecraft"], cfg["maneuver"], cfg["uncertainty"]), settings
+    uncertainty = cfg["uncertainty"]
+    if not uncertainty.get("path"):
+        return make_plan(cfg["spacecraft"], cfg["maneuver"], uncertainty), settings
+    if uncertainty.get("dispersions") or uncertainty.get("correlated"):
+        raise ValueError("uncertainty.path: cases from a file take no dispersions or correlated groups")
+    plan = make_plan(cfg["spacecraft"], cfg["maneuver"], {})
+    spin_cutoff = cfg["maneuver"].get("cutoff", "timer") == "spin_rate"
+    cases = open_cases(uncertainty["path"], plan.nominal_dict, plan.wz_final if spin_cutoff else None)
+    return plan, replace(settings, n_samples=cases.n_rows, cases=cases)

@@ -84,6 +84,21 @@ def _truth_section(truth: pd.DataFrame | None) -> list[str]:
             markdown_table(pd.DataFrame(rows)), ""]
 
 
+def _cases_lines(counts: dict) -> list[str]:
+    lines = []
+    if "cases_file" in counts:
+        f = counts["cases_file"]
+        filled = ", ".join(f"{k} = {v:.6g}" for k, v in f["filled"].items()) or "none"
+        per_row = "; t_f per row from the target spin rate" if f["t_f_from_wz_final"] else ""
+        lines += [f"- cases from the file `{f['path']}` ({f['rows']} rows, sha256 `{f['sha256']}`); "
+                  f"columns taken from the nominal: {filled}{per_row}"]
+    if counts.get("method") == "auto":
+        lines += [f"- method=auto: {counts['truth']} of {counts['accepted']} cases "
+                  f"({counts['truth'] / max(counts['accepted'], 1):.2%}) were outside the validity limits and "
+                  "were propagated with the numerical truth (`method_used`)"]
+    return lines
+
+
 def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column) -> Path:
     run_dir = Path(run_dir)
     hx, hy = column("hx"), column("hy")
@@ -99,7 +114,7 @@ def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column
         "# spinup_mc Monte Carlo report", "",
         f"- cases drawn: {counts['drawn']}, accepted: {counts['accepted']}, rejected: {rejected}",
         f"- accepted cases inside the validity limits (`valid`): {counts['valid']} "
-        f"({counts['valid'] / max(counts['accepted'], 1):.2%})", "",
+        f"({counts['valid'] / max(counts['accepted'], 1):.2%})", *_cases_lines(counts), "",
         "## Summary (SI units: rad, rad/s)", "",
         markdown_table(table[["variable", "mean", "std", "p0.135", "p50", "p99.865", "three_sigma", "se_std"]]),
         "", "## Final angular momentum direction", "",
