@@ -14,9 +14,10 @@ from .columns import INPUTS, METHODS, OPTIONAL_INPUTS, OUTPUTS, REQUIRED_INPUTS,
 from .kernels import history, propagate  # noqa: E402
 from .longuski import Layout, body_constants, needs_core, rates_and_angles  # noqa: E402
 from .validation import ValidityLimits, as_columns  # noqa: E402
+from .rundir import read_run  # noqa: E402
 
 __all__ = [
     "final_state", "trajectory", "propagate", "device_batch", "history", "rates_and_angles", "body_constants",
-    "needs_core", "Layout", "as_columns", "ValidityLimits",
+    "needs_core", "Layout", "as_columns", "ValidityLimits", "read_run",
     "INPUTS", "REQUIRED_INPUTS", "OPTIONAL_INPUTS", "OUTPUTS", "VALIDITY", "METHODS",
 ]

@@ -14,6 +14,7 @@ import yaml
 
 from .api import propagate_columns
 from .columns import INPUTS, OUTPUTS
+from .dictionary import SUMMARY, unit, write_table
 from .montecarlo import META_PREFIX, PART_GLOB, part_info
 from .stats import Moments, covariance_table, sensitivity_table, summary
 
@@ -95,7 +96,8 @@ def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None) -> dict:
     run_dir = Path(run_dir)
     moments, inputs, counts = _moments(run_dir)
     table = summary(moments, lambda name: _column(run_dir, name))
-    table.to_parquet(run_dir / "summary.parquet", index=False)
+    table.insert(1, "unit", [unit(name) for name in table["variable"]])
+    write_table(table, run_dir / "summary.parquet", entries=SUMMARY)
     table.to_csv(run_dir / "summary.csv", index=False)
     covariance_table(moments, OUTPUTS).to_parquet(run_dir / "covariance.parquet", index=False)
     sensitivity_table(moments, inputs, OUTPUTS).to_parquet(run_dir / "sensitivity.parquet", index=False)

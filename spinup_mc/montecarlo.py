@@ -7,7 +7,6 @@ rerun into the same directory keeps them and computes the rest.
 """
 
 import json
-import os
 import subprocess
 import time
 from dataclasses import dataclass, replace
@@ -24,6 +23,7 @@ from . import auto
 from .api import propagate_columns
 from .casefile import CaseFile, open_cases
 from .columns import INPUTS, METHOD_USED, METHODS, OUTPUTS, VALIDITY
+from .dictionary import write_table
 from .longuski import Layout
 from .sampling import Plan, make_plan, sample
 from .validation import ValidityLimits, physics_violations
@@ -129,6 +129,10 @@ class FileCases:
                 {k: np.concatenate([v, np.repeat(v[-1:], pad)]) for k, v in cols.items()}, real)
 
 
+def case_source(plan: Plan, s: RunSettings):
+    return FileCases(s.cases, s.chunk_size) if s.cases is not None else SampledCases(plan, s)
+
+
 def _propagate(safe, keep, s: RunSettings, layout: Layout, n_truth_before: int, n_cases: int):
     method = "analytic" if s.method == "auto" else s.method
     out = propagate_columns(safe, chunk_size=len(keep), method=method, checkpoints=s.checkpoints,
@@ -163,11 +167,7 @@ def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, layout: Layout 
 
 
 def _write_part(path: Path, frame: pd.DataFrame, meta: dict[str, str]):
-    table = pa.Table.from_pandas(frame, preserve_index=False)
-    table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
-    tmp = path.with_name(path.name + ".tmp")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    write_table(frame, path, meta)  # with each column's unit and description
 
 
 def part_info(path: Path) -> dict | None:
@@ -195,7 +195,7 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
     check_settings(s)
     parts_dir = Path(out_dir) / "cases"
     parts_dir.mkdir(parents=True, exist_ok=True)
-    source = FileCases(s.cases, s.chunk_size) if s.cases is not None else SampledCases(plan, s)
+    source = case_source(plan, s)
     meta = {**run_metadata(config_yaml, s.seed), **source.metadata()}
     n_chunks = -(-s.n_samples // s.chunk_size)
     drawn = rejected = computed = truth = 0
@@ -212,7 +212,8 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
             frame, counts, n_real, layout = _chunk_frame(source, plan, s, chunk, layout,
                                                          (drawn - rejected, truth))
             stats = {"drawn": n_real, "rejected": counts,
-                     "truth": int((frame[METHOD_USED] == "numerical").sum()) if s.method == "auto" else 0}
+                     "truth": int((frame[METHOD_USED] == "numerical").sum()) if s.method == "auto" else 0,
+                     "layout": layout._asdict()}  # what pipelines/rerun.py needs to reproduce the chunk
             _write_part(path, frame, {**meta, f"{META_PREFIX}chunk": json.dumps(stats)})
             computed += n_real
         drawn += stats["drawn"]

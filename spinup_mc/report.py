@@ -99,6 +99,20 @@ def _cases_lines(counts: dict) -> list[str]:
     return lines
 
 
+def _worst_section(run_dir: Path, column, n=10, by="h_angle") -> list[str]:
+    ids, values = column("case_id"), np.abs(column(by))
+    order = np.argsort(-values, kind="stable")[:n]
+    rows = []
+    for i in order:
+        case = f"case-{int(ids[i]):06d}"
+        link = f"[{case}](rerun/{case}/trajectory.png)" if (run_dir / "rerun" / case).is_dir() else "not rerun yet"
+        rows.append({"case_id": int(ids[i]), by: values[i], "trajectory": link})
+    return ["## Worst cases", "",
+            f"The {len(rows)} cases with the largest {by}; `python pipelines/rerun.py dir={run_dir} worst={n} "
+            f"by={by}` re-creates them bit for bit and writes their trajectories (closed form and truth).", "",
+            markdown_table(pd.DataFrame(rows)), ""]
+
+
 def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column) -> Path:
     run_dir = Path(run_dir)
     hx, hy = column("hx"), column("hy")
@@ -122,7 +136,7 @@ def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column
         "(they hold 39 % and 99 % of a normal sample).", "",
         "![H direction](h_direction.png)", "", "![h_angle](h_angle_hist.png)", "",
         "![nutation](nutation_hist.png)", "", "![convergence](convergence.png)", "",
-        *_truth_section(truth),
+        *_truth_section(truth), *_worst_section(run_dir, column),
     ]
     path = run_dir / "report.md"
     path.write_text("\n".join(lines))

@@ -1,0 +1,89 @@
+"""Run directories read back: rerun of chosen cases bit for bit, read_run, the data dictionary."""
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+from omegaconf import OmegaConf
+from test_casefile import _file_cases, _write
+from test_pipeline import ROOT, _plain
+
+import spinup_mc as sm
+from spinup_mc.aggregation import aggregate_run
+from spinup_mc.montecarlo import make_plan_from_config, run_cases
+from spinup_mc.rundir import recreate_cases, worst_cases
+
+from rerun import rerun  # noqa: E402  (pipelines/ is on the path via test_pipeline)
+
+assert ROOT
+
+
+def _run(out, *overrides):
+    cfg = _plain("experiment=ci_smoke", "truth_check.n_cases=0", *overrides)
+    plan, s = make_plan_from_config(cfg)
+    cfg["n_samples"] = s.n_samples
+    run_cases(plan, s, out, OmegaConf.to_yaml(OmegaConf.create(cfg)), progress=False)
+    aggregate_run(out)
+    return out
+
+
+def test_sampled_run_cases_are_recreated_bit_for_bit_and_tampering_is_caught(tmp_path):
+    out = _run(tmp_path / "run", "n_samples=100", "chunk_size=48", "seed=5")
+    rows = recreate_cases(out, [3, 60, 99])
+    stored = pd.read_parquet(out / "cases").set_index("case_id").loc[[3, 60, 99]]
+    pd.testing.assert_frame_equal(rows, stored)
+    part = out / "cases" / "part-00001.parquet"  # ids 48..95
+    table = pq.read_table(part)
+    frame = table.to_pandas()
+    frame.loc[frame.case_id == 60, "h_angle"] = np.nextafter(frame.loc[frame.case_id == 60, "h_angle"], 1.0)
+    pq.write_table(pa_table(frame, table), part)
+    with pytest.raises(RuntimeError, match="case 60: h_angle recomputed as .* not reproduced bit for bit"):
+        recreate_cases(out, [60])
+    with pytest.raises(ValueError, match=r"case_ids: \[1000\] are not in"):
+        recreate_cases(out, [3, 1000])
+
+
+def pa_table(frame, like):
+    import pyarrow as pa
+
+    return pa.Table.from_pandas(frame, preserve_index=False).replace_schema_metadata(like.schema.metadata)
+
+
+def test_file_run_rerun_writes_trajectories_and_refuses_a_changed_file(tmp_path):
+    path = _write(_file_cases(), tmp_path / "cases.csv")
+    out = _run(tmp_path / "run", "uncertainty=from_file", f"uncertainty.path={path}", "chunk_size=16")
+    worst = worst_cases(out, 2, "h_angle")
+    stored = pd.read_parquet(out / "cases").set_index("case_id")
+    assert worst == stored.h_angle.abs().sort_values(ascending=False).index[:2].tolist()
+    written = rerun(out, worst, points=51)
+    for case_id, case_dir in zip(worst, written):
+        assert case_dir == out / "rerun" / f"case-{case_id:06d}" and (case_dir / "trajectory.png").exists()
+        traj = pq.read_table(case_dir / "trajectory.parquet")
+        assert traj.schema.field("h_angle_numerical").metadata[b"unit"] == b"rad"
+        traj = traj.to_pandas()
+        row = stored.loc[case_id]
+        assert traj.t.iloc[-1] == row.t_f and len(traj) == 51
+        # the closed form over time ends at the stored final state; the truth is near it
+        np.testing.assert_allclose(traj.h_angle_analytic.iloc[-1], row.h_angle, rtol=1e-9)
+        assert abs(traj.h_angle_numerical.iloc[-1] - row.h_angle) < 1e-3 * row.h_angle
+    report = (out / "report.md").read_text()
+    assert f"[case-{worst[0]:06d}](rerun/case-{worst[0]:06d}/trajectory.png)" in report
+    _write(_file_cases(seed=1), path)
+    with pytest.raises(ValueError, match="changed since the run"):
+        recreate_cases(out, worst)
+
+
+def test_read_run_and_the_field_metadata_of_every_column(tmp_path):
+    out = _run(tmp_path / "run", "n_samples=40", "chunk_size=32", "method=auto")
+    run = sm.read_run(out)
+    frame = sm.read_run(out, as_pandas=True).cases
+    assert run.cases.count_rows() == 40 == len(frame) and run.config["method"] == "auto"
+    assert set(frame.method_used) == {"analytic"}
+    assert run.summary.set_index("variable").loc["h_angle", "unit"] == "rad"
+    for path in [*sorted((out / "cases").glob("*.parquet")), out / "summary.parquet"]:
+        for field in pq.read_schema(path):
+            assert field.metadata and field.metadata[b"unit"] and len(field.metadata[b"description"]) > 10, \
+                (path.name, field.name)
+    readme = (ROOT / "README.md").read_text()
+    for name in frame.columns:
+        assert f"| `{name}` |" in readme, f"{name} missing from the README's data dictionary"
