@@ -69,6 +69,12 @@ class TruthCheckConf:
 
 
 @dataclass
+class ShardConf:
+    index: int = 0  # this job computes the chunks c with c % count == index
+    count: int = 1
+
+
+@dataclass
 class MonteCarloConf:
     spacecraft: SpacecraftConf = MISSING
     maneuver: ManeuverConf = MISSING
@@ -81,6 +87,8 @@ class MonteCarloConf:
     max_rejected_fraction: float = 0.05
     max_truth_fraction: float = 0.05  # method=auto: stop when more cases need the numerical truth
     truth_check: TruthCheckConf = field(default_factory=TruthCheckConf)
+    shard: ShardConf = field(default_factory=ShardConf)
+    run_dir: Optional[str] = None  # where the parts go; default: the job's dir, the sweep dir for shards
     progress: bool = True
     extras: dict[str, Any] = field(default_factory=dict)  # free-form notes carried into the metadata
 

@@ -2,6 +2,7 @@
 Parquet field metadata (keys ``unit`` and ``description``) of the parts, the summary and the reruns."""
 
 import os
+import uuid
 from pathlib import Path
 
 import pandas as pd
@@ -92,6 +93,11 @@ def write_table(frame: pd.DataFrame, path: Path, meta: dict | None = None, entri
     table = pa.Table.from_pandas(frame, preserve_index=False)
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **(meta or {})})
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    pq.write_table(describe(table, entries), tmp)
-    os.replace(tmp, path)
+    # A hidden name of its own: two jobs given the same chunk never write one file (the last rename
+    # wins), and readers of cases/ (pyarrow, pandas) skip what a killed job leaves.
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    try:
+        pq.write_table(describe(table, entries), tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)

@@ -167,7 +167,7 @@ def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, layout: Layout 
 
 
 def _write_part(path: Path, frame: pd.DataFrame, meta: dict[str, str]):
-    write_table(frame, path, meta)  # with each column's unit and description
+    write_table(frame, path, meta)  # with each column's unit and description (hidden temp file, renamed)
 
 
 def part_info(path: Path) -> dict | None:
@@ -190,19 +190,26 @@ def _check_same_run(info: dict, meta: dict, path: Path):
                          "choose another hydra.run.dir")
 
 
-def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progress=True) -> dict:
-    """Write ``out_dir/cases/part-NNNNN.parquet`` for every chunk not already complete."""
+def n_chunks(s: RunSettings) -> int:
+    return -(-s.n_samples // s.chunk_size)
+
+
+def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progress=True, chunks=None) -> dict:
+    """Write ``out_dir/cases/part-NNNNN.parquet`` for every chunk not already complete.
+
+    ``chunks``: the chunk indices this job computes (a shard's, ``shards.Shard.chunks``); default all.
+    """
     check_settings(s)
     parts_dir = Path(out_dir) / "cases"
     parts_dir.mkdir(parents=True, exist_ok=True)
     source = case_source(plan, s)
     meta = {**run_metadata(config_yaml, s.seed), **source.metadata()}
-    n_chunks = -(-s.n_samples // s.chunk_size)
+    mine = range(n_chunks(s)) if chunks is None else chunks
     drawn = rejected = computed = truth = 0
     layout = None  # widened chunk by chunk, so the kernel compiles once or, rarely, a few times
-    bar = tqdm(total=s.n_samples, unit="case", disable=not progress, smoothing=0.1)
+    bar = tqdm(total=min(s.n_samples, len(mine) * s.chunk_size), unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()
-    for chunk in range(n_chunks):
+    for chunk in mine:
         path = parts_dir / f"part-{chunk:05d}.parquet"
         info = part_info(path) if path.exists() else None
         if info is not None:
@@ -227,7 +234,7 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
                 f"{path} metadata or narrow the dispersions")
     bar.close()
     elapsed = time.perf_counter() - start
-    return {"chunks": n_chunks, "drawn": drawn, "rejected": rejected, "computed": computed,
+    return {"chunks": n_chunks(s), "drawn": drawn, "rejected": rejected, "computed": computed,
             "truth": truth, "seconds": elapsed}
 
 
