@@ -2,7 +2,7 @@
 
 Columns: any of ``INPUTS`` and an optional integer ``case_id`` (default: the row number, from 0,
 header not counted). A column left out takes the nominal value; with ``cutoff: spin_rate`` and no
-``t_f`` column, each row's burn ends at ``wz_final``. ``CaseFile.chunks`` yields rows
+``t_f`` column, each row's burn ends at ``wz_final``. ``CaseFile.tables`` yields rows
 ``[c * size, (c + 1) * size)`` as chunk ``c``, so chunking and resume work as for sampled cases.
 """
 
@@ -37,13 +37,12 @@ class CaseFile:
     filled: tuple[tuple[str, float], ...]  # input columns taken from the nominal, and their values
     wz_final: float | None = None  # t_f per row from the spin rate (cutoff: spin_rate, no t_f column)
 
-    def chunks(self, size: int, start: int = 0) -> Iterator[tuple[np.ndarray, dict[str, np.ndarray]]]:
-        """``(case_ids, input columns)`` of the chunks ``start, start + 1, ...`` of ``size`` rows."""
-        for c, (first, table) in enumerate(_tables(self.path, size)):
-            if c >= start:
-                yield self._columns(table, first)
+    def tables(self, size: int) -> Iterator[tuple[int, pa.Table]]:
+        """``(first row, table)`` of the chunks of ``size`` rows, in order."""
+        return _tables(self.path, size)
 
-    def _columns(self, table: pa.Table, first: int):
+    def inputs(self, table: pa.Table, first: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """``(case_ids, input columns)`` of the rows of ``table`` (the first is row ``first``)."""
         n = table.num_rows
         cols = {name: _floats(table, name, first, self.path) for name in self.columns}
         cols.update({name: np.full(n, value) for name, value in self.filled})
@@ -159,7 +158,7 @@ def open_cases(path, nominal: dict[str, float], wz_final: float | None = None) -
     case_file = CaseFile(path, "", 0, present, filled, per_row_tf)
     ids, n = [], 0
     for first, table in _tables(path, _SCAN_ROWS):
-        chunk_ids, cols = case_file._columns(table, first)
+        chunk_ids, cols = case_file.inputs(table, first)
         _check_rows(cols, first, path)
         ids.append(chunk_ids)
         n += table.num_rows

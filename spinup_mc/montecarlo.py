@@ -111,7 +111,7 @@ class FileCases:
     last chunk padded with its final row; read sequentially (a resumed run skips forward)."""
 
     def __init__(self, cases: CaseFile, chunk_size: int):
-        self.cases, self.size, self._reader, self._next = cases, chunk_size, None, None
+        self.cases, self.size, self._tables, self._next = cases, chunk_size, None, 0
 
     def metadata(self) -> dict[str, str]:
         info = {"path": self.cases.path, "sha256": self.cases.sha256, "rows": self.cases.n_rows,
@@ -119,9 +119,12 @@ class FileCases:
         return {f"{META_PREFIX}cases_file": json.dumps(info), f"{META_PREFIX}cases_sha256": self.cases.sha256}
 
     def chunk(self, c: int):
-        if self._next != c:
-            self._reader = self.cases.chunks(self.size, start=c)
-        ids, cols = next(self._reader)
+        if self._tables is None or c < self._next:  # a shard's chunks ascend: skip forward, never reread
+            self._tables, self._next = self.cases.tables(self.size), 0
+        for _ in range(c - self._next):
+            next(self._tables)
+        first, table = next(self._tables)
+        ids, cols = self.cases.inputs(table, first)
         self._next = c + 1
         pad = self.size - len(ids)
         real = np.arange(self.size) < len(ids)

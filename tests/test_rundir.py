@@ -43,6 +43,19 @@ def test_sampled_run_cases_are_recreated_bit_for_bit_and_tampering_is_caught(tmp
         recreate_cases(out, [3, 1000])
 
 
+def test_sharded_run_cases_are_recreated_bit_for_bit(tmp_path):
+    from spinup_mc.shards import Shard
+
+    cfg = _plain("experiment=ci_smoke", "truth_check.n_cases=0", "n_samples=150", "chunk_size=32", "shard.count=2")
+    plan, s = make_plan_from_config(cfg)
+    text = OmegaConf.to_yaml(OmegaConf.create(cfg))
+    for index in (1, 0):  # each shard widens its own layout over its own chunks
+        run_cases(plan, s, tmp_path / "run", text, progress=False, chunks=Shard(index, 2).chunks(5))
+    ids = [0, 40, 70, 149]  # chunks 0, 1, 2, 4
+    stored = pd.read_parquet(tmp_path / "run" / "cases").set_index("case_id").loc[ids]
+    pd.testing.assert_frame_equal(recreate_cases(tmp_path / "run", ids), stored)
+
+
 def pa_table(frame, like):
     import pyarrow as pa
 
