@@ -21,7 +21,7 @@ analysis:
   linear: true  # linear covariance and error budget (one jax.jacfwd at the nominal)
   linear_tolerance: 0.1  # the linearisation holds where std_linear / std is in [0.9, 1.1]
   sobol:
-    n_base: 1024  # SALib Sobol indices from n_base * (sources + 2) cases; 0 = off
+    n_base: 4096  # SALib Sobol indices from n_base * (sources + 2) cases (power of 2); 0 = off
 shard:        # shard `index` of `count` computes chunks c with c % count == index (see README "Scaling out")
   index: 0
   count: 1

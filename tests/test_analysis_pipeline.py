@@ -33,7 +33,7 @@ def test_default_run_verifies_galileo_pointing_with_linear_and_sobol():
     cfg = _compose()
     assert cfg.requirements.name == "galileo_pointing"
     assert [e.variable for e in cfg.requirements.entries] == ["h_angle", "nutation", "wz"]
-    assert cfg.analysis.linear is True and cfg.analysis.sobol.n_base == 1024
+    assert cfg.analysis.linear is True and cfg.analysis.sobol.n_base == 4096
     assert _compose("requirements=none").requirements.entries == []
 
 
