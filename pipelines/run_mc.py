@@ -35,6 +35,7 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     grant_xla_devices(launcher_cfg)
     logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # also in launcher workers
     # Imported here: Hydra's launcher processes start before JAX does (JAX must not be forked).
+    import jax
     from spinup_mc.montecarlo import make_plan_from_config, n_chunks, run_cases
     from spinup_mc.shards import IncompleteRunError, Shard, claim, finish_run
 
@@ -49,13 +50,11 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     claim(run_dir, config_yaml, n_chunks(settings), shard.count, list(overrides))
     chunks = shard.chunks(n_chunks(settings))
     info = run_cases(plan, settings, run_dir, config_yaml, progress, chunks=chunks)
-    import jax
-
     rate = info["computed"] / info["seconds"] if info["computed"] else float("nan")
     part = f"shard {shard.index} of {shard.count} ({len(chunks)} chunks): " if shard.count > 1 else ""
     auto = f", {info['truth']} by the numerical truth (method=auto)" if settings.method == "auto" else ""
-    log.info(f"spinup_mc: {part}{info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed now, "
-          f"{rate:,.0f} cases/s on {jax.device_count()} XLA devices{auto}) in {run_dir}")
+    log.info(f"spinup_mc: {part}{info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed "
+             f"now, {rate:,.0f} cases/s on {jax.device_count()} XLA devices{auto}) in {run_dir}")
     if multirun and shard.count > 1:
         return None
     try:
@@ -64,6 +63,10 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
         print(f"spinup_mc: {gaps}")
         return None
     print(f"spinup_mc: outputs in {run_dir}")
+    analysis = result.get("analysis")
+    if analysis is not None and analysis.sobol_info:
+        print(f"spinup_mc: Sobol indices from {analysis.sobol_info['cases']} cases in "
+              f"{analysis.sobol_info['seconds']:.1f} s")
     print(f"spinup_mc: report {run_dir / 'report.md'}")
     return result
 

@@ -60,6 +60,7 @@ SUMMARY = {
     "three_sigma": ("unit", "mean + 3 std"),
     "se_mean": ("unit", "standard error of the mean, std / sqrt(n)"),
     "se_std": ("unit", "standard error of std for near-normal data, std / sqrt(2 (n - 1))"),
+    "std_linear": ("unit", "standard deviation from the linear covariance at the nominal (analysis.linear)"),
 }
 
 

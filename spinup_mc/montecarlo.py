@@ -20,6 +20,7 @@ import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from . import auto
+from .analysis.run import settings as analysis_settings
 from .api import propagate_columns
 from .casefile import CaseFile, open_cases
 from .columns import INPUTS, METHOD_USED, METHODS, OUTPUTS, VALIDITY
@@ -251,6 +252,7 @@ def make_plan_from_config(cfg: dict) -> tuple[Plan, RunSettings]:
         max_truth_fraction=cfg.get("max_truth_fraction", 0.05),
     )
     check_settings(settings)
+    analysis_settings(cfg)  # requirements and analysis options fail here too, before any case is drawn
     uncertainty = cfg["uncertainty"]
     if not uncertainty.get("path"):
         return make_plan(cfg["spacecraft"], cfg["maneuver"], uncertainty), settings
