@@ -29,8 +29,10 @@ _spec = importlib.util.spec_from_file_location("run_mc_entry", ROOT / "pipelines
 run_mc = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(run_mc)  # the entry point's `run`, called in this process
 
-SMOKE = ("experiment=ci_smoke", "chunk_size=64", "truth_check.n_cases=0")  # 300 cases in 5 chunks
-TRUTH = ("experiment=ci_smoke", "chunk_size=64")  # the same with its 16-case truth check
+# 300 cases in 5 chunks; the launcher tests skip the truth check and the analysis (checked once, in TRUTH)
+SMOKE = ("experiment=ci_smoke", "chunk_size=64", "truth_check.n_cases=0", "analysis.linear=false",
+         "analysis.sobol.n_base=0")
+TRUTH = ("experiment=ci_smoke", "chunk_size=64")  # with its 16-case truth check, linear analysis and Sobol
 AGGREGATES = ("summary.parquet", "summary.csv", "covariance.parquet", "sensitivity.parquet")
 
 
@@ -57,10 +59,14 @@ def _cases(run_dir):
     return pd.read_parquet(Path(run_dir) / "cases").sort_values("case_id").reset_index(drop=True)
 
 
-def assert_same_run(a, b, truth=False):
-    """Every case row identical and every aggregate file identical, byte for byte."""
+def assert_same_run(a, b):
+    """Every case row identical, and every aggregate table (summary, covariance, sensitivity, truth
+    check, analysis) identical byte for byte. report.md is not: it states how long Sobol took."""
     pd.testing.assert_frame_equal(_cases(a), _cases(b), check_exact=True)
-    for name in AGGREGATES + (("truth_check.parquet",) if truth else ()):
+    names = sorted(p.name for p in Path(a).iterdir() if p.suffix in (".parquet", ".csv"))
+    assert set(AGGREGATES) <= set(names)
+    assert names == sorted(p.name for p in Path(b).iterdir() if p.suffix in (".parquet", ".csv"))
+    for name in names:
         assert (Path(a) / name).read_bytes() == (Path(b) / name).read_bytes(), name
 
 
@@ -151,7 +157,8 @@ def test_missing_shard_is_reported_then_completed_by_the_command_it_names(tmp_pa
     command = text.splitlines()[-1].split()
     assert command[:2] == ["python", "pipelines/run_mc.py"] and "shard.index=1" in command
     _cli(*command[1:], f"hydra.run.dir={tmp_path / 'job'}")  # the shard job that completes the run also aggregates it
-    assert_same_run(reference_truth, run, truth=True)
+    assert "truth_check.parquet" in os.listdir(run)
+    assert_same_run(reference_truth, run)
 
 
 @pytest.mark.parametrize("launcher", ["ray", "submitit_local"])
@@ -173,7 +180,8 @@ def test_three_shards_on_a_launcher_equal_the_one_process_run(tmp_path, referenc
 def test_trade_sweep_on_ray_ends_in_sweep_summary(tmp_path, ray_address):
     sweep = tmp_path / "sweep"
     _cli("pipelines/run_mc.py", "-m", "experiment=sweep_misalignment", "n_samples=200", "chunk_size=100",
-         "checkpoints=2", "truth_check.n_cases=0", "progress=false", "uncertainty.dispersions.Mt.scale=0.1,0.6",
+         "checkpoints=2", "truth_check.n_cases=0", "analysis.linear=false", "analysis.sobol.n_base=0",
+         "progress=false", "uncertainty.dispersions.Mt.scale=0.1,0.6",
          "hydra/launcher=ray_cluster", f"hydra.launcher.ray.init.address={ray_address}", f"hydra.sweep.dir={sweep}")
     table = pd.read_parquet(sweep / "sweep_summary.parquet").set_index("uncertainty.dispersions.Mt.scale")
     assert sorted(table.index) == [0.1, 0.6] and set(table.n) == {200}
@@ -188,7 +196,7 @@ def test_trade_sweep_on_ray_ends_in_sweep_summary(tmp_path, ray_address):
 def test_killed_and_duplicated_shard_jobs_leave_complete_parts(tmp_path):
     """Two jobs given the same shard; one is killed mid-run. Only complete parts remain, the
     survivor finishes, rerunning completes the run, and it equals the one-process run."""
-    config = ("experiment=ci_smoke", "n_samples=2000", "chunk_size=16", "truth_check.n_cases=0")
+    config = (*SMOKE, "n_samples=2000", "chunk_size=16")
     run = tmp_path / "run"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     env.pop("XLA_FLAGS", None)
@@ -210,9 +218,7 @@ def test_killed_and_duplicated_shard_jobs_leave_complete_parts(tmp_path):
     _run(run, *config, "shard.count=2", "shard.index=1")  # completes and aggregates the run
     one = tmp_path / "one"
     _run(one, *config)
-    pd.testing.assert_frame_equal(_cases(one), _cases(run), check_exact=True)
-    for name in ("summary.parquet", "covariance.parquet", "sensitivity.parquet"):
-        assert (one / name).read_bytes() == (run / name).read_bytes(), name
+    assert_same_run(one, run)
 
 
 def test_launcher_configs_compose():
