@@ -139,3 +139,17 @@ def test_linear_covariance_api_rejects_bad_input():
         sm.analysis.linear_covariance(GALILEO, [[1.0, 2.0], [2.0, 1.0]], ["Mx", "My"])
     with pytest.raises(ValueError, match=r"names: \['Mq'\]"):
         sm.analysis.linear_covariance(GALILEO, np.eye(1), ["Mq"])
+
+
+def test_one_at_a_time_fractions_of_an_additive_model_are_its_variance_shares():
+    plan = _scaled(1.0)
+    coef = {"Mx": 1.0, "My": -2.0, "wx0": 300.0, "t_f": 0.4, "Ix": 0.01, "Iz": -0.01}
+    model = lambda v: {"y": sum(c * np.asarray(v[k]) for k, c in coef.items())}  # noqa: E731
+    srcs = linear.sources(plan)
+    table = budget.one_at_a_time(plan, model, 20000, 0, srcs).set_index("source")
+    names, sigma = linear.input_covariance(plan)
+    g = np.array([coef.get(n, 0.0) for n in names])
+    for s in srcs:
+        gs = np.array([coef.get(v, 0.0) for v in s.variables])
+        assert abs(table.loc[s.name, "variance_fraction"] - gs @ s.covariance @ gs / (g @ sigma @ g)) < 0.02, s.name
+    assert set(table.method) == {"one_at_a_time"} and abs(table.variance_fraction.sum() - 1) < 0.03

@@ -7,7 +7,7 @@ Sobol indices.
 >>> lin = sm.analysis.linear_covariance(GALILEO, sigma, ["Mx", "My"])   # lin.covariance, lin.jacobian
 """
 
-from .budget import combined_budget, linear_budget, linear_holds, sobol_budget
+from .budget import combined_budget, linear_budget, linear_holds, one_at_a_time, sobol_budget
 from .linear import LinearCovariance, Source, input_covariance, jacobian, linear_covariance, plan_linear_covariance, sources
 from .requirements import (Requirement, cases_needed, clopper_pearson, order_statistic_index, parse_requirements,
                            tolerance_bound, verify, verify_all)
@@ -17,6 +17,6 @@ __all__ = [
     "verify", "verify_all", "Requirement", "parse_requirements", "clopper_pearson", "cases_needed",
     "tolerance_bound", "order_statistic_index",
     "linear_covariance", "plan_linear_covariance", "jacobian", "input_covariance", "sources", "Source",
-    "LinearCovariance", "linear_budget", "sobol_budget", "combined_budget", "linear_holds",
+    "LinearCovariance", "linear_budget", "sobol_budget", "one_at_a_time", "combined_budget", "linear_holds",
     "sobol_indices", "problem", "unit_to_values", "kernel_model",
 ]

@@ -58,3 +58,27 @@ def combined_budget(linear: pd.DataFrame, sobol: pd.DataFrame | None, holds: pd.
         table = sobol if use_sobol else linear
         parts.append(table[table["variable"] == out])
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=list(COLUMNS))
+
+
+def one_at_a_time(plan, model, n_cases: int, seed: int, sources) -> pd.DataFrame:
+    """Rows ``COLUMNS`` with ``method = one_at_a_time``: each source dispersed alone (the others at
+    their nominal) over the case ids ``0 .. n_cases - 1``; ``variance_fraction`` is that variance over
+    the variance with every source dispersed. Each variable draws from its own stream, so a source's
+    values are the same in its run as in the full one. The fractions add up to 1 only for an additive
+    model: their sum shows how much the sources act together."""
+    from ..sampling import Plan, sample
+
+    def variances(p):
+        draws = sample(p, seed, np.arange(n_cases))
+        return {k: float(np.var(v, ddof=1)) for k, v in model(draws).items()}
+
+    full = variances(plan)
+    rows = []
+    for s in sources:
+        alone = Plan(plan.nominal, tuple(d for d in plan.dispersions if d.name == s.name),
+                     tuple(g for g in plan.groups if ",".join(g.names) == s.name), plan.torque_model, plan.wz_final)
+        for out, var in variances(alone).items():
+            rows.append({"variable": out, "source": s.name, "std_contribution": np.sqrt(var),
+                         "variance_fraction": var / full[out] if full[out] > 0 else np.nan,
+                         "method": "one_at_a_time"})
+    return pd.DataFrame(rows, columns=list(COLUMNS))
