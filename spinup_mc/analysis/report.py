@@ -53,8 +53,9 @@ def _linear_section(res, table) -> list[str]:
     bad = [v for v, ok in res.holds.items() if not ok]
     tol = res.settings.tolerance
     verdict = (f"The linearisation does **not** hold for {', '.join(bad)}: their linear std is outside "
-               f"[{1 - tol:g}, {1 + tol:g}] times the Monte Carlo std, so their linear covariance and linear "
-               "budget are not to be used." if bad else
+               f"[{1 - tol:g}, {1 + tol:g}] times the Monte Carlo std, so their linear covariance is not to be "
+               "used" + ("; their budget rows come from the Sobol indices." if res.sobol is not None else
+                         ", nor their (linear) budget rows.") if bad else
                f"The linearisation holds for every output (linear std within [{1 - tol:g}, {1 + tol:g}] "
                "times the Monte Carlo std).")
     return ["## Linear covariance against Monte Carlo", "",
