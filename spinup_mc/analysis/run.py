@@ -86,8 +86,12 @@ def analyse_run(run_dir: Path, cfg, table: pd.DataFrame, column) -> AnalysisResu
         covariance_long(cov).to_parquet(run_dir / "linear_covariance.parquet", index=False)
         std_linear = res.linear.std
         table["std_linear"] = table["variable"].map(std_linear).astype(float)
-        res.ratio = std_linear / stats.loc[list(OUTPUTS), "std"]
-        res.holds = linear_holds(res.ratio, s.tolerance)
+        mc = stats.loc[list(OUTPUTS)]
+        res.ratio = std_linear / mc["std"]
+        # an output fixed by the maneuver (wz at a spin-rate cutoff) varies by rounding only: nothing to check
+        tiny = 1e-12 * np.maximum(mc["mean"].abs(), 1.0)
+        rounding = (mc["std"] <= tiny) & (std_linear <= tiny)
+        res.holds = linear_holds(res.ratio, s.tolerance) | rounding
         linear_rows = linear_budget(res.linear.jacobian, sources(plan))
     if s.sobol_n_base > 0 and plan.dispersed:
         model = kernel_model(plan, method=run.method, checkpoints=run.checkpoints, chunk_size=run.chunk_size,
