@@ -63,7 +63,7 @@ def test_constant_output_gives_nan_indices_and_nan_outputs_are_an_error():
     plan = _plan({"x": 0.0}, [Dispersion("x", "normal", 1.0)])
     table, _ = sobol.sobol_indices(plan, lambda v: {"c": np.zeros_like(v["x"])}, 64, seed=0)
     assert table[["S1", "ST"]].isna().all().all()
-    with pytest.raises(ValueError, match="analysis.sobol: output 'y' is not finite"):
+    with pytest.raises(ValueError, match="analysis.sobol: output 'y' is not finite"), np.errstate(invalid="ignore"):
         sobol.sobol_indices(plan, lambda v: {"y": np.log(v["x"])}, 64, seed=0)
 
 
