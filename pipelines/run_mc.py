@@ -51,6 +51,7 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
         enable_compilation_cache(cache.get("dir"))
     else:
         disable_compilation_cache()
+    plain["n_samples"] = settings.n_samples  # the number of rows, for cases from a file
     config_yaml = OmegaConf.to_yaml(OmegaConf.create(plain))
     claim(run_dir, config_yaml, n_chunks(settings), shard.count, list(overrides))
     chunks = shard.chunks(n_chunks(settings))
@@ -58,9 +59,10 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     busy = info["seconds"] - info["compile_seconds"]
     rate = info["computed"] / busy if info["computed"] and busy > 0 else float("nan")
     part = f"shard {shard.index} of {shard.count} ({len(chunks)} chunks): " if shard.count > 1 else ""
+    auto = f", {info['truth']} by the numerical truth (method=auto)" if settings.method == "auto" else ""
     log.info(f"spinup_mc: {part}{info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed "
              f"now, {rate:,.0f} cases/s after compilation, compile {info['compile_seconds']:.1f} s, "
-             f"{info['seconds']:.1f} s in all, on {jax.device_count()} XLA devices) in {run_dir}")
+             f"{info['seconds']:.1f} s in all, on {jax.device_count()} XLA devices{auto}) in {run_dir}")
     if multirun and shard.count > 1:
         return None
     try:

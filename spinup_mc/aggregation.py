@@ -14,6 +14,7 @@ import yaml
 
 from .api import propagate_columns
 from .columns import INPUTS, OUTPUTS
+from .dictionary import SUMMARY, unit, write_table
 from .montecarlo import META_PREFIX, PART_GLOB, part_info
 from .shards import require_complete
 from .stats import Moments, covariance_table, sensitivity_table, summary
@@ -47,16 +48,23 @@ def _moments(run_dir: Path):
     files = parts(run_dir)
     inputs = dispersed_inputs(pd.read_parquet(files[0]))
     moments = Moments(tuple(inputs) + OUTPUTS)
-    drawn, rejected, valid = 0, {}, 0
+    drawn, rejected, valid, truth = 0, {}, 0, 0
     for path in files:
         frame = pd.read_parquet(path, columns=list(moments.names) + ["valid"])
         moments.update(frame)
         valid += int(frame["valid"].sum())
         chunk = json.loads(part_info(path)[f"{META_PREFIX}chunk"])
         drawn += chunk["drawn"]
+        truth += chunk.get("truth", 0)
         for rule, count in chunk["rejected"].items():
             rejected[rule] = rejected.get(rule, 0) + count
-    return moments, inputs, {"drawn": drawn, "accepted": moments.n, "valid": valid, "rejected": rejected}
+    info = part_info(files[0])
+    config = yaml.safe_load(info[f"{META_PREFIX}config"])
+    counts = {"drawn": drawn, "accepted": moments.n, "valid": valid, "rejected": rejected, "truth": truth,
+              "method": config.get("method") if isinstance(config, dict) else None}
+    if f"{META_PREFIX}cases_file" in info:
+        counts["cases_file"] = json.loads(info[f"{META_PREFIX}cases_file"])
+    return moments, inputs, counts
 
 
 def truth_check(run_dir: Path, n_cases: int, seed: int, rtol: float, checkpoints: int) -> pd.DataFrame | None:
@@ -92,7 +100,8 @@ def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None) -> dict:
     moments, inputs, counts = _moments(run_dir)
     table = summary(moments, lambda name: _column(run_dir, name))
     analysis = _analysis(run_dir, table)  # adds std_linear to the table
-    table.to_parquet(run_dir / "summary.parquet", index=False)
+    table.insert(1, "unit", [unit(name) for name in table["variable"]])
+    write_table(table, run_dir / "summary.parquet", entries=SUMMARY)
     table.to_csv(run_dir / "summary.csv", index=False)
     covariance_table(moments, OUTPUTS).to_parquet(run_dir / "covariance.parquet", index=False)
     sensitivity_table(moments, inputs, OUTPUTS).to_parquet(run_dir / "sensitivity.parquet", index=False)

@@ -9,13 +9,11 @@ rerun into the same directory keeps them and computes the rest.
 
 import itertools
 import json
-import os
 import subprocess
 import time
-import uuid
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import jax
@@ -25,12 +23,15 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from . import auto
 from .analysis.run import settings as analysis_settings
 from .api import propagate_columns
-from .columns import INPUTS, METHODS, OUTPUTS, VALIDITY
+from .casefile import CaseFile, open_cases
+from .columns import INPUTS, METHOD_USED, METHODS, OUTPUTS, VALIDITY
 from .compilation import CompileTimer
+from .dictionary import write_table
 from .sampling import Plan, make_plan, sample
-from .validation import physics_violations
+from .validation import ValidityLimits, physics_violations
 
 PART_GLOB = "part-*.parquet"
 META_PREFIX = "spinup_mc."
@@ -46,6 +47,8 @@ class RunSettings:
     max_rejected_fraction: float = 0.05
     truth_cases: int = 200
     truth_rtol: float = 1e-10
+    max_truth_fraction: float = 0.05  # method=auto: stop when more cases than this need the truth
+    cases: CaseFile | None = None  # cases from a file (uncertainty=from_file) instead of sampled
 
 
 def _positive_int(name, value):
@@ -63,6 +66,8 @@ def check_settings(s: RunSettings) -> None:
         raise ValueError(f"seed: must be an integer in [0, 2**32), got {s.seed!r}")
     if s.method not in METHODS:
         raise ValueError(f"method: must be one of {METHODS}, got {s.method!r}")
+    if not 0.0 <= s.max_truth_fraction <= 1.0:
+        raise ValueError(f"max_truth_fraction: must be in [0, 1], got {s.max_truth_fraction}")
     if not 0.0 <= s.max_rejected_fraction <= 1.0:
         raise ValueError(f"max_rejected_fraction: must be in [0, 1], got {s.max_rejected_fraction}")
     if isinstance(s.truth_cases, bool) or not isinstance(s.truth_cases, (int, np.integer)) or s.truth_cases < 0:
@@ -91,11 +96,68 @@ def run_metadata(config_yaml: str, seed: int) -> dict[str, str]:
     }
 
 
-def _chunk_frame(plan: Plan, s: RunSettings, chunk: int):
-    """Sample, reject, propagate one chunk; returns the accepted rows and the rejection counts."""
-    ids = np.arange(chunk * s.chunk_size, (chunk + 1) * s.chunk_size, dtype=np.int64)
-    real = ids < s.n_samples
-    cols = sample(plan, s.seed, ids)
+class SampledCases:
+    """Chunk ``c``: the case ids ``[c * chunk_size, (c + 1) * chunk_size)`` drawn from the plan."""
+
+    def __init__(self, plan: Plan, s: RunSettings):
+        self.plan, self.s = plan, s
+
+    def metadata(self) -> dict[str, str]:
+        return {}
+
+    def chunk(self, c: int):
+        """``(case ids, input columns, mask of the real cases)``, ``chunk_size`` long."""
+        ids = np.arange(c * self.s.chunk_size, (c + 1) * self.s.chunk_size, dtype=np.int64)
+        return ids, sample(self.plan, self.s.seed, ids), ids < self.s.n_samples
+
+
+class FileCases:
+    """Chunk ``c``: the rows ``[c * chunk_size, (c + 1) * chunk_size)`` of a validated file, the
+    last chunk padded with its final row; read sequentially (a resumed run skips forward)."""
+
+    def __init__(self, cases: CaseFile, chunk_size: int):
+        self.cases, self.size, self._tables, self._next = cases, chunk_size, None, 0
+
+    def metadata(self) -> dict[str, str]:
+        info = {"path": self.cases.path, "sha256": self.cases.sha256, "rows": self.cases.n_rows,
+                "filled": dict(self.cases.filled), "t_f_from_wz_final": self.cases.wz_final is not None}
+        return {f"{META_PREFIX}cases_file": json.dumps(info), f"{META_PREFIX}cases_sha256": self.cases.sha256}
+
+    def chunk(self, c: int):
+        if self._tables is None or c < self._next:  # a shard's chunks ascend: skip forward, never reread
+            self._tables, self._next = self.cases.tables(self.size), 0
+        for _ in range(c - self._next):
+            next(self._tables)
+        first, table = next(self._tables)
+        ids, cols = self.cases.inputs(table, first)
+        self._next = c + 1
+        pad = self.size - len(ids)
+        real = np.arange(self.size) < len(ids)
+        return (np.concatenate([ids, np.repeat(ids[-1:], pad)]),
+                {k: np.concatenate([v, np.repeat(v[-1:], pad)]) for k, v in cols.items()}, real)
+
+
+def case_source(plan: Plan, s: RunSettings):
+    return FileCases(s.cases, s.chunk_size) if s.cases is not None else SampledCases(plan, s)
+
+
+def _propagate(safe, keep, s: RunSettings, n_truth_before: int, n_cases: int):
+    method = "analytic" if s.method == "auto" else s.method
+    out = propagate_columns(safe, chunk_size=len(keep), method=method, checkpoints=s.checkpoints,
+                            rtol=s.truth_rtol)
+    if s.method != "auto":
+        return {**out, METHOD_USED: np.full(len(keep), s.method, dtype=object)}
+    return auto.refine(safe, out, rows=keep, checkpoints=s.checkpoints, rtol=s.truth_rtol,
+                       limits=ValidityLimits(), max_truth_fraction=s.max_truth_fraction,
+                       n_cases=n_cases, n_truth_before=n_truth_before)
+
+
+def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0)):
+    """Draw or read, reject, propagate one chunk; returns the accepted rows and the counts.
+    ``done``: (cases, truth cases) of the chunks before, for the ``max_truth_fraction`` stop. Each
+    case is propagated in its own layout (``longuski.case_layouts``), so a chunk is reproducible
+    from its cases alone."""
+    ids, cols, real = source.chunk(chunk)
     bad = np.zeros(len(ids), dtype=bool)
     counts = {}
     for rule, (_, mask) in physics_violations(cols).items():
@@ -105,26 +167,16 @@ def _chunk_frame(plan: Plan, s: RunSettings, chunk: int):
         bad |= mask
     nominal = plan.nominal_dict
     safe = {k: np.where(bad, nominal[k], cols[k]) for k in INPUTS}
-    out = propagate_columns(safe, chunk_size=len(ids), method=s.method, checkpoints=s.checkpoints,
-                            rtol=s.truth_rtol)
     keep = real & ~bad
+    out = _propagate(safe, keep, s, done[1], done[0] + int(keep.sum()))
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
-    for name in OUTPUTS + VALIDITY:
+    for name in OUTPUTS + VALIDITY + (METHOD_USED,):
         frame[name] = out[name][keep]
     return frame, counts, int(real.sum())
 
 
 def _write_part(path: Path, frame: pd.DataFrame, meta: dict[str, str]):
-    table = pa.Table.from_pandas(frame, preserve_index=False)
-    table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
-    # A hidden name of its own: two jobs given the same chunk never write one file (the last rename
-    # wins), and readers of cases/ (pyarrow, pandas) skip what a killed job leaves.
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        pq.write_table(table, tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    write_table(frame, path, meta)  # with each column's unit and description (hidden temp file, renamed)
 
 
 def part_info(path: Path) -> dict | None:
@@ -139,6 +191,11 @@ def part_info(path: Path) -> dict | None:
 def _check_same_run(info: dict, meta: dict, path: Path):
     if info.get(f"{META_PREFIX}config") != meta[f"{META_PREFIX}config"]:
         raise ValueError(f"{path.parent.parent}: holds a run with a different configuration; "
+                         "choose another hydra.run.dir")
+    sha = f"{META_PREFIX}cases_sha256"
+    if info.get(sha) != meta.get(sha):
+        raise ValueError(f"{path.parent.parent}: holds a run of a different cases file (sha256 "
+                         f"{info.get(sha)}, now {meta.get(sha)}): a changed file is a different run; "
                          "choose another hydra.run.dir")
 
 
@@ -193,29 +250,36 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
     check_settings(s)
     parts_dir = Path(out_dir) / "cases"
     parts_dir.mkdir(parents=True, exist_ok=True)
-    meta = run_metadata(config_yaml, s.seed)
+    source = case_source(plan, s)
+    meta = {**run_metadata(config_yaml, s.seed), **source.metadata()}
     mine = list(range(n_chunks(s)) if chunks is None else chunks)
     paths = [parts_dir / f"part-{chunk:05d}.parquet" for chunk in mine]
     infos = [part_info(path) if path.exists() else None for path in paths]
     todo = [chunk for chunk, info in zip(mine, infos) if info is None]
-    frames = _prefetched(lambda chunk: _chunk_frame(plan, s, chunk), todo)
-    drawn = rejected = computed = 0
+    # method=auto stops on the truth fraction of the chunks before: it computes them one by one
+    frames = None if s.method == "auto" else _prefetched(lambda c: _chunk_frame(source, plan, s, c), todo)
+    drawn = rejected = computed = truth = 0
     bar = tqdm(total=min(s.n_samples, len(mine) * s.chunk_size), unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()
     writer = _Writer()
     with CompileTimer() as compiling:
         try:
-            for path, info in zip(paths, infos):
+            for chunk, path, info in zip(mine, paths, infos):
                 if info is not None:
                     _check_same_run(info, meta, path)
                     stats = json.loads(info[f"{META_PREFIX}chunk"])
                 else:
-                    frame, counts, n_real = next(frames)
-                    stats = {"drawn": n_real, "rejected": counts}
+                    if frames is None:
+                        frame, counts, n_real = _chunk_frame(source, plan, s, chunk, (drawn - rejected, truth))
+                    else:
+                        frame, counts, n_real = next(frames)
+                    stats = {"drawn": n_real, "rejected": counts,
+                             "truth": int((frame[METHOD_USED] == "numerical").sum()) if s.method == "auto" else 0}
                     writer.submit(path, frame, {**meta, f"{META_PREFIX}chunk": json.dumps(stats)})
                     computed += n_real
                 drawn += stats["drawn"]
                 rejected += sum(stats["rejected"].values())
+                truth += stats.get("truth", 0)
                 _progress_postfix(bar, computed, time.perf_counter() - start, compiling.seconds)
                 bar.update(stats["drawn"])
                 if rejected > s.max_rejected_fraction * drawn:
@@ -224,12 +288,13 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
                         f"the model's rules, more than the limit {s.max_rejected_fraction:.1%}; see "
                         f"{path} metadata or narrow the dispersions")
         finally:
-            frames.close()
+            if frames is not None:
+                frames.close()
             writer.close()
     bar.close()
     elapsed = time.perf_counter() - start
     return {"chunks": n_chunks(s), "drawn": drawn, "rejected": rejected, "computed": computed,
-            "seconds": elapsed, "compile_seconds": compiling.seconds}
+            "truth": truth, "seconds": elapsed, "compile_seconds": compiling.seconds}
 
 
 def make_plan_from_config(cfg: dict) -> tuple[Plan, RunSettings]:
@@ -239,7 +304,16 @@ def make_plan_from_config(cfg: dict) -> tuple[Plan, RunSettings]:
         n_samples=cfg["n_samples"], seed=cfg["seed"], chunk_size=cfg["chunk_size"], method=cfg["method"],
         checkpoints=cfg.get("checkpoints", 8), max_rejected_fraction=cfg.get("max_rejected_fraction", 0.05),
         truth_cases=truth.get("n_cases", 200), truth_rtol=truth.get("rtol", 1e-10),
+        max_truth_fraction=cfg.get("max_truth_fraction", 0.05),
     )
     check_settings(settings)
     analysis_settings(cfg)  # requirements and analysis options fail here too, before any case is drawn
-    return make_plan(cfg["spacecraft"], cfg["maneuver"], cfg["uncertainty"]), settings
+    uncertainty = cfg["uncertainty"]
+    if not uncertainty.get("path"):
+        return make_plan(cfg["spacecraft"], cfg["maneuver"], uncertainty), settings
+    if uncertainty.get("dispersions") or uncertainty.get("correlated"):
+        raise ValueError("uncertainty.path: cases from a file take no dispersions or correlated groups")
+    plan = make_plan(cfg["spacecraft"], cfg["maneuver"], {})
+    spin_cutoff = cfg["maneuver"].get("cutoff", "timer") == "spin_rate"
+    cases = open_cases(uncertainty["path"], plan.nominal_dict, plan.wz_final if spin_cutoff else None)
+    return plan, replace(settings, n_samples=cases.n_rows, cases=cases)

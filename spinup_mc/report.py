@@ -87,6 +87,35 @@ def _truth_section(truth: pd.DataFrame | None) -> list[str]:
             markdown_table(pd.DataFrame(rows)), ""]
 
 
+def _cases_lines(counts: dict) -> list[str]:
+    lines = []
+    if "cases_file" in counts:
+        f = counts["cases_file"]
+        filled = ", ".join(f"{k} = {v:.6g}" for k, v in f["filled"].items()) or "none"
+        per_row = "; t_f per row from the target spin rate" if f["t_f_from_wz_final"] else ""
+        lines += [f"- cases from the file `{f['path']}` ({f['rows']} rows, sha256 `{f['sha256']}`); "
+                  f"columns taken from the nominal: {filled}{per_row}"]
+    if counts.get("method") == "auto":
+        lines += [f"- method=auto: {counts['truth']} of {counts['accepted']} cases "
+                  f"({counts['truth'] / max(counts['accepted'], 1):.2%}) were outside the validity limits and "
+                  "were propagated with the numerical truth (`method_used`)"]
+    return lines
+
+
+def _worst_section(run_dir: Path, column, n=10, by="h_angle") -> list[str]:
+    ids, values = column("case_id"), np.abs(column(by))
+    order = np.argsort(-values, kind="stable")[:n]
+    rows = []
+    for i in order:
+        case = f"case-{int(ids[i]):06d}"
+        link = f"[{case}](rerun/{case}/trajectory.png)" if (run_dir / "rerun" / case).is_dir() else "not rerun yet"
+        rows.append({"case_id": int(ids[i]), by: values[i], "trajectory": link})
+    return ["## Worst cases", "",
+            f"The {len(rows)} cases with the largest {by}; `python pipelines/rerun.py dir={run_dir} worst={n} "
+            f"by={by}` re-creates them bit for bit and writes their trajectories (closed form and truth).", "",
+            markdown_table(pd.DataFrame(rows)), ""]
+
+
 def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column, analysis=None) -> Path:
     from .analysis.report import analysis_sections, linear_h_direction, requirement_section
 
@@ -104,7 +133,7 @@ def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column
         "# spinup_mc Monte Carlo report", "",
         f"- cases drawn: {counts['drawn']}, accepted: {counts['accepted']}, rejected: {rejected}",
         f"- accepted cases inside the validity limits (`valid`): {counts['valid']} "
-        f"({counts['valid'] / max(counts['accepted'], 1):.2%})", "",
+        f"({counts['valid'] / max(counts['accepted'], 1):.2%})", *_cases_lines(counts), "",
         *requirement_section(analysis),
         "## Summary (SI units: rad, rad/s)", "",
         markdown_table(table[["variable", "mean", "std", "p0.135", "p50", "p99.865", "three_sigma", "se_std"]]),
@@ -115,6 +144,7 @@ def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column
         "![nutation](nutation_hist.png)", "", "![convergence](convergence.png)", "",
         *_truth_section(truth),
         *analysis_sections(run_dir, analysis, table),
+        *_worst_section(run_dir, column),
     ]
     path = run_dir / "report.md"
     path.write_text("\n".join(lines))
