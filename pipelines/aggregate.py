@@ -13,9 +13,13 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from run_mc.workers import grant_xla_devices  # noqa: E402
+
 
 @hydra.main(config_path="../conf", config_name="aggregate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
+    grant_xla_devices()
     from spinup_mc.aggregation import aggregate_sweep
     from spinup_mc.shards import IncompleteRunError, finish_run
 

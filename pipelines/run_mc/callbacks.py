@@ -10,6 +10,8 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from .workers import grant_xla_devices
+
 log = logging.getLogger(__name__)
 
 
@@ -21,6 +23,7 @@ def absolute(path, cwd) -> Path:
 
 class AggregateWhenDone(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
+        grant_xla_devices()  # the truth check and the analysis use every core of this machine
         from spinup_mc.aggregation import aggregate_sweep
         from spinup_mc.shards import finish_run
 
