@@ -7,6 +7,7 @@ one process.
 
 import importlib.util
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -103,6 +104,12 @@ def ray_address():
     shutil.rmtree(temp, ignore_errors=True)
 
 
+def test_the_launching_process_starts_no_jax():
+    code = ("import importlib.util, sys; spec = importlib.util.spec_from_file_location('entry', 'pipelines/run_mc.py'); "
+            "spec.loader.exec_module(importlib.util.module_from_spec(spec)); print(sorted(m for m in sys.modules if m == 'jax'))")
+    assert _cli("-c", code).stdout.strip() == "[]"
+
+
 def test_shards_split_the_chunks_round_robin():
     n_chunks = 11
     chunks = [list(Shard(i, 3).check().chunks(n_chunks)) for i in range(3)]
@@ -163,18 +170,23 @@ def test_missing_shard_is_reported_then_completed_by_the_command_it_names(tmp_pa
 
 @pytest.mark.parametrize("launcher", ["ray", "submitit_local"])
 def test_three_shards_on_a_launcher_equal_the_one_process_run(tmp_path, reference, launcher, request):
+    """Shards 0 and 2 in one multirun (it ends naming shard 1, exit status 1), shard 1 in a second."""
     sweep = tmp_path / "sweep"
     if launcher == "ray":
         args = ["hydra/launcher=ray_cluster", f"hydra.launcher.ray.init.address={request.getfixturevalue('ray_address')}"]
     else:
         args = ["hydra/launcher=submitit_local", "hydra.launcher.cpus_per_task=1", "hydra.launcher.timeout_min=10"]
-    out = _cli("pipelines/run_mc.py", "-m", *SMOKE, "shard.count=3", "shard.index=range(0,3)",
-               f"hydra.sweep.dir={sweep}", *args).stdout
+    base = ["pipelines/run_mc.py", "-m", *SMOKE, "shard.count=3", f"hydra.sweep.dir={sweep}", *args]
+    partial = _cli(*base, "shard.index=0,2", check=False)
+    assert partial.returncode == 1 and "shard 1 of 3: chunks 1, 4" in partial.stderr, partial.stderr
+    assert not (sweep / "summary.parquet").exists()
+    out = _cli(*base, "shard.index=1").stdout
     assert "all 3 shards done" in out
     assert sorted(p.name for p in (sweep / "cases").iterdir()) == [f"part-0000{c}.parquet" for c in range(5)]
     assert_same_run(reference, sweep)
     logs = "".join(p.read_text() for p in sweep.glob("[0-9]/run_mc.log"))
-    assert logs.count("on 1 XLA devices") == 3  # each worker: one device per granted core
+    shards = re.findall(r"shard (\d) of 3 .* on (\d+) XLA devices", logs)
+    assert sorted(shards) == [("0", "1"), ("1", "1"), ("2", "1")]  # each worker: one device per granted core
 
 
 def test_trade_sweep_on_ray_ends_in_sweep_summary(tmp_path, ray_address):

@@ -5,6 +5,7 @@ the workers are done.
 """
 
 import logging
+import sys
 from pathlib import Path
 
 from hydra.experimental.callback import Callback
@@ -24,6 +25,18 @@ def absolute(path, cwd) -> Path:
 class AggregateWhenDone(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
         grant_xla_devices()  # the truth check and the analysis use every core of this machine
+        from spinup_mc.shards import IncompleteRunError  # JAX starts here, after the jobs
+
+        try:
+            self._aggregate(config)
+        except IncompleteRunError as gaps:  # Hydra would only warn about an exception here
+            sys.exit(f"spinup_mc: {gaps}")
+        except Exception:
+            log.exception("spinup_mc: aggregation at the end of the multirun failed")
+            sys.exit(1)
+
+    @staticmethod
+    def _aggregate(config: DictConfig) -> None:
         from spinup_mc.aggregation import aggregate_sweep
         from spinup_mc.shards import finish_run
 
@@ -31,7 +44,6 @@ class AggregateWhenDone(Callback):
         if config.shard.count > 1:
             run_dir = absolute(config.run_dir, config.hydra.runtime.cwd) if config.run_dir else sweep_dir
             finish_run(run_dir)  # IncompleteRunError names the missing shards and the command
-            log.info(f"spinup_mc: all {config.shard.count} shards done; aggregated {run_dir}")
             print(f"spinup_mc: all {config.shard.count} shards done; report {run_dir / 'report.md'}")
         else:
             frame = aggregate_sweep(sweep_dir)

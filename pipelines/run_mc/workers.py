@@ -13,7 +13,7 @@ def granted_cpus(launcher_cfg=None) -> int:
     if "ray" in sys.modules:
         import ray
 
-        if ray.is_initialized():
+        if ray.is_initialized() and ray.get_runtime_context().worker.mode == ray.WORKER_MODE:  # not the driver
             cpus = ray.get_runtime_context().get_assigned_resources().get("CPU")
             if cpus:
                 return max(1, min(usable, int(cpus)))
