@@ -45,14 +45,16 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     shard = Shard(**plain["shard"]).check()
     plain["shard"] = {"count": shard.count}  # the run's identity: every shard of it has the same
     plan, settings = make_plan_from_config(plain)  # every input error is raised here, before JAX work
+    plain["n_samples"] = settings.n_samples  # the number of rows, for cases from a file
     config_yaml = OmegaConf.to_yaml(OmegaConf.create(plain))
     claim(run_dir, config_yaml, n_chunks(settings), shard.count, list(overrides))
     chunks = shard.chunks(n_chunks(settings))
     info = run_cases(plan, settings, run_dir, config_yaml, progress, chunks=chunks)
     rate = info["computed"] / info["seconds"] if info["computed"] else float("nan")
     part = f"shard {shard.index} of {shard.count} ({len(chunks)} chunks): " if shard.count > 1 else ""
+    auto = f", {info['truth']} by the numerical truth (method=auto)" if settings.method == "auto" else ""
     log.info(f"spinup_mc: {part}{info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed "
-             f"now, {rate:,.0f} cases/s on {jax.device_count()} XLA devices) in {run_dir}")
+             f"now, {rate:,.0f} cases/s on {jax.device_count()} XLA devices{auto}) in {run_dir}")
     if multirun and shard.count > 1:
         return None
     try:

@@ -94,7 +94,8 @@ def analyse_run(run_dir: Path, cfg, table: pd.DataFrame, column) -> AnalysisResu
         res.holds = linear_holds(res.ratio, s.tolerance) | rounding
         linear_rows = linear_budget(res.linear.jacobian, sources(plan))
     if s.sobol_n_base > 0 and plan.dispersed:
-        model = kernel_model(plan, method=run.method, checkpoints=run.checkpoints, chunk_size=run.chunk_size,
+        method = "analytic" if run.method == "auto" else run.method  # Sobol samples stay near the nominal
+        model = kernel_model(plan, method=method, checkpoints=run.checkpoints, chunk_size=run.chunk_size,
                              rtol=run.truth_rtol)
         res.sobol, res.sobol_info = sobol_indices(plan, model, s.sobol_n_base, run.seed,
                                                   num_resamples=s.sobol_resamples, conf_level=s.sobol_conf_level)
