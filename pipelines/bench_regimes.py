@@ -14,23 +14,29 @@ import pandas as pd
 import spinup_mc as sm
 from spinup_mc.longuski import case_layouts
 from bench_cases import regimes
-from bench_timing import measure
+from bench_timing import timed
 
 GALILEO_ROW = "Galileo spin-up 0.33 -> 1.05 rad/s"
 
 
 def regime_table(s):
-    """Steady cases/s of ``final_state`` per regime, and the ratio to the Galileo row."""
-    rows = []
-    for name, cases in regimes(s["n_regimes"], s["seed"]).items():
-        codes, layouts = case_layouts(sm.as_columns(cases))
+    """Steady cases/s of ``final_state`` per regime, and the ratio to the Galileo row's. The steady
+    calls go round robin over the regimes, so a change of the machine's load hits every row alike."""
+    cases = regimes(s["n_regimes"], s["seed"])
+    rows, calls = {}, {name: (lambda c=c: sm.final_state(c)) for name, c in cases.items()}
+    for name, c in cases.items():
+        codes, layouts = case_layouts(sm.as_columns(c))
         core = sum(int(np.sum(codes == i)) for i, lay in enumerate(layouts) if lay.general)
-        m = measure(lambda: sm.final_state(cases), s["repeats"], s["repeat_budget_s"], fresh=False)
-        rows.append({"regime": name, "n": len(cases), "core_cases": core, "layouts": len(layouts),
-                     "cases_per_s": len(cases) / m["steady_s"], "cases_per_s_best": len(cases) / m["best_s"],
-                     "first_s": m["first_s"]})
-        print(f"bench: regime {name}: {rows[-1]['cases_per_s']:,.0f} cases/s", flush=True)
-    table = pd.DataFrame(rows)
+        rows[name] = {"regime": name, "n": len(c), "core_cases": core, "layouts": len(layouts),
+                      "first_s": timed(calls[name]), "steady": []}
+    for _ in range(max(s["repeats"], 1)):
+        for name in cases:
+            rows[name]["steady"].append(timed(calls[name]))
+    table = pd.DataFrame([{**r, "cases_per_s": r["n"] / np.median(r.pop("steady") or [np.nan]),
+                           "cases_per_s_best": r["n"] / min(rows[r["regime"]]["steady"] or [np.nan])}
+                          for r in [dict(v) for v in rows.values()]])
+    for row in table.itertuples():
+        print(f"bench: regime {row.regime}: {row.cases_per_s:,.0f} cases/s", flush=True)
     table["vs_galileo"] = table.cases_per_s / table.set_index("regime").loc[GALILEO_ROW, "cases_per_s"]
     return table
 
