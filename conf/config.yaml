@@ -11,7 +11,7 @@ defaults:
 n_samples: 10000
 seed: 0
 chunk_size: 16384
-method: analytic
+method: auto  # closed form; the numerical truth for cases outside the validity limits
 checkpoints: 8
 max_rejected_fraction: 0.05
 max_truth_fraction: 0.05

@@ -16,7 +16,7 @@ os.environ.setdefault("XLA_FLAGS", f"--xla_force_host_platform_device_count={os.
 import hydra  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from hydra import compose, initialize_config_dir  # noqa: E402
+from hydra import compose  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
@@ -30,8 +30,8 @@ register()
 def _settings(overrides):
     from spinup_mc.montecarlo import make_plan_from_config
 
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = OmegaConf.to_container(compose(config_name="config", overrides=overrides), resolve=True)
+    # composed inside this Hydra app (its search path is conf/), so no second initialisation
+    cfg = OmegaConf.to_container(compose(config_name="config", overrides=overrides), resolve=True)
     cfg.pop("progress")
     return make_plan_from_config(cfg)
 
@@ -56,7 +56,7 @@ def main(cfg: DictConfig) -> None:
     wide = [f"uncertainty.dispersions.wx0.scale={cfg.wide_scale}",
             f"uncertainty.dispersions.wy0.scale={cfg.wide_scale}", "max_truth_fraction=1.0"]
     sets = {"galileo_default": base, f"wide (wx0, wy0 sigma {cfg.wide_scale} rad/s)": base + wide}
-    rows = []
+    rows, raw = [], []
     for name, overrides in sets.items():
         runs = {m: [] for m in ("analytic", "auto")}
         for m in runs:  # warm-up: compiles the closed form (and, for auto, the truth's batch shapes)
@@ -64,6 +64,7 @@ def main(cfg: DictConfig) -> None:
         for _ in range(cfg.repeats):  # alternated, so a change of machine load hits both
             for m in runs:
                 runs[m].append(_timed(overrides + [f"method={m}"]))
+                raw.append({"set": name, "method": m, "seconds": runs[m][-1][0]})
         ana, auto = (np.median([r[0] for r in runs[m]]) for m in ("analytic", "auto"))
         truth, accepted = runs["auto"][0][1], runs["auto"][0][2]
         rows.append({"set": name, "n_cases": accepted, "truth_cases": truth, "truth_fraction": truth / accepted,
@@ -73,6 +74,7 @@ def main(cfg: DictConfig) -> None:
     out = Path(cfg.out_dir) if Path(cfg.out_dir).is_absolute() else REPO / cfg.out_dir
     out.mkdir(parents=True, exist_ok=True)
     table.to_csv(out / "auto_cost.csv", index=False)
+    pd.DataFrame(raw).to_csv(out / "auto_runs.csv", index=False)
     command = " ".join(["python pipelines/bench_auto.py", *HydraConfig.get().overrides.task])
     lines = ["# Cost of method=auto", "", f"`{command}` (median of {cfg.repeats} warm runs each, "
              f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end)", "",

@@ -115,7 +115,7 @@ class MonteCarloConf:
     n_samples: int = 10000
     seed: int = 0
     chunk_size: int = 16384
-    method: str = "analytic"  # analytic | bodewadt | numerical | auto
+    method: str = "auto"  # auto | analytic | bodewadt | numerical
     checkpoints: int = 8  # times per case at which the small-angle tilt is sampled
     max_rejected_fraction: float = 0.05
     max_truth_fraction: float = 0.05  # method=auto: stop when more cases need the numerical truth

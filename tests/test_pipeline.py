@@ -40,7 +40,7 @@ def _plain(*overrides):
 def test_compose_defaults_and_experiment():
     cfg = _compose()
     assert cfg.spacecraft.name == "galileo" and cfg.maneuver.wz_final == 1.047
-    assert cfg.n_samples == 10000 and cfg.method == "analytic" and cfg.truth_check.n_cases == 200
+    assert cfg.n_samples == 10000 and cfg.method == "auto" and cfg.truth_check.n_cases == 200
     assert "Mx" in cfg.uncertainty.dispersions
     smoke = _compose("experiment=ci_smoke", "seed=7")
     assert smoke.n_samples == 300 and smoke.seed == 7
