@@ -2,6 +2,7 @@
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from omegaconf import OmegaConf
@@ -14,8 +15,6 @@ from spinup_mc.montecarlo import make_plan_from_config, run_cases
 from spinup_mc.rundir import recreate_cases, worst_cases
 
 from rerun import rerun  # noqa: E402  (pipelines/ is on the path via test_pipeline)
-
-assert ROOT
 
 
 def _run(out, *overrides):
@@ -57,8 +56,6 @@ def test_sharded_run_cases_are_recreated_bit_for_bit(tmp_path):
 
 
 def pa_table(frame, like):
-    import pyarrow as pa
-
     return pa.Table.from_pandas(frame, preserve_index=False).replace_schema_metadata(like.schema.metadata)
 
 
