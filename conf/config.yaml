@@ -27,6 +27,9 @@ shard:        # shard `index` of `count` computes chunks c with c % count == ind
   index: 0
   count: 1
 run_dir: null  # null: Hydra's job dir; for shard.count > 1 in a multirun, ${hydra.sweep.dir}
+compilation_cache:   # JAX's persistent compilation cache: kernels compiled once per machine
+  enabled: true
+  dir: null          # null: $XDG_CACHE_HOME/spinup_mc/jax (~/.cache/spinup_mc/jax)
 
 hydra:
   callbacks:

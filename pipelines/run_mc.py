@@ -36,25 +36,33 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # also in launcher workers
     # Imported here: Hydra's launcher processes start before JAX does (JAX must not be forked).
     import jax
+    from spinup_mc.compilation import disable_compilation_cache, enable_compilation_cache
     from spinup_mc.montecarlo import make_plan_from_config, n_chunks, run_cases
     from spinup_mc.shards import IncompleteRunError, Shard, claim, finish_run
 
     plain = OmegaConf.to_container(cfg, resolve=True)
     progress = plain.pop("progress", True)
     plain.pop("run_dir", None)
+    cache = plain.pop("compilation_cache", None) or {}  # neither changes the results
     shard = Shard(**plain["shard"]).check()
     plain["shard"] = {"count": shard.count}  # the run's identity: every shard of it has the same
     plan, settings = make_plan_from_config(plain)  # every input error is raised here, before JAX work
+    if cache.get("enabled", True):
+        enable_compilation_cache(cache.get("dir"))
+    else:
+        disable_compilation_cache()
     plain["n_samples"] = settings.n_samples  # the number of rows, for cases from a file
     config_yaml = OmegaConf.to_yaml(OmegaConf.create(plain))
     claim(run_dir, config_yaml, n_chunks(settings), shard.count, list(overrides))
     chunks = shard.chunks(n_chunks(settings))
     info = run_cases(plan, settings, run_dir, config_yaml, progress, chunks=chunks)
-    rate = info["computed"] / info["seconds"] if info["computed"] else float("nan")
+    busy = info["seconds"] - info["compile_seconds"]
+    rate = info["computed"] / busy if info["computed"] and busy > 0 else float("nan")
     part = f"shard {shard.index} of {shard.count} ({len(chunks)} chunks): " if shard.count > 1 else ""
     auto = f", {info['truth']} by the numerical truth (method=auto)" if settings.method == "auto" else ""
     log.info(f"spinup_mc: {part}{info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed "
-             f"now, {rate:,.0f} cases/s on {jax.device_count()} XLA devices{auto}) in {run_dir}")
+             f"now, {rate:,.0f} cases/s after compilation, compile {info['compile_seconds']:.1f} s, "
+             f"{info['seconds']:.1f} s in all, on {jax.device_count()} XLA devices{auto}) in {run_dir}")
     if multirun and shard.count > 1:
         return None
     try:

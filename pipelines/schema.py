@@ -100,6 +100,12 @@ class TruthCheckConf:
 
 
 @dataclass
+class CompilationCacheConf:
+    enabled: bool = True  # JAX's persistent compilation cache: compile once per machine, not per run
+    dir: Optional[str] = None  # null: $XDG_CACHE_HOME/spinup_mc/jax (~/.cache/spinup_mc/jax)
+
+
+@dataclass
 class ShardConf:
     index: int = 0  # this job computes the chunks c with c % count == index
     count: int = 1
@@ -123,6 +129,7 @@ class MonteCarloConf:
     shard: ShardConf = field(default_factory=ShardConf)
     run_dir: Optional[str] = None  # where the parts go; default: the job's dir, the sweep dir for shards
     progress: bool = True
+    compilation_cache: CompilationCacheConf = field(default_factory=CompilationCacheConf)
     extras: dict[str, Any] = field(default_factory=dict)  # free-form notes carried into the metadata
 
 

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 
 from . import truth
 from .attitude import momentum_outputs
-from .longuski import body_constants, rates_and_angles
+from .longuski import Layout, body_constants, general_states, rates_and_angles
 from .validation import ValidityLimits
 
 
@@ -24,25 +24,42 @@ def _vectors(p):
     return inertia, torque, w0, phi0
 
 
-def _closed_form_history(p, ts, general, symmetric, approximate=False, series=(False, False)):
-    """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at times ``ts`` from eqs. (5), (68)-(70)."""
+def _setup(p, symmetric):
     ix, iy = p["Ix"], p["Iy"]
     if symmetric:  # Bodewadt: the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
         ix = iy = jnp.sqrt(p["Ix"] * p["Iy"])
     body = body_constants(ix, iy, p["Iz"], p["Mx"], p["My"], p["Mz"])
-    z0 = p["wx0"] + 1j * body.k * p["wy0"]
-    psi0 = p["phi_x0"] + 1j * p["phi_y0"]
-    z, psi, wz = jax.vmap(
-        lambda t: rates_and_angles(body, p["wz0"], z0, psi0, t, general, approximate, series))(ts)
+    return body, p["wx0"] + 1j * body.k * p["wy0"], p["phi_x0"] + 1j * p["phi_y0"]
+
+
+def _rows(p, body, state, ts):
+    z, psi, wz = state
     phi_z = p["phi_z0"] + p["wz0"] * ts + 0.5 * body.wz_dot * ts**2
     return jnp.stack([z.real, z.imag / body.k, wz, psi.real, psi.imag, phi_z], axis=-1)
 
 
-def _history(p, ts, method, general, rtol, approximate=False, series=(False, False)):
+def _closed_form_history(p, ts, layout, symmetric, approximate=False):
+    """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at times ``ts`` from eqs. (5), (68)-(70)."""
+    body, z0, psi0 = _setup(p, symmetric)
+    general, series, fall, rise = layout
+    state = jax.vmap(lambda t: rates_and_angles(
+        body, p["wz0"], z0, psi0, t, general, approximate, series, fall, rise))(ts)
+    return _rows(p, body, state, ts)
+
+
+def _general_final_and_checkpoints(p, ts, layout, symmetric):
+    """Rows at ``t_f`` (exact) and at the tilt checkpoints ``ts`` of a general layout, chained once."""
+    body, z0, psi0 = _setup(p, symmetric)
+    _, series, fall, rise = layout
+    end, inner = general_states(body, p["wz0"], z0, psi0, p["t_f"], ts, fall, rise, series)
+    return _rows(p, body, tuple(v[None] for v in end), p["t_f"][None]), _rows(p, body, inner, ts)
+
+
+def _history(p, ts, method, layout, rtol, approximate=False):
     if method == "numerical":
         inertia, torque, w0, phi0 = _vectors(p)
         return truth.integrate(inertia, torque, w0, phi0, ts, rtol=rtol)
-    return _closed_form_history(p, ts, general, method == "bodewadt", approximate, series)
+    return _closed_form_history(p, ts, layout, method == "bodewadt", approximate)
 
 
 def _outputs(p, row, tilt_max, limits):
@@ -66,20 +83,24 @@ def _running_tilt(p, hist):
     return jnp.maximum(jax.lax.cummax(tilt), start)
 
 
-def _final_case(p, method, checkpoints, general, rtol, limits, series):
+def _final_case(p, method, checkpoints, layout, rtol, limits):
     if method == "numerical":  # one integration, saved at every checkpoint
-        hist = _history(p, p["t_f"] * jnp.arange(1, checkpoints + 1) / checkpoints, method, general, rtol)
+        hist = _history(p, p["t_f"] * jnp.arange(1, checkpoints + 1) / checkpoints, method, layout, rtol)
         return _outputs(p, hist[-1], _running_tilt(p, hist)[-1], limits)
-    final = _history(p, p["t_f"][None], method, general, rtol, series=series)
+    ts = p["t_f"] * jnp.arange(1, checkpoints) / checkpoints  # interior tilt samples: a diagnostic,
+    if layout.general and checkpoints > 1:  # so cheaper evaluations will do
+        final, inner = _general_final_and_checkpoints(p, ts, layout, method == "bodewadt")
+    else:
+        final = _history(p, p["t_f"][None], method, layout, rtol)
+        if checkpoints > 1:
+            inner = _history(p, ts, method, layout._replace(series=(layout.series[0], False)), rtol, approximate=True)
     tilt = _running_tilt(p, final)[-1]
-    if checkpoints > 1:  # interior tilt samples: a diagnostic, so the cheap series will do
-        ts = p["t_f"] * jnp.arange(1, checkpoints) / checkpoints
-        inner = _history(p, ts, method, general, rtol, approximate=True, series=(series[0], False))
+    if checkpoints > 1:
         tilt = jnp.maximum(tilt, _running_tilt(p, inner)[-1])
     return _outputs(p, final[-1], tilt, limits)
 
 
-@partial(jax.jit, static_argnames=("method", "checkpoints", "general", "rtol", "limits", "series"))
+@partial(jax.jit, static_argnames=("method", "checkpoints", "general", "rtol", "limits", "series", "fall", "rise"))
 def propagate(
     params,
     method="analytic",
@@ -88,19 +109,20 @@ def propagate(
     rtol=truth.DEFAULT_RTOL,
     limits=ValidityLimits(),
     series=(False, False),
+    fall=True,
+    rise=True,
 ):
     """Final state of every case. ``checkpoints``: evenly spaced times (the last is ``t_f``) at
-    which the small-angle tilt is sampled for ``phi_xy_max``. ``general=False`` and ``series`` are
-    the faster exact layouts for batches that allow them: pass ``**Layout.of(columns)._asdict()``."""
-    case = partial(
-        _final_case, method=method, checkpoints=checkpoints, general=general, rtol=rtol, limits=limits,
-        series=(False, False) if general else series,
-    )
+    which the small-angle tilt is sampled for ``phi_xy_max``. ``general``, ``series``, ``fall`` and
+    ``rise`` pick the closed form's layout: pass ``**Layout.of(columns)._asdict()`` (the fastest
+    one exact for every case; ``final_state`` groups the cases by their own layouts instead)."""
+    layout = Layout(general, tuple(series), fall, rise) if general else Layout(False, tuple(series))
+    case = partial(_final_case, method=method, checkpoints=checkpoints, layout=layout, rtol=rtol, limits=limits)
     return jax.vmap(case)(params)
 
 
 @partial(jax.jit, static_argnames=("method", "general", "rtol", "limits"))
 def history(params, ts, method="analytic", general=True, rtol=truth.DEFAULT_RTOL, limits=ValidityLimits()):
     """Outputs of one case (scalar params) at the increasing times ``ts``."""
-    hist = _history(params, ts, method, general, rtol)
+    hist = _history(params, ts, method, Layout(general), rtol)
     return jax.vmap(partial(_outputs, params, limits=limits))(hist, _running_tilt(params, hist))

@@ -1,14 +1,18 @@
 """The Monte Carlo job: sample -> propagate -> write Parquet parts, chunk by chunk, resumable.
 
 Chunk ``c`` holds the case ids ``[c * chunk_size, (c + 1) * chunk_size)``; every chunk has that
-one shape (the last is filled with the following ids and trimmed), so the kernel compiles once.
+one shape (the last is filled with the following ids and trimmed) and its cases are propagated in
+bucketed shapes per layout (`api.propagate_columns`), so each kernel compiles once.
 A part is written to a temporary name and renamed, so a crash leaves only complete parts, and a
 rerun into the same directory keeps them and computes the rest.
 """
 
+import itertools
 import json
 import subprocess
 import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -24,8 +28,8 @@ from .analysis.run import settings as analysis_settings
 from .api import propagate_columns
 from .casefile import CaseFile, open_cases
 from .columns import INPUTS, METHOD_USED, METHODS, OUTPUTS, VALIDITY
+from .compilation import CompileTimer
 from .dictionary import write_table
-from .longuski import Layout
 from .sampling import Plan, make_plan, sample
 from .validation import ValidityLimits, physics_violations
 
@@ -137,10 +141,10 @@ def case_source(plan: Plan, s: RunSettings):
     return FileCases(s.cases, s.chunk_size) if s.cases is not None else SampledCases(plan, s)
 
 
-def _propagate(safe, keep, s: RunSettings, layout: Layout, n_truth_before: int, n_cases: int):
+def _propagate(safe, keep, s: RunSettings, n_truth_before: int, n_cases: int):
     method = "analytic" if s.method == "auto" else s.method
     out = propagate_columns(safe, chunk_size=len(keep), method=method, checkpoints=s.checkpoints,
-                            rtol=s.truth_rtol, **layout._asdict())
+                            rtol=s.truth_rtol)
     if s.method != "auto":
         return {**out, METHOD_USED: np.full(len(keep), s.method, dtype=object)}
     return auto.refine(safe, out, rows=keep, checkpoints=s.checkpoints, rtol=s.truth_rtol,
@@ -148,9 +152,11 @@ def _propagate(safe, keep, s: RunSettings, layout: Layout, n_truth_before: int, 
                        n_cases=n_cases, n_truth_before=n_truth_before)
 
 
-def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, layout: Layout | None, done=(0, 0)):
+def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0)):
     """Draw or read, reject, propagate one chunk; returns the accepted rows and the counts.
-    ``done``: (cases, truth cases) of the chunks before, for the ``max_truth_fraction`` stop."""
+    ``done``: (cases, truth cases) of the chunks before, for the ``max_truth_fraction`` stop. Each
+    case is propagated in its own layout (``longuski.case_layouts``), so a chunk is reproducible
+    from its cases alone."""
     ids, cols, real = source.chunk(chunk)
     bad = np.zeros(len(ids), dtype=bool)
     counts = {}
@@ -161,13 +167,12 @@ def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, layout: Layout 
         bad |= mask
     nominal = plan.nominal_dict
     safe = {k: np.where(bad, nominal[k], cols[k]) for k in INPUTS}
-    layout = Layout.of(safe) if layout is None else layout.merge(Layout.of(safe))
     keep = real & ~bad
-    out = _propagate(safe, keep, s, layout, done[1], done[0] + int(keep.sum()))
+    out = _propagate(safe, keep, s, done[1], done[0] + int(keep.sum()))
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
     for name in OUTPUTS + VALIDITY + (METHOD_USED,):
         frame[name] = out[name][keep]
-    return frame, counts, int(real.sum()), layout
+    return frame, counts, int(real.sum())
 
 
 def _write_part(path: Path, frame: pd.DataFrame, meta: dict[str, str]):
@@ -194,12 +199,51 @@ def _check_same_run(info: dict, meta: dict, path: Path):
                          "choose another hydra.run.dir")
 
 
+def _prefetched(fn, items, depth=1):
+    """``fn(item)`` for each item in order, computed up to ``depth`` items ahead in a thread."""
+    items = iter(items)
+    with ThreadPoolExecutor(1, thread_name_prefix="spinup_mc-compute") as pool:
+        ahead = deque(pool.submit(fn, item) for item in itertools.islice(items, depth + 1))
+        while ahead:
+            result = ahead.popleft().result()
+            ahead.extend(pool.submit(fn, item) for item in itertools.islice(items, 1))
+            yield result
+
+
+class _Writer:
+    """Parquet parts written in a thread while the next chunks compute; at most ``depth`` queued."""
+
+    def __init__(self, depth=2):
+        self.pool = ThreadPoolExecutor(1, thread_name_prefix="spinup_mc-writer")
+        self.queued, self.depth = deque(), depth
+
+    def submit(self, *args):
+        self.queued.append(self.pool.submit(_write_part, *args))
+        while len(self.queued) > self.depth:
+            self.queued.popleft().result()
+
+    def close(self):
+        try:
+            while self.queued:
+                self.queued.popleft().result()
+        finally:
+            self.pool.shutdown()
+
+
+def _progress_postfix(bar, computed, seconds, compile_s):
+    if computed and seconds > compile_s:
+        bar.set_postfix_str(f"{computed / (seconds - compile_s):,.0f} cases/s after compilation, "
+                            f"compile {compile_s:.1f} s", refresh=False)
+
+
 def n_chunks(s: RunSettings) -> int:
     return -(-s.n_samples // s.chunk_size)
 
 
 def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progress=True, chunks=None) -> dict:
-    """Write ``out_dir/cases/part-NNNNN.parquet`` for every chunk not already complete.
+    """Write ``out_dir/cases/part-NNNNN.parquet`` for every chunk not already complete. Sampling and
+    propagation run one chunk ahead in a thread and parts are written in another, so the stages
+    overlap; memory stays bounded by a few chunks whatever ``n_samples``.
 
     ``chunks``: the chunk indices this job computes (a shard's, ``shards.Shard.chunks``); default all.
     """
@@ -208,38 +252,49 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
     parts_dir.mkdir(parents=True, exist_ok=True)
     source = case_source(plan, s)
     meta = {**run_metadata(config_yaml, s.seed), **source.metadata()}
-    mine = range(n_chunks(s)) if chunks is None else chunks
+    mine = list(range(n_chunks(s)) if chunks is None else chunks)
+    paths = [parts_dir / f"part-{chunk:05d}.parquet" for chunk in mine]
+    infos = [part_info(path) if path.exists() else None for path in paths]
+    todo = [chunk for chunk, info in zip(mine, infos) if info is None]
+    # method=auto stops on the truth fraction of the chunks before: it computes them one by one
+    frames = None if s.method == "auto" else _prefetched(lambda c: _chunk_frame(source, plan, s, c), todo)
     drawn = rejected = computed = truth = 0
-    layout = None  # widened chunk by chunk, so the kernel compiles once or, rarely, a few times
     bar = tqdm(total=min(s.n_samples, len(mine) * s.chunk_size), unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()
-    for chunk in mine:
-        path = parts_dir / f"part-{chunk:05d}.parquet"
-        info = part_info(path) if path.exists() else None
-        if info is not None:
-            _check_same_run(info, meta, path)
-            stats = json.loads(info[f"{META_PREFIX}chunk"])
-        else:
-            frame, counts, n_real, layout = _chunk_frame(source, plan, s, chunk, layout,
-                                                         (drawn - rejected, truth))
-            stats = {"drawn": n_real, "rejected": counts,
-                     "truth": int((frame[METHOD_USED] == "numerical").sum()) if s.method == "auto" else 0,
-                     "layout": layout._asdict()}  # what pipelines/rerun.py needs to reproduce the chunk
-            _write_part(path, frame, {**meta, f"{META_PREFIX}chunk": json.dumps(stats)})
-            computed += n_real
-        drawn += stats["drawn"]
-        rejected += sum(stats["rejected"].values())
-        truth += stats.get("truth", 0)
-        bar.update(stats["drawn"])
-        if rejected > s.max_rejected_fraction * drawn:
-            raise RuntimeError(
-                f"max_rejected_fraction: {rejected} of {drawn} samples ({rejected / drawn:.1%}) break the "
-                f"model's rules, more than the limit {s.max_rejected_fraction:.1%}; see "
-                f"{path} metadata or narrow the dispersions")
+    writer = _Writer()
+    with CompileTimer() as compiling:
+        try:
+            for chunk, path, info in zip(mine, paths, infos):
+                if info is not None:
+                    _check_same_run(info, meta, path)
+                    stats = json.loads(info[f"{META_PREFIX}chunk"])
+                else:
+                    if frames is None:
+                        frame, counts, n_real = _chunk_frame(source, plan, s, chunk, (drawn - rejected, truth))
+                    else:
+                        frame, counts, n_real = next(frames)
+                    stats = {"drawn": n_real, "rejected": counts,
+                             "truth": int((frame[METHOD_USED] == "numerical").sum()) if s.method == "auto" else 0}
+                    writer.submit(path, frame, {**meta, f"{META_PREFIX}chunk": json.dumps(stats)})
+                    computed += n_real
+                drawn += stats["drawn"]
+                rejected += sum(stats["rejected"].values())
+                truth += stats.get("truth", 0)
+                _progress_postfix(bar, computed, time.perf_counter() - start, compiling.seconds)
+                bar.update(stats["drawn"])
+                if rejected > s.max_rejected_fraction * drawn:
+                    raise RuntimeError(
+                        f"max_rejected_fraction: {rejected} of {drawn} samples ({rejected / drawn:.1%}) break "
+                        f"the model's rules, more than the limit {s.max_rejected_fraction:.1%}; see "
+                        f"{path} metadata or narrow the dispersions")
+        finally:
+            if frames is not None:
+                frames.close()
+            writer.close()
     bar.close()
     elapsed = time.perf_counter() - start
     return {"chunks": n_chunks(s), "drawn": drawn, "rejected": rejected, "computed": computed,
-            "truth": truth, "seconds": elapsed}
+            "truth": truth, "seconds": elapsed, "compile_seconds": compiling.seconds}
 
 
 def make_plan_from_config(cfg: dict) -> tuple[Plan, RunSettings]:

@@ -13,7 +13,6 @@ import pyarrow.parquet as pq
 import yaml
 
 from .columns import INPUTS
-from .longuski import Layout
 from .montecarlo import META_PREFIX, _chunk_frame, case_source, make_plan_from_config, part_info
 
 _PART = re.compile(r"part-(\d+)\.parquet$")
@@ -90,9 +89,8 @@ def recreate_cases(run_dir, case_ids) -> pd.DataFrame:
         raise ValueError(f"case_ids: {missing} are not in {run_dir} (rejected, or outside 0..n_samples-1)")
     source = case_source(plan, s)
     for chunk, group in stored.groupby("chunk"):
-        stats = json.loads(part_info(files[0].with_name(f"part-{chunk:05d}.parquet"))[f"{META_PREFIX}chunk"])
-        layout = Layout(stats["layout"]["general"], tuple(stats["layout"]["series"]))
-        frame = _chunk_frame(source, plan, s, int(chunk), layout)[0].set_index("case_id")
+        # every case takes its own layout, so the chunk's cases alone reproduce it
+        frame = _chunk_frame(source, plan, s, int(chunk))[0].set_index("case_id")
         for case_id, row in group.iterrows():
             for name in frame.columns:
                 if not _same_bits(frame.loc[case_id, name], row[name]):

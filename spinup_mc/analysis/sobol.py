@@ -15,7 +15,6 @@ from jax.scipy.special import ndtri
 
 from ..api import propagate_columns
 from ..columns import INPUTS, OUTPUTS
-from ..longuski import Layout
 from ..sampling import Plan, inverse_cdf, kernel_inputs
 from ..validation import physics_violations
 
@@ -74,8 +73,7 @@ def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=163
         n = len(cols["Ix"])
         pad = max(chunk_size - n, 0)
         cols = {k: np.concatenate([v, np.repeat(v[-1:], pad)]) for k, v in cols.items()}
-        out = propagate_columns(cols, chunk_size=chunk_size, method=method, checkpoints=checkpoints,
-                                rtol=rtol, **Layout.of(cols)._asdict())
+        out = propagate_columns(cols, chunk_size=chunk_size, method=method, checkpoints=checkpoints, rtol=rtol)
         return {k: out[k][:n] for k in outputs}
 
     return model
