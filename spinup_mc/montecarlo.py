@@ -141,22 +141,11 @@ def case_source(plan: Plan, s: RunSettings):
     return FileCases(s.cases, s.chunk_size) if s.cases is not None else SampledCases(plan, s)
 
 
-def _propagate(safe, keep, s: RunSettings, n_truth_before: int, n_cases: int):
-    method = "analytic" if s.method == "auto" else s.method
-    out = propagate_columns(safe, chunk_size=len(keep), method=method, checkpoints=s.checkpoints,
-                            rtol=s.truth_rtol)
-    if s.method != "auto":
-        return {**out, METHOD_USED: np.full(len(keep), s.method, dtype=object)}
-    return auto.refine(safe, out, rows=keep, checkpoints=s.checkpoints, rtol=s.truth_rtol,
-                       limits=ValidityLimits(), max_truth_fraction=s.max_truth_fraction,
-                       n_cases=n_cases, n_truth_before=n_truth_before)
-
-
-def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0)):
-    """Draw or read, reject, propagate one chunk; returns the accepted rows and the counts.
-    ``done``: (cases, truth cases) of the chunks before, for the ``max_truth_fraction`` stop. Each
-    case is propagated in its own layout (``longuski.case_layouts``), so a chunk is reproducible
-    from its cases alone."""
+def _closed_form_chunk(source, plan: Plan, s: RunSettings, chunk: int):
+    """Draw or read, reject and propagate one chunk with the kernel (for ``method=auto`` the
+    analytic pass); needs nothing of the chunks before, so it may run ahead in a thread. Each case
+    is propagated in its own layout (``longuski.case_layouts``): a chunk is reproducible from its
+    cases alone."""
     ids, cols, real = source.chunk(chunk)
     bad = np.zeros(len(ids), dtype=bool)
     counts = {}
@@ -167,8 +156,23 @@ def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0)):
         bad |= mask
     nominal = plan.nominal_dict
     safe = {k: np.where(bad, nominal[k], cols[k]) for k in INPUTS}
-    keep = real & ~bad
-    out = _propagate(safe, keep, s, done[1], done[0] + int(keep.sum()))
+    method = "analytic" if s.method == "auto" else s.method
+    out = propagate_columns(safe, chunk_size=len(ids), method=method, checkpoints=s.checkpoints,
+                            rtol=s.truth_rtol)
+    return ids, cols, real, real & ~bad, safe, out, counts
+
+
+def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), computed=None):
+    """One chunk's accepted rows and counts: ``computed`` (``_closed_form_chunk``'s result, or
+    computed here), refined by the truth for ``method=auto``. ``done``: (cases, truth cases) of the
+    chunks before, for the ``max_truth_fraction`` stop."""
+    ids, cols, real, keep, safe, out, counts = computed or _closed_form_chunk(source, plan, s, chunk)
+    if s.method != "auto":
+        out = {**out, METHOD_USED: np.full(len(keep), s.method, dtype=object)}
+    else:
+        out = auto.refine(safe, out, rows=keep, checkpoints=s.checkpoints, rtol=s.truth_rtol,
+                          limits=ValidityLimits(), max_truth_fraction=s.max_truth_fraction,
+                          n_cases=done[0] + int(keep.sum()), n_truth_before=done[1])
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
     for name in OUTPUTS + VALIDITY + (METHOD_USED,):
         frame[name] = out[name][keep]
@@ -256,8 +260,9 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
     paths = [parts_dir / f"part-{chunk:05d}.parquet" for chunk in mine]
     infos = [part_info(path) if path.exists() else None for path in paths]
     todo = [chunk for chunk, info in zip(mine, infos) if info is None]
-    # method=auto stops on the truth fraction of the chunks before: it computes them one by one
-    frames = None if s.method == "auto" else _prefetched(lambda c: _chunk_frame(source, plan, s, c), todo)
+    # the closed form runs a chunk ahead; method=auto's truth pass stays here, in order (its stop
+    # rule counts the truth cases of the chunks before)
+    ahead = _prefetched(lambda c: _closed_form_chunk(source, plan, s, c), todo)
     drawn = rejected = computed = truth = 0
     bar = tqdm(total=min(s.n_samples, len(mine) * s.chunk_size), unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()
@@ -269,10 +274,8 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
                     _check_same_run(info, meta, path)
                     stats = json.loads(info[f"{META_PREFIX}chunk"])
                 else:
-                    if frames is None:
-                        frame, counts, n_real = _chunk_frame(source, plan, s, chunk, (drawn - rejected, truth))
-                    else:
-                        frame, counts, n_real = next(frames)
+                    frame, counts, n_real = _chunk_frame(source, plan, s, chunk, (drawn - rejected, truth),
+                                                         next(ahead))
                     stats = {"drawn": n_real, "rejected": counts,
                              "truth": int((frame[METHOD_USED] == "numerical").sum()) if s.method == "auto" else 0}
                     writer.submit(path, frame, {**meta, f"{META_PREFIX}chunk": json.dumps(stats)})
@@ -288,8 +291,7 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
                         f"the model's rules, more than the limit {s.max_rejected_fraction:.1%}; see "
                         f"{path} metadata or narrow the dispersions")
         finally:
-            if frames is not None:
-                frames.close()
+            ahead.close()
             writer.close()
     bar.close()
     elapsed = time.perf_counter() - start
