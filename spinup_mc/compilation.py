@@ -4,6 +4,7 @@ The pipelines turn the cache on by default (``compilation_cache.enabled``, ``com
 library users opt in with ``sm.enable_compilation_cache()`` before their first call.
 """
 
+import logging
 import os
 import threading
 from pathlib import Path
@@ -12,6 +13,7 @@ import jax
 from jax import monitoring
 from jax.experimental.compilation_cache import compilation_cache
 
+logging.getLogger("jax._src.compilation_cache").setLevel(logging.WARNING)  # no INFO line per reset
 _COMPILE_EVENTS = "/jax/core/compile/"  # tracing, lowering and backend compile (or cache retrieval)
 
 
