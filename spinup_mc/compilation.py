@@ -1,7 +1,7 @@
 """Compilation paid once per machine: JAX's persistent compilation cache, and compile-time accounting.
 
 The pipelines turn the cache on by default (``compilation_cache.enabled``, ``compilation_cache.dir``);
-library users opt in with ``sm.enable_compilation_cache()`` before their first call.
+library users opt in with ``sm.enable_compilation_cache()`` (it takes effect for every later compile).
 """
 
 import logging
