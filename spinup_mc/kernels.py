@@ -9,6 +9,8 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, PartitionSpec
 
 from . import truth
 from .attitude import momentum_outputs
@@ -118,7 +120,27 @@ def propagate(
     one exact for every case; ``final_state`` groups the cases by their own layouts instead)."""
     layout = Layout(general, tuple(series), fall, rise) if general else Layout(False, tuple(series))
     case = partial(_final_case, method=method, checkpoints=checkpoints, layout=layout, rtol=rtol, limits=limits)
-    return jax.vmap(case)(params)
+    return _over_cases(case, params)
+
+
+BLOCK = 512  # cases per vectorised step: the step's temporaries stay in the core's cache
+
+
+def _blocks(case, params):
+    n = len(params["Ix"])  # a remainder (n % BLOCK) is one more vmapped step, compiled with the loop
+    return jax.lax.map(case, params, batch_size=min(BLOCK, n)) if n else jax.vmap(case)(params)
+
+
+def _over_cases(case, params):
+    """``vmap(case)(params)`` computed ``BLOCK`` cases at a time (a vmap of the whole batch is
+    memory-bound: every temporary is a batch-long array), and split over the local devices when
+    there are several and they divide the batch (each device runs its share; no communication)."""
+    devices = jax.local_devices()
+    if len(devices) < 2 or len(params["Ix"]) % len(devices):
+        return _blocks(case, params)
+    mesh = Mesh(np.array(devices), ("case",))
+    spec = PartitionSpec("case")
+    return jax.shard_map(partial(_blocks, case), mesh=mesh, in_specs=spec, out_specs=spec)(params)
 
 
 @partial(jax.jit, static_argnames=("method", "general", "rtol", "limits"))

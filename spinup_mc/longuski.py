@@ -137,10 +137,10 @@ _BARYCENTRIC = np.where(np.arange(CORE_NODES) % 2, -1.0, 1.0) * np.r_[0.5, np.on
 
 
 def _cumulative(half, f):
-    """``int_0^s_i f`` at every node (a real matrix times the real and imaginary parts)."""
-    parts = jnp.stack([f.real, f.imag], axis=-1)
-    out = half * (jnp.asarray(_CORE_CUMSUM) @ parts)
-    return out[..., 0] + 1j * out[..., 1]
+    """``int_0^s_i f`` at every node: the real matrix times the real and imaginary parts, written so
+    that under vmap XLA sees one matrix product over all cases (not one small product per case)."""
+    q = jnp.asarray(_CORE_CUMSUM)
+    return half * jax.lax.complex(jnp.einsum("ij,...j->...i", q, f.real), jnp.einsum("ij,...j->...i", q, f.imag))
 
 
 def _core_nodes(state, duration, body):
