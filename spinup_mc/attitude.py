@@ -30,9 +30,19 @@ def kinematics_312(phi, w):
     return jnp.stack([dphi_x, dphi_y, dphi_z])
 
 
+def _to_inertial(c, v):
+    """``C^T v`` as sums of products: under vmap a 3x3 matmul is one tiny product per case."""
+    return [c[0][j] * v[0] + c[1][j] * v[1] + c[2][j] * v[2] for j in range(3)]
+
+
 def _angle_between(u, v):
     """Angle between two vectors, accurate at small angles (atan2 of |u x v| and u . v)."""
-    return jnp.arctan2(jnp.linalg.norm(jnp.cross(u, v)), jnp.dot(u, v))
+    cross = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+    return jnp.arctan2(_norm(cross), u[0] * v[0] + u[1] * v[1] + u[2] * v[2])
+
+
+def _norm(v):
+    return jnp.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
 
 def momentum_outputs(inertia, w, phi, w0, phi0):
@@ -41,16 +51,16 @@ def momentum_outputs(inertia, w, phi, w0, phi0):
     When H_N(0) = 0 (start at rest) the reference direction is the inertial z axis.
     """
     h_body = inertia * w
-    h_n = dcm_312(*phi).T @ h_body
-    h0 = dcm_312(*phi0).T @ (inertia * w0)
-    at_rest = jnp.dot(h0, h0) == 0
-    h0 = jnp.where(at_rest, jnp.array([0.0, 0.0, 1.0]), h0)
-    norm = jnp.linalg.norm(h_n)
+    h_n = _to_inertial(dcm_312(*phi), h_body)
+    h0 = _to_inertial(dcm_312(*phi0), inertia * w0)
+    at_rest = h0[0] * h0[0] + h0[1] * h0[1] + h0[2] * h0[2] == 0
+    h0 = [jnp.where(at_rest, 0.0, h0[0]), jnp.where(at_rest, 0.0, h0[1]), jnp.where(at_rest, 1.0, h0[2])]
+    norm = _norm(h_n)
     return {
         "hx": h_n[0] / norm,
         "hy": h_n[1] / norm,
         "hz": h_n[2] / norm,
         "h_angle": _angle_between(h_n, h0),
         # nutation: half-cone angle between H and the spin axis (+z or -z, whichever spins)
-        "nutation": jnp.arctan2(jnp.linalg.norm(h_body[:2]), jnp.abs(h_body[2])),
+        "nutation": jnp.arctan2(jnp.hypot(h_body[0], h_body[1]), jnp.abs(h_body[2])),
     }
