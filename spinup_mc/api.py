@@ -16,7 +16,7 @@ from .validation import ValidityLimits, as_columns, check_method
 
 
 def _to_frame(out, index=None):
-    frame = pd.DataFrame({name: np.asarray(out[name]) for name in OUTPUTS + VALIDITY}, index=index)
+    frame = pd.DataFrame({name: np.asarray(out[name]) for name in OUTPUTS + VALIDITY}, index=index, copy=False)
     if METHOD_USED in out:
         frame[METHOD_USED] = out[METHOD_USED]
     return frame
@@ -70,7 +70,7 @@ def propagate_columns(cols, *, chunk_size=16384, layout=None, **options) -> dict
         size = bucket_size(len(rows), chunk_size)
         take = np.concatenate([rows, np.repeat(rows[-1:], size - len(rows))])
         part = {k: v[take] for k, v in cols.items()}
-        result = kernels.propagate(device_batch(part), **options, **piece_layout._asdict())
+        result = kernels.propagate(part, **options, **piece_layout._asdict())
         if pending is not None:
             _store(out, *pending, n)
         pending = rows, result

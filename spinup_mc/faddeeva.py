@@ -31,9 +31,9 @@ _L, _C = _coefficients(_TERMS)
 
 
 @jax.custom_jvp
-def faddeeva_upper(z):
-    """``w(z)`` for ``Im z >= 0`` (complex128), in real arithmetic, which XLA vectorises on CPUs."""
-    x, y = jnp.real(z), jnp.imag(z)
+def faddeeva_upper_parts(x, y):
+    """``(Re w, Im w)`` at ``z = x + i y``, ``y >= 0``, from real inputs: XLA vectorises real
+    arithmetic on CPUs far better than complex."""
     dr, di = _L + y, -x  # d = L - i z
     den = dr * dr + di * di
     nr, ni = _L - y, x  # L + i z
@@ -43,12 +43,21 @@ def faddeeva_upper(z):
         pr, pi = pr * zr - pi * zi + c, pr * zi + pi * zr
     ir, ii = dr / den, -di / den  # 1 / d
     sr, si = ir * ir - ii * ii, 2.0 * ir * ii  # 1 / d^2
-    rsqrt_pi = 1.0 / np.sqrt(np.pi)
-    return jax.lax.complex(2.0 * (pr * sr - pi * si) + rsqrt_pi * ir, 2.0 * (pr * si + pi * sr) + rsqrt_pi * ii)
+    return 2.0 * (pr * sr - pi * si) + _RSQRT_PI * ir, 2.0 * (pr * si + pi * sr) + _RSQRT_PI * ii
 
 
-@faddeeva_upper.defjvp
-def _faddeeva_jvp(primals, tangents):
-    (z,), (dz,) = primals, tangents
-    w = faddeeva_upper(z)
-    return w, (-2.0 * z * w + 2j / np.sqrt(np.pi)) * dz
+_RSQRT_PI = 1.0 / np.sqrt(np.pi)
+
+
+@faddeeva_upper_parts.defjvp
+def _parts_jvp(primals, tangents):
+    """``w' = -2 z w + 2 i / sqrt(pi)`` (the ODE of w), times ``dz = dx + i dy``."""
+    (x, y), (dx, dy) = primals, tangents
+    u, v = faddeeva_upper_parts(x, y)
+    der, dei = -2.0 * (x * u - y * v), -2.0 * (x * v + y * u) + 2.0 * _RSQRT_PI
+    return (u, v), (der * dx - dei * dy, der * dy + dei * dx)
+
+
+def faddeeva_upper(z):
+    """``w(z)`` for ``Im z >= 0`` (complex128), in real arithmetic (``faddeeva_upper_parts``)."""
+    return jax.lax.complex(*faddeeva_upper_parts(jnp.real(z), jnp.imag(z)))

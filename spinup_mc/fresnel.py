@@ -19,11 +19,12 @@ away from zero spin, ``sign(x * wz_dot)``. Both are entire in ``x``; only near `
 stationary point of the phase) are they not slow, and there the caller integrates directly.
 """
 
-import numpy as np
+import jax
 import jax.numpy as jnp
+import numpy as np
 from jax.scipy.special import wofz
 
-from .faddeeva import faddeeva_upper
+from .faddeeva import faddeeva_upper, faddeeva_upper_parts
 
 # |m| above which the leading two terms of the asymptotic series of G are exact to rounding.
 _ASYMPTOTIC_M = 1e7
@@ -59,27 +60,42 @@ def slow_fresnel(x, wz_dot, omega, branch, slow_side=False):
     return jnp.where(asymptotic, g_asym, g)
 
 
+_HALF = np.sqrt(0.5)  # exp(+-i pi/4) = _HALF (1 +- i)
+
+
 def slow_convolutions(x0, wz_dot, sigma):
     """``(S_sigma, S_-sigma)`` at the real spin ``x0``, on the slow branch ``sign(x0 * wz_dot)``.
 
     Accurate to ~1e-12 where ``x0**2 / (2 |wz_dot|)`` (the phase distance to zero spin) is >= 12.
     The steepest-descent path ``W(r) = sign(x0) sqrt(x0^2 + 2 i wz_dot r)`` is shared by both.
+    ``G_(+-sigma)`` on it is ``_faddeeva_form`` written out in real arithmetic (the cost of the
+    maneuver's start; see ``faddeeva_upper_parts``): one Faddeeva argument is ``exp(3i pi/4) m``,
+    the other ``exp(3i pi/4) conj(m)``, and ``up`` says which frequency takes which.
     """
     branch = jnp.where(x0 * wz_dot < 0, -1.0, 1.0)
-    r = jnp.asarray(_LAGUERRE_NODES)
-    w = jnp.asarray(_LAGUERRE_WEIGHTS)
-    root = jnp.sqrt(x0**2 + 2j * wz_dot * r)  # = branch sign(wz_dot) W, continued |x|
-    spin = jnp.sign(x0) * root
     flat = wz_dot == 0
+    r, weight = jnp.asarray(_LAGUERRE_NODES), jnp.asarray(_LAGUERRE_WEIGHTS)
+    p, p_im = x0 * x0, 2.0 * wz_dot * r
+    root_re = jnp.sqrt(0.5 * (jnp.sqrt(p * p + p_im * p_im) + p))  # root = sqrt(p + i p_im), continued |x|
+    root_im = p_im / (2.0 * root_re)
     q = jnp.sqrt(jnp.abs(sigma) / (2.0 * jnp.abs(jnp.where(flat, 1.0, wz_dot))))
-    scale = jnp.sqrt(jnp.pi / (2.0 * jnp.abs(jnp.where(flat, 1.0, sigma * wz_dot))))
-    m = jnp.where(flat, 1.0, root * q)
-    up = jnp.asarray(sigma * wz_dot > 0)  # an array, so that ~up is a logical not
+    m_re, m_im = q * root_re, q * root_im
     # On this path arg(exp(3i pi/4) m) lies in [pi/2, pi]: the upper half plane, no reflection needed.
-    g_plus = _faddeeva_form(m, up, scale, branch, faddeeva_upper)
-    g_minus = _faddeeva_form(m, ~up, scale, branch, faddeeva_upper)
-    spin_a = jnp.where(flat, spin, 1.0)  # constant spin: G = 1 / (i omega x) exactly
-    g_plus = jnp.where(flat, 1.0 / (1j * sigma * spin_a), g_plus)
-    g_minus = jnp.where(flat, -1.0 / (1j * sigma * spin_a), g_minus)
-    weights = -1j * w / spin
-    return jnp.sum(weights * g_plus), jnp.sum(weights * g_minus)
+    w1 = faddeeva_upper_parts(-_HALF * (m_re + m_im), _HALF * (m_re - m_im))
+    w2 = faddeeva_upper_parts(-_HALF * (m_re - m_im), _HALF * (m_re + m_im))
+    g1 = _HALF * (w1[0] + w1[1]), _HALF * (w1[1] - w1[0])  # exp(-i pi/4) w1
+    g2 = _HALF * (w2[0] + w2[1]), _HALF * (w2[0] - w2[1])  # conj(exp(-i pi/4) w2)
+    up = sigma * wz_dot > 0
+    g_plus = [jnp.where(up, a, b) for a, b in zip(g1, g2)]
+    g_minus = [jnp.where(up, b, a) for a, b in zip(g1, g2)]
+    # Gauss-Laguerre weights over the path: -i weight / spin, spin = sign(x0) root
+    f = jnp.sign(x0) * weight / (root_re * root_re + root_im * root_im)
+    f_re, f_im = -f * root_im, -f * root_re
+    scale = branch * jnp.sqrt(jnp.pi / (2.0 * jnp.abs(jnp.where(flat, 1.0, sigma * wz_dot))))
+
+    def total(g):
+        return scale * jax.lax.complex(jnp.sum(f_re * g[0] - f_im * g[1]), jnp.sum(f_re * g[1] + f_im * g[0]))
+
+    # constant spin: G_(+-sigma) = +-1 / (i sigma x0) exactly, and the weights sum to 1
+    constant = -1.0 / (sigma * jnp.where(flat, x0, 1.0) ** 2)
+    return jnp.where(flat, constant, total(g_plus)), jnp.where(flat, -constant, total(g_minus))

@@ -140,7 +140,8 @@ def _over_cases(case, params):
         return _blocks(case, params)
     mesh = Mesh(np.array(devices), ("case",))
     spec = PartitionSpec("case")
-    return jax.shard_map(partial(_blocks, case), mesh=mesh, in_specs=spec, out_specs=spec)(params)
+    # check_vma=False: diffrax's error checks (lax.cond) inside the numerical truth need it
+    return jax.shard_map(partial(_blocks, case), mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)(params)
 
 
 @partial(jax.jit, static_argnames=("method", "general", "rtol", "limits"))
