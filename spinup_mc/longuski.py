@@ -80,13 +80,14 @@ def _slow_g(x, wz_dot, omega, branch, terms):
     return series_fresnel(x, wz_dot, omega, terms) if terms else slow_fresnel(x, wz_dot, omega, branch, True)
 
 
-def _fresnel_integral(omega, x_s, x_e, gamma, wz_dot, branch, duration, terms=(0, 0)):
-    """``int exp(i omega Gamma) dt`` over a far segment (Gamma measured from its start)."""
+def _fresnel_integral(omega, turn, x_s, x_e, wz_dot, branch, duration, terms=(0, 0)):
+    """``int exp(i omega Gamma) dt`` over a far segment (Gamma measured from its start; ``turn`` is
+    ``exp(i omega Gamma)`` at its end)."""
     tiny = jnp.abs(omega) < 1e-12  # omega = 1 - sigma = 0 only for a flat plate, Iz = Ix + Iy
     om = jnp.where(tiny, 1.0, omega)
     g_s = _slow_g(x_s, wz_dot, -om, branch, terms[0])
     g_e = _slow_g(x_e, wz_dot, -om, branch, terms[1])
-    return jnp.where(tiny, duration, g_s - jnp.exp(1j * om * gamma) * g_e)
+    return jnp.where(tiny, duration, g_s - turn * g_e)
 
 
 def series_convolutions(x, body, terms=SERIES_TERMS):
@@ -109,7 +110,7 @@ def series_convolutions(x, body, terms=SERIES_TERMS):
     return series(body.sigma), series(-body.sigma)
 
 
-def _far_convolutions(x_s, x_e, gamma, body, approximate=False, series=(False, False)):
+def _far_convolutions(x_s, x_e, turn, body, approximate=False, series=(False, False)):
     """``int exp(i Gamma) G_(+-sigma) dt`` at both ends of the segment, by steepest descent or,
     where the spin is fast (``series``), by the large-spin series."""
     def at(x, use_series):
@@ -119,7 +120,6 @@ def _far_convolutions(x_s, x_e, gamma, body, approximate=False, series=(False, F
 
     e_plus, e_minus = series_convolutions(x_e, body, 2) if approximate else at(x_e, series[1])
     s_plus, s_minus = at(x_s, series[0])
-    turn = jnp.exp(1j * gamma)
     return turn * e_plus - s_plus, turn * e_minus - s_minus
 
 
@@ -201,11 +201,14 @@ def _far_segment(state, duration, body, approximate=False, series=(False, False)
     g_s = _slow_g(x_s, wz_dot, sigma, branch, terms[0])
     g_e = _slow_g(x_e, wz_dot, sigma, branch, terms[1])
     kick = z_s + body.force * g_s  # K: free-nutation amplitude
-    z_e = jnp.exp(1j * sigma * gamma) * kick - body.force * g_e
+    # two complex exponentials give all five phase factors (each costs a sine and a cosine)
+    spin_turn, nutation_turn = jnp.exp(1j * gamma), jnp.exp(1j * sigma * gamma)
+    z_e = nutation_turn * kick - body.force * g_e
 
-    p_plus = _fresnel_integral(1 + sigma, x_s, x_e, gamma, wz_dot, branch, duration, terms)
-    p_minus = _fresnel_integral(1 - sigma, x_s, x_e, gamma, wz_dot, branch, duration, terms)
-    r_plus, r_minus = _far_convolutions(x_s, x_e, gamma, body, approximate, series)
+    p_plus = _fresnel_integral(1 + sigma, spin_turn * nutation_turn, x_s, x_e, wz_dot, branch, duration, terms)
+    p_minus = _fresnel_integral(1 - sigma, spin_turn * jnp.conj(nutation_turn), x_s, x_e, wz_dot, branch,
+                                duration, terms)
+    r_plus, r_minus = _far_convolutions(x_s, x_e, spin_turn, body, approximate, series)
     psi_rot = (
         psi_s
         + body.a * kick * p_plus
@@ -213,7 +216,7 @@ def _far_segment(state, duration, body, approximate=False, series=(False, False)
         - body.a * body.force * r_plus
         - body.b * jnp.conj(body.force) * r_minus
     )
-    psi_e = jnp.exp(-1j * gamma) * psi_rot
+    psi_e = jnp.conj(spin_turn) * psi_rot
     active = duration > 0
     return (
         jnp.where(active, z_e, z_s),
