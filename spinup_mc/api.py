@@ -23,10 +23,10 @@ def _to_frame(out, index=None):
 
 
 def device_batch(cols: dict[str, np.ndarray], min_per_device: int = 256) -> dict:
-    """Columns as JAX arrays, split across the local devices when there are several (for example
-    ``XLA_FLAGS=--xla_force_host_platform_device_count=2`` on a 2-core CPU): the kernel is
-    elementwise over cases, so the compiled program runs on every device with no communication.
-    Padded (with the last case) to a multiple of the device count; trim the outputs to ``len``."""
+    """Columns as JAX arrays, placed across the local devices when there are several (one per core
+    by default, see ``spinup_mc/__init__.py``). ``kernels.propagate`` splits any batch that the
+    devices divide itself; arrays placed beforehand save that copy at each call. Padded (with the
+    last case) to a multiple of the device count; trim the outputs to ``len``."""
     devices = jax.local_devices()
     n = len(next(iter(cols.values())))
     if len(devices) < 2 or n < min_per_device * len(devices):

@@ -3,6 +3,7 @@
 ``propagate(params, method=...)`` takes the columns of ``columns.INPUTS`` as 1-D arrays of one
 length and returns the columns of ``columns.OUTPUTS`` and ``columns.VALIDITY``. It assumes
 validated input (``validation.as_columns``); the pipeline calls it chunk by chunk with one shape.
+Each device runs its share of the cases ``BLOCK`` at a time (``_over_cases``).
 """
 
 from functools import partial
