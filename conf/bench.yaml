@@ -14,7 +14,7 @@ presets:
     n_revolutions: 100000                   # ... cases per revolution count
     mc_samples: [100000, 1000000]           # section 5: Monte Carlo sizes (pipelines/run_mc.py)
     compile_aot: true                       # also time propagate.lower(...).compile() alone
-    n_regimes: 100000                       # section 6: cases per regime
+    n_regimes: 100000                       # sections 6 and 8: cases per regime / per ablation
     n_compile: 10000                        # ... cases of the first call in a fresh process
   tiny:
     n_list: [1000]
@@ -38,7 +38,7 @@ compile_aot: null
 n_regimes: null
 n_compile: null
 
-sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile]  # peak RSS (4) always
+sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile]  # peak RSS (4) always
 out_dir: results/bench  # relative to the repository root (not Hydra's run dir) unless absolute
 seed: 0                 # of the dispersed Galileo cases
 repeat_budget_s: 60     # stop repeating a measurement once its steady calls took this long (>= 1 call)

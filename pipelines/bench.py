@@ -1,6 +1,7 @@
 """Benchmark spinup_mc: analytic throughput, speed at known accuracy against diffrax and scipy, cost
 against spin revolutions, peak RSS, the Monte Carlo pipeline end to end, the speed in every regime
-(near zero spin included) and the compile time with a cold and a warm persistent cache.
+(near zero spin included), the compile time with a cold and a warm persistent cache, and where a
+Galileo case's time goes (ablations of the kernel).
 
     python pipelines/bench.py                                # full size, writes results/bench/
     python pipelines/bench.py size=tiny out_dir=/tmp/bench   # seconds
@@ -25,6 +26,7 @@ logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)
 import bench_report  # noqa: E402
 from bench_accuracy import accuracy  # noqa: E402
 from bench_mc import montecarlo  # noqa: E402
+from bench_profile import profile  # noqa: E402
 from bench_regimes import compile_cache, regime_table  # noqa: E402
 from bench_revolutions import revolution_accuracy, revolution_cost  # noqa: E402
 from bench_throughput import throughput  # noqa: E402
@@ -39,6 +41,7 @@ RUNNERS = {
     "montecarlo": lambda s: {"montecarlo": montecarlo(REPO, s)},
     "regimes": lambda s: {"regimes": regime_table(s)},
     "compile": lambda s: {"compile": compile_cache(REPO, s)},
+    "profile": lambda s: {"profile": profile(s)},
 }
 POSITIVE = ("repeats", "n_diffrax", "n_scipy", "n_revolutions", "revolution_checkpoints", "n_regimes", "n_compile")
 

@@ -36,6 +36,7 @@ COLUMNS = {
                    "compile_s_reported", "kernel_cases_per_s", "reported_vs_kernel", "peak_rss_mb", "rss_ratio"],
     "regimes": ["regime", "n", "core_cases", "layouts", "cases_per_s", "cases_per_s_best", "vs_galileo"],
     "compile": ["process", "n", "first_s", "steady_s", "compile_s"],
+    "profile": ["variant", "n", "cases_per_s", "share_of_whole"],
 }
 
 
@@ -94,6 +95,8 @@ TITLES = {
                   "as many Galileo-like cases in this process)",
     "regimes": "6. `sm.final_state` in every regime (same run; vs_galileo: the rate over the Galileo row's)",
     "compile": "7. First `final_state` call of a fresh process: compile with no, a cold and a warm persistent cache",
+    "profile": "8. Where a Galileo case's time goes (`sm.propagate`, one part replaced by a trivial stand-in; "
+               "share_of_whole: the time that part adds)",
 }
 
 
@@ -137,6 +140,10 @@ def _findings(tables):
         c = comp.set_index(comp.process.str.split().str[0])
         out.append(f"First final_state call of a new process: {c.loc['no', 'first_s']:.1f} s without the persistent "
                    f"cache, {c.loc['warm', 'first_s']:.1f} s with a warm one.")
+    prof = tables.get("profile")
+    if prof is not None:
+        parts = "; ".join(f"{r.variant.removeprefix('no ')}: {r.share_of_whole:.0%}" for r in prof.iloc[1:].itertuples())
+        out.append(f"Galileo kernel {prof.cases_per_s.iloc[0]:,.0f} cases/s; shares of its time: {parts}.")
     if mc is not None and len(mc) > 1:
         out.append(f"Monte Carlo peak RSS at n_samples={int(mc.n_samples.iloc[-1]):,}: {mc.rss_ratio.iloc[-1]:.2f}x "
                    f"that at {int(mc.n_samples.iloc[0]):,} ({mc.peak_rss_mb.iloc[-1]:,.0f} vs "

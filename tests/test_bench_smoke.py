@@ -27,6 +27,7 @@ TABLES = {
     "memory": ["section", "peak_rss_mb"],
     "montecarlo": ["n_samples", "wall_s", "cases_per_s_reported", "kernel_cases_per_s", "peak_rss_mb"],
     "regimes": ["regime", "cases_per_s", "vs_galileo", "core_cases"],
+    "profile": ["variant", "cases_per_s", "share_of_whole"],
 }
 
 
@@ -46,7 +47,7 @@ def test_burn_time_gives_the_revolutions():
 def test_bench_tiny(tmp_path):
     out = tmp_path / "bench"
     # every section but the compile-cache one (three fresh processes, each compiling: the full run's)
-    sections = "sections=[throughput,accuracy,revolutions,montecarlo,regimes]"
+    sections = "sections=[throughput,accuracy,revolutions,montecarlo,regimes,profile]"
     cmd = [sys.executable, "pipelines/bench.py", "size=tiny", "mc.chunk_size=128", f"out_dir={out}", sections,
            f"hydra.run.dir={tmp_path / 'hydra'}"]
     done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=900)
@@ -75,3 +76,5 @@ def test_bench_tiny(tmp_path):
     assert len(regimes) == 6 and (regimes.cases_per_s > 0).all()
     assert regimes.core_cases.iloc[0] == 0 and regimes.core_cases.iloc[1] == 1000  # Galileo; from rest
     assert 0 < regimes.core_cases.iloc[5] < 100  # about 1 % from rest
+    profile = tables["profile"]
+    assert len(profile) == 4 and (profile.cases_per_s > 0).all() and profile.share_of_whole.iloc[0] == 0
