@@ -124,12 +124,21 @@ def propagate(
     return _over_cases(case, params)
 
 
-BLOCK = 512  # cases per vectorised step: the step's temporaries stay in the core's cache
+BLOCK = 128  # cases per vectorised step: the step's temporaries stay in the core's cache
 
 
 def _blocks(case, params):
-    n = len(params["Ix"])  # a remainder (n % BLOCK) is one more vmapped step, compiled with the loop
-    return jax.lax.map(case, params, batch_size=min(BLOCK, n)) if n else jax.vmap(case)(params)
+    """``vmap(case)`` over steps of exactly ``BLOCK`` cases, at least two (padded with the last case):
+    every case then runs through the same compiled step whatever the batch size or the number of
+    devices, so its numbers are the same bit for bit (XLA inlines a loop of one step and fuses it
+    with its surroundings, and a step of another shape vectorises differently: both round otherwise)."""
+    n = len(params["Ix"])
+    if n == 0:
+        return jax.vmap(case)(params)
+    pad = max(-n % BLOCK, 2 * BLOCK - n)
+    if pad:
+        params = jax.tree.map(lambda v: jnp.concatenate([v, jnp.repeat(v[-1:], pad)]), params)
+    return jax.tree.map(lambda v: v[:n], jax.lax.map(case, params, batch_size=BLOCK))
 
 
 def _over_cases(case, params):

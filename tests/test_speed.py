@@ -1,6 +1,10 @@
 """Speed machinery that must not change the numbers: per-case layout buckets, bucketed shapes,
 the compilation cache and the overlapped Monte Carlo stages."""
 
+import os
+import subprocess
+import sys
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -62,6 +66,31 @@ def test_mixed_batch_equals_its_parts_alone():
     one = propagate_columns(cols, layout=sm.Layout.of(cols), **FINAL_STATE)
     for col in sm.OUTPUTS:
         np.testing.assert_allclose(together[col], one[col], rtol=1e-10, atol=1e-14)
+
+
+_ONE_DEVICE = """
+import sys, numpy as np, pandas as pd, spinup_mc as sm
+from spinup_mc.api import propagate_columns
+cols = sm.as_columns(pd.read_parquet(sys.argv[1]))
+out = propagate_columns(cols, chunk_size=1024, method="analytic", checkpoints=8)
+np.savez(sys.argv[2], **{k: out[k] for k in sm.OUTPUTS + ("phi_xy_max",)})
+"""
+
+
+def test_numbers_do_not_depend_on_chunk_size_or_devices(tmp_path):
+    """Bit for bit: every layout (core included), pieces of 16, 64 and 1024 cases, two devices
+    here and one in a fresh process."""
+    mixed = pd.concat([_mixed()[0], _galileo_like(300, 6, Mz=-13.5)], ignore_index=True)  # 300: pieces of many steps
+    cols = sm.as_columns(mixed)
+    runs = [propagate_columns(cols, chunk_size=c, **FINAL_STATE) for c in (16, 64, 1024)]
+    mixed.to_parquet(tmp_path / "cases.parquet")
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1"}
+    subprocess.run([sys.executable, "-c", _ONE_DEVICE, str(tmp_path / "cases.parquet"), str(tmp_path / "one.npz")],
+                   check=True, env=env, timeout=600)
+    runs.append(dict(np.load(tmp_path / "one.npz")))
+    for col in sm.OUTPUTS + ("phi_xy_max",):
+        for other in runs[1:]:
+            np.testing.assert_array_equal(runs[0][col], other[col], err_msg=col)
 
 
 def test_bucketed_shapes_do_not_recompile():
