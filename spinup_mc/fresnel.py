@@ -22,45 +22,37 @@ stationary point of the phase) are they not slow, and there the caller integrate
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.scipy.special import wofz
 
-from .faddeeva import faddeeva_upper, faddeeva_upper_parts
+from .faddeeva import faddeeva_upper_parts
 
 # |m| above which the leading two terms of the asymptotic series of G are exact to rounding.
 _ASYMPTOTIC_M = 1e7
 _LAGUERRE_NODES, _LAGUERRE_WEIGHTS = np.polynomial.laguerre.laggauss(10)
 
 
-def _faddeeva_form(m, kappa_positive, scale, branch, w=wofz):
-    """``G`` from the continued ``|x| q`` (``m``): the Faddeeva form, Schwarz-reflected for kappa < 0."""
-    m = jnp.where(kappa_positive, m, jnp.conj(m))
-    g = scale * jnp.exp(-0.25j * jnp.pi) * w(jnp.exp(0.75j * jnp.pi) * m)
-    return branch * jnp.where(kappa_positive, g, jnp.conj(g))
+_HALF = np.sqrt(0.5)  # exp(+-i pi/4) = _HALF (1 +- i)
 
 
-def slow_fresnel(x, wz_dot, omega, branch, slow_side=False):
-    """``G_omega`` at the (possibly complex) spin ``x``; real inputs ``wz_dot``, ``omega``, ``branch``.
+def slow_fresnel(x, wz_dot, omega, branch):
+    """``G_omega`` at the real spin ``x`` on its slow branch (``branch = sign(x wz_dot)``); real
+    inputs. ``omega`` must be nonzero; ``wz_dot = 0`` gives the constant-spin value ``1 / (i omega x)``.
 
-    ``branch * sign(wz_dot) * x`` continues ``|x|`` from the real axis (see the module docstring).
-    ``omega`` must be nonzero; ``wz_dot = 0`` gives the constant-spin value ``1 / (i omega x)``.
-    ``slow_side=True`` promises a real ``x`` on its slow branch (``branch = sign(x wz_dot)``), where
-    the Faddeeva argument lies in the upper half plane and the cheaper ``faddeeva_upper`` applies.
+    The Faddeeva form ``branch scale exp(-i pi/4) w(exp(3i pi/4) m)`` with ``m = |x| q >= 0`` (so the
+    argument lies in the upper half plane), Schwarz-reflected for ``kappa = omega wz_dot < 0``, in
+    real arithmetic (``faddeeva_upper_parts``).
     """
     kappa = omega * wz_dot
     flat = wz_dot == 0
     safe_dot = jnp.where(flat, 1.0, wz_dot)
-    q = jnp.sqrt(jnp.abs(omega) / (2.0 * jnp.abs(safe_dot)))
-    m = branch * jnp.sign(safe_dot) * x * q
+    m = branch * jnp.sign(safe_dot) * x * jnp.sqrt(jnp.abs(omega) / (2.0 * jnp.abs(safe_dot)))
     asymptotic = flat | (jnp.abs(m) > _ASYMPTOTIC_M)
-    scale = jnp.sqrt(jnp.pi / (2.0 * jnp.abs(jnp.where(flat, 1.0, kappa))))
-    w = faddeeva_upper if slow_side else wofz
-    g = _faddeeva_form(jnp.where(asymptotic, 1.0, m), kappa > 0, scale, branch, w)
+    m = jnp.where(asymptotic, 1.0, m)
+    u, v = faddeeva_upper_parts(-_HALF * m, _HALF * m)
+    scale = branch * _HALF * jnp.sqrt(jnp.pi / (2.0 * jnp.abs(jnp.where(flat, 1.0, kappa))))
+    g = jax.lax.complex(scale * (u + v), jnp.where(kappa > 0, 1.0, -1.0) * scale * (v - u))
     x_a = jnp.where(asymptotic, x, 1.0)
     g_asym = (1.0 + 1j * wz_dot / (omega * x_a**2)) / (1j * omega * x_a)
     return jnp.where(asymptotic, g_asym, g)
-
-
-_HALF = np.sqrt(0.5)  # exp(+-i pi/4) = _HALF (1 +- i)
 
 
 def slow_convolutions(x0, wz_dot, sigma):
@@ -68,7 +60,7 @@ def slow_convolutions(x0, wz_dot, sigma):
 
     Accurate to ~1e-12 where ``x0**2 / (2 |wz_dot|)`` (the phase distance to zero spin) is >= 12.
     The steepest-descent path ``W(r) = sign(x0) sqrt(x0^2 + 2 i wz_dot r)`` is shared by both.
-    ``G_(+-sigma)`` on it is ``_faddeeva_form`` written out in real arithmetic (the cost of the
+    ``G_(+-sigma)`` on it is the Faddeeva form of ``slow_fresnel`` at a complex ``m`` (the cost of the
     maneuver's start; see ``faddeeva_upper_parts``): one Faddeeva argument is ``exp(3i pi/4) m``,
     the other ``exp(3i pi/4) conj(m)``, and ``up`` says which frequency takes which.
     """

@@ -77,7 +77,7 @@ def series_fresnel(x, wz_dot, omega, terms):
 
 def _slow_g(x, wz_dot, omega, branch, terms):
     """``G_omega`` at a far segment's end: Faddeeva form (``terms=0``) or ``terms`` of the series."""
-    return series_fresnel(x, wz_dot, omega, terms) if terms else slow_fresnel(x, wz_dot, omega, branch, True)
+    return series_fresnel(x, wz_dot, omega, terms) if terms else slow_fresnel(x, wz_dot, omega, branch)
 
 
 def _fresnel_integral(omega, turn, x_s, x_e, wz_dot, branch, duration, terms=(0, 0)):
