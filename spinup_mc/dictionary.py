@@ -98,7 +98,9 @@ def write_table(frame: pd.DataFrame, path: Path, meta: dict | None = None, entri
     # wins), and readers of cases/ (pyarrow, pandas) skip what a killed job leaves.
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
     try:
-        pq.write_table(describe(table, entries), tmp)
+        # dictionary-encode the text columns only: for float columns it is most of the write time, for nothing
+        text = [f.name for f in table.schema if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)]
+        pq.write_table(describe(table, entries), tmp, use_dictionary=text)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

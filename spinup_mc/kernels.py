@@ -3,18 +3,17 @@
 ``propagate(params, method=...)`` takes the columns of ``columns.INPUTS`` as 1-D arrays of one
 length and returns the columns of ``columns.OUTPUTS`` and ``columns.VALIDITY``. It assumes
 validated input (``validation.as_columns``); the pipeline calls it chunk by chunk with one shape.
-Each device runs its share of the cases ``BLOCK`` at a time (``_over_cases``).
+Each device runs its share of the cases ``batching.BLOCK`` at a time (``batching.over_cases``).
 """
 
 from functools import partial
 
 import jax
 import jax.numpy as jnp
-import numpy as np
-from jax.sharding import Mesh, PartitionSpec
 
 from . import truth
 from .attitude import momentum_outputs
+from .batching import over_cases
 from .longuski import Layout, body_constants, general_states, rates_and_angles
 from .validation import ValidityLimits
 
@@ -121,37 +120,7 @@ def propagate(
     one exact for every case; ``final_state`` groups the cases by their own layouts instead)."""
     layout = Layout(general, tuple(series), fall, rise) if general else Layout(False, tuple(series))
     case = partial(_final_case, method=method, checkpoints=checkpoints, layout=layout, rtol=rtol, limits=limits)
-    return _over_cases(case, params)
-
-
-BLOCK = 128  # cases per vectorised step: the step's temporaries stay in the core's cache
-
-
-def _blocks(case, params):
-    """``vmap(case)`` over steps of exactly ``BLOCK`` cases, at least two (padded with the last case):
-    every case then runs through the same compiled step whatever the batch size or the number of
-    devices, so its numbers are the same bit for bit (XLA inlines a loop of one step and fuses it
-    with its surroundings, and a step of another shape vectorises differently: both round otherwise)."""
-    n = len(params["Ix"])
-    if n == 0:
-        return jax.vmap(case)(params)
-    pad = max(-n % BLOCK, 2 * BLOCK - n)
-    if pad:
-        params = jax.tree.map(lambda v: jnp.concatenate([v, jnp.repeat(v[-1:], pad)]), params)
-    return jax.tree.map(lambda v: v[:n], jax.lax.map(case, params, batch_size=BLOCK))
-
-
-def _over_cases(case, params):
-    """``vmap(case)(params)`` computed ``BLOCK`` cases at a time (a vmap of the whole batch is
-    memory-bound: every temporary is a batch-long array), and split over the local devices when
-    there are several and they divide the batch (each device runs its share; no communication)."""
-    devices = jax.local_devices()
-    if len(devices) < 2 or len(params["Ix"]) % len(devices):
-        return _blocks(case, params)
-    mesh = Mesh(np.array(devices), ("case",))
-    spec = PartitionSpec("case")
-    # check_vma=False: diffrax's error checks (lax.cond) inside the numerical truth need it
-    return jax.shard_map(partial(_blocks, case), mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)(params)
+    return over_cases(case, params)
 
 
 @partial(jax.jit, static_argnames=("method", "general", "rtol", "limits"))

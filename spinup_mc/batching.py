@@ -1,0 +1,38 @@
+"""``vmap`` over cases, run as the hardware likes it: split over the local devices, and on each in
+steps of a fixed number of cases."""
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, PartitionSpec
+
+BLOCK = 128  # cases per vectorised step: the step's temporaries stay in the core's cache
+
+
+def _blocks(case, params):
+    """``vmap(case)`` over steps of exactly ``BLOCK`` cases, at least two (padded with the last case):
+    every case then runs through the same compiled step whatever the batch size or the number of
+    devices, so its numbers are the same bit for bit (XLA inlines a loop of one step and fuses it
+    with its surroundings, and a step of another shape vectorises differently: both round otherwise)."""
+    n = len(jax.tree.leaves(params)[0])
+    if n == 0:
+        return jax.vmap(case)(params)
+    pad = max(-n % BLOCK, 2 * BLOCK - n)
+    if pad:
+        params = jax.tree.map(lambda v: jnp.concatenate([v, jnp.repeat(v[-1:], pad)]), params)
+    return jax.tree.map(lambda v: v[:n], jax.lax.map(case, params, batch_size=BLOCK))
+
+
+def over_cases(case, params):
+    """``vmap(case)(params)`` computed ``BLOCK`` cases at a time (a vmap of the whole batch is
+    memory-bound: every temporary is a batch-long array), and split over the local devices when
+    there are several and they divide the batch (each device runs its share; no communication)."""
+    devices = jax.local_devices()
+    if len(devices) < 2 or len(jax.tree.leaves(params)[0]) % len(devices):
+        return _blocks(case, params)
+    mesh = Mesh(np.array(devices), ("case",))
+    spec = PartitionSpec("case")
+    # check_vma=False: diffrax's error checks (lax.cond) inside the numerical truth need it
+    return jax.shard_map(partial(_blocks, case), mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)(params)
