@@ -28,6 +28,7 @@ def _coefficients(n: int):
 
 
 _L, _C = _coefficients(_TERMS)
+_RSQRT_PI = 1.0 / np.sqrt(np.pi)
 
 
 @jax.custom_jvp
@@ -44,9 +45,6 @@ def faddeeva_upper_parts(x, y):
     ir, ii = dr / den, -di / den  # 1 / d
     sr, si = ir * ir - ii * ii, 2.0 * ir * ii  # 1 / d^2
     return 2.0 * (pr * sr - pi * si) + _RSQRT_PI * ir, 2.0 * (pr * si + pi * sr) + _RSQRT_PI * ii
-
-
-_RSQRT_PI = 1.0 / np.sqrt(np.pi)
 
 
 @faddeeva_upper_parts.defjvp
