@@ -5,6 +5,9 @@ defaults:
   - override hydra/hydra_logging: disabled
 
 dir: ???
+compilation_cache:  # load the kernels compiled by earlier runs (the truth check, Jacobian, Sobol)
+  enabled: true
+  dir: null  # null: $XDG_CACHE_HOME/spinup_mc/jax (~/.cache/spinup_mc/jax)
 
 hydra:
   run:

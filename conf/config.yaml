@@ -34,7 +34,7 @@ compilation_cache:   # JAX's persistent compilation cache: kernels compiled once
 hydra:
   callbacks:
     aggregate:  # when a multirun ends: aggregate the sharded run, or write sweep_summary.parquet
-      _target_: run_mc.callbacks.AggregateWhenDone
+      _target_: _run_mc.callbacks.AggregateWhenDone
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:

@@ -12,6 +12,9 @@ worst: null  # the `worst` cases with the largest |by|
 by: h_angle  # any numeric output column of the parts
 points: 401  # times from 0 to t_f in the trajectories
 rtol: 1.0e-10  # of the numerical truth
+compilation_cache:  # load the kernels compiled by earlier runs (the truth check, Jacobian, Sobol)
+  enabled: true
+  dir: null  # null: $XDG_CACHE_HOME/spinup_mc/jax (~/.cache/spinup_mc/jax)
 
 hydra:
   run:

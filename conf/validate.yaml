@@ -16,6 +16,9 @@ regions:
   sphere_tilt_deg: [0.0, 180.0]  # the same for Bodewadt's Case 4 sphere (I = Iz)
   torque: [0.1, 100.0]           # |M| range (N m), log-spaced
   error_level: 1.0e-3            # rad: contour drawn as the edge of the region of validity
+compilation_cache:  # JAX's persistent compilation cache: kernels compiled once per machine
+  enabled: true
+  dir: null  # null: $XDG_CACHE_HOME/spinup_mc/jax (~/.cache/spinup_mc/jax)
 
 hydra:
   run:

@@ -14,14 +14,17 @@ import hydra
 from omegaconf import DictConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from run_mc.workers import grant_xla_devices  # noqa: E402
+from _run_mc.workers import grant_xla_devices  # noqa: E402
 
 
 @hydra.main(config_path="../conf", config_name="aggregate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     grant_xla_devices()
-    from spinup_mc.aggregation import aggregate_sweep
-    from spinup_mc.shards import IncompleteRunError, finish_run
+    from spinup_mc.montecarlo.aggregation import aggregate_sweep, finish_run
+    from spinup_mc.montecarlo.shards import IncompleteRunError
+    from spinup_mc.propagation.compilation import use_compilation_cache
+
+    use_compilation_cache(cfg.compilation_cache.enabled, cfg.compilation_cache.dir)
 
     target = Path(hydra.utils.to_absolute_path(cfg.dir))
     if (target / "cases").is_dir():

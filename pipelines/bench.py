@@ -23,14 +23,14 @@ from omegaconf import DictConfig, OmegaConf
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # sibling modules, whatever the cwd
 logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)
 
-import bench_report  # noqa: E402
-from bench_accuracy import accuracy  # noqa: E402
-from bench_mc import montecarlo  # noqa: E402
-from bench_profile import profile  # noqa: E402
-from bench_regimes import compile_cache, regime_table  # noqa: E402
-from bench_revolutions import revolution_accuracy, revolution_cost  # noqa: E402
-from bench_throughput import throughput  # noqa: E402
-from bench_timing import PeakRSS, environment, free_memory_mb, process_peak_rss_mb  # noqa: E402
+from _bench import report as bench_report  # noqa: E402
+from _bench.accuracy import accuracy  # noqa: E402
+from _bench.mc import montecarlo  # noqa: E402
+from _bench.profile import profile  # noqa: E402
+from _bench.regimes import compile_cache, regime_table  # noqa: E402
+from _bench.revolutions import revolution_accuracy, revolution_cost  # noqa: E402
+from _bench.throughput import throughput  # noqa: E402
+from _bench.timing import PeakRSS, environment, free_memory_mb, process_peak_rss_mb  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 RUNNERS = {

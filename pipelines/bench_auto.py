@@ -18,27 +18,26 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from hydra import compose  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "pipelines"))
-from schema import register  # noqa: E402
+from _run_mc.schema import register  # noqa: E402
 
 register()
 
 
 def _settings(overrides):
-    from spinup_mc.montecarlo import make_plan_from_config
+    from spinup_mc.settings import load_settings
 
     # composed inside this Hydra app (its search path is conf/), so no second initialisation
-    cfg = OmegaConf.to_container(compose(config_name="config", overrides=overrides), resolve=True)
-    cfg.pop("progress")
-    return make_plan_from_config(cfg)
+    settings = load_settings(compose(config_name="config", overrides=overrides))
+    return settings.plan, settings.run
 
 
 def _timed(overrides):
     """Seconds of one ``run_cases`` into a fresh directory, and its count of truth cases."""
-    from spinup_mc.montecarlo import run_cases
+    from spinup_mc.montecarlo.chunks import run_cases
 
     plan, s = _settings(overrides)
     out = Path(tempfile.mkdtemp(prefix="bench_auto_"))

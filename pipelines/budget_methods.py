@@ -20,11 +20,13 @@ def main():
 
     import pandas as pd
 
-    from spinup_mc.aggregation import run_config
     from spinup_mc.analysis import kernel_model, one_at_a_time, sources
-    from spinup_mc.montecarlo import make_plan_from_config
+    from spinup_mc.montecarlo.aggregation import run_settings
+    from spinup_mc.propagation.compilation import enable_compilation_cache
 
-    plan, run = make_plan_from_config(run_config(args.run_dir))
+    enable_compilation_cache()  # the run's kernels, compiled once per machine
+    settings = run_settings(args.run_dir)
+    plan, run = settings.plan, settings.run
     model = kernel_model(plan, method=run.method, checkpoints=run.checkpoints, chunk_size=run.chunk_size,
                          rtol=run.truth_rtol)
     start = time.perf_counter()

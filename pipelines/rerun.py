@@ -20,11 +20,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
 def rerun(run_dir: Path, case_ids, points: int = 401, rtol: float = 1e-10) -> list[Path]:
-    from rerun_plots import figure, trajectories
+    from _rerun.plots import figure, trajectories
 
-    from spinup_mc.aggregation import aggregate_run
-    from spinup_mc.rundir import case_inputs, recreate_cases
-    from spinup_mc.dictionary import write_table
+    from spinup_mc.montecarlo.aggregation import aggregate_run
+    from spinup_mc.montecarlo.rundir import case_inputs, recreate_cases
+    from spinup_mc.reporting.dictionary import write_table
 
     rows = recreate_cases(run_dir, case_ids)
     written = []
@@ -43,8 +43,10 @@ def rerun(run_dir: Path, case_ids, points: int = 401, rtol: float = 1e-10) -> li
 
 @hydra.main(config_path="../conf", config_name="rerun", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    from spinup_mc.rundir import worst_cases
+    from spinup_mc.montecarlo.rundir import worst_cases
+    from spinup_mc.propagation.compilation import use_compilation_cache
 
+    use_compilation_cache(cfg.compilation_cache.enabled, cfg.compilation_cache.dir)
     run_dir = Path(hydra.utils.to_absolute_path(cfg.dir))
     if bool(cfg.case_ids) == (cfg.worst is not None):
         raise ValueError("rerun: give either case_ids=[...] or worst=N (with by=COLUMN)")

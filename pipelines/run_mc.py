@@ -15,15 +15,15 @@ from pathlib import Path
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 HERE = str(Path(__file__).resolve().parent)
 sys.path.insert(0, HERE)
 # Launcher workers (submitit, SLURM) unpickle the config's schema and the callback from here.
 os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (HERE, os.environ.get("PYTHONPATH")) if p)
-from run_mc.callbacks import absolute  # noqa: E402
-from run_mc.workers import grant_xla_devices  # noqa: E402
-from schema import register  # noqa: E402
+from _run_mc.callbacks import absolute  # noqa: E402
+from _run_mc.schema import register  # noqa: E402
+from _run_mc.workers import grant_xla_devices  # noqa: E402
 
 register()
 log = logging.getLogger("run_mc")
@@ -36,30 +36,23 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # also in launcher workers
     # Imported here: Hydra's launcher processes start before JAX does (JAX must not be forked).
     import jax
-    from spinup_mc.compilation import disable_compilation_cache, enable_compilation_cache
-    from spinup_mc.montecarlo import make_plan_from_config, n_chunks, run_cases
-    from spinup_mc.shards import IncompleteRunError, Shard, claim, finish_run
 
-    plain = OmegaConf.to_container(cfg, resolve=True)
-    progress = plain.pop("progress", True)
-    plain.pop("run_dir", None)
-    cache = plain.pop("compilation_cache", None) or {}  # neither changes the results
-    shard = Shard(**plain["shard"]).check()
-    plain["shard"] = {"count": shard.count}  # the run's identity: every shard of it has the same
-    plan, settings = make_plan_from_config(plain)  # every input error is raised here, before JAX work
-    if cache.get("enabled", True):
-        enable_compilation_cache(cache.get("dir"))
-    else:
-        disable_compilation_cache()
-    plain["n_samples"] = settings.n_samples  # the number of rows, for cases from a file
-    config_yaml = OmegaConf.to_yaml(OmegaConf.create(plain))
-    claim(run_dir, config_yaml, n_chunks(settings), shard.count, list(overrides))
-    chunks = shard.chunks(n_chunks(settings))
-    info = run_cases(plan, settings, run_dir, config_yaml, progress, chunks=chunks)
+    from spinup_mc.montecarlo.aggregation import finish_run
+    from spinup_mc.montecarlo.chunks import run_cases
+    from spinup_mc.montecarlo.shards import IncompleteRunError, claim
+    from spinup_mc.propagation.compilation import use_compilation_cache
+    from spinup_mc.settings import load_settings
+
+    settings = load_settings(cfg)  # every input error is raised here, before JAX work
+    use_compilation_cache(settings.cache.enabled, settings.cache.dir)
+    s, shard = settings.run, settings.shard
+    claim(run_dir, settings.config_yaml, s.n_chunks, shard.count, list(overrides))
+    chunks = shard.chunks(s.n_chunks)
+    info = run_cases(settings.plan, s, run_dir, settings.config_yaml, settings.progress, chunks=chunks)
     busy = info["seconds"] - info["compile_seconds"]
     rate = info["computed"] / busy if info["computed"] and busy > 0 else float("nan")
     part = f"shard {shard.index} of {shard.count} ({len(chunks)} chunks): " if shard.count > 1 else ""
-    auto = f", {info['truth']} by the numerical truth (method=auto)" if settings.method == "auto" else ""
+    auto = f", {info['truth']} by the numerical truth (method=auto)" if s.method == "auto" else ""
     log.info(f"spinup_mc: {part}{info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed "
              f"now, {rate:,.0f} cases/s after compilation, compile {info['compile_seconds']:.1f} s, "
              f"{info['seconds']:.1f} s in all, on {jax.device_count()} XLA devices{auto}) in {run_dir}")

@@ -15,9 +15,11 @@ from omegaconf import DictConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # sibling modules, whatever the cwd
 
-from validate import accuracy, figures, readme, regions  # noqa: E402  (the package beside this file)
+from _validate import accuracy, figures, readme, regions  # noqa: E402  (the package beside this file)
+
 from spinup_mc.galileo import GALILEO  # noqa: E402
-from spinup_mc.validation import ValidityLimits  # noqa: E402
+from spinup_mc.model.validation import ValidityLimits  # noqa: E402
+from spinup_mc.propagation.compilation import use_compilation_cache  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -38,6 +40,7 @@ def settings(cfg):
 @hydra.main(config_path="../conf", config_name="validate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     n_times, grid, out = settings(cfg)
+    use_compilation_cache(cfg.compilation_cache.enabled, cfg.compilation_cache.dir)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
 

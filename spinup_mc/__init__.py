@@ -1,8 +1,12 @@
 """spinup_mc: Monte Carlo error analysis of spin-rate maneuvers (Longuski 1984 closed forms).
 
 >>> import spinup_mc as sm
->>> out = sm.final_state(cases, method="analytic")   # or "numerical", "bodewadt"
+>>> out = sm.final_state(cases, method="analytic")   # or "numerical", "bodewadt", "auto"
 >>> hist = sm.trajectory(case, t)
+
+Subpackages, each importing only those below it (the import contract in ``pyproject.toml``):
+``montecarlo`` (the job and its run directory) > ``reporting`` | ``settings`` > ``analysis`` >
+``dispersions`` > ``propagation`` > ``model``; ``galileo`` holds Table 1.
 """
 
 import os
@@ -27,17 +31,17 @@ def _one_cpu_device_per_core():
 
 _one_cpu_device_per_core()
 
-from .api import device_batch, final_state, trajectory  # noqa: E402
-from .compilation import enable_compilation_cache  # noqa: E402
-from .columns import INPUTS, METHODS, OPTIONAL_INPUTS, OUTPUTS, REQUIRED_INPUTS, VALIDITY  # noqa: E402
-from .kernels import history, propagate  # noqa: E402
-from .longuski import Layout, body_constants, needs_core, rates_and_angles  # noqa: E402
-from .validation import ValidityLimits, as_columns  # noqa: E402
-from .rundir import read_run  # noqa: E402
 from . import analysis  # noqa: E402  (sm.analysis: verdicts, linear covariance, budgets, Sobol)
+from .model.columns import INPUTS, METHODS, OPTIONAL_INPUTS, OUTPUTS, REQUIRED_INPUTS, VALIDITY  # noqa: E402
+from .model.longuski import Layout, rates_and_angles  # noqa: E402
+from .model.validation import ValidityLimits, as_columns  # noqa: E402
+from .montecarlo.rundir import read_run  # noqa: E402
+from .propagation.api import final_state, trajectory  # noqa: E402
+from .propagation.compilation import enable_compilation_cache  # noqa: E402
+from .propagation.kernels import propagate  # noqa: E402
 
 __all__ = [
-    "final_state", "trajectory", "propagate", "device_batch", "history", "rates_and_angles", "body_constants",
-    "enable_compilation_cache", "needs_core", "Layout", "as_columns", "ValidityLimits", "read_run", "analysis",
+    "final_state", "trajectory", "propagate", "rates_and_angles", "Layout", "as_columns", "ValidityLimits",
+    "read_run", "analysis", "enable_compilation_cache",
     "INPUTS", "REQUIRED_INPUTS", "OPTIONAL_INPUTS", "OUTPUTS", "VALIDITY", "METHODS",
 ]

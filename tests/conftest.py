@@ -37,3 +37,11 @@ def random_cases(n, seed, *, spin_down=False, asymmetry=0.05, prolate=False):
         "wx0": rng.normal(0, 0.005, n), "wy0": rng.normal(0, 0.005, n), "wz0": wz0, "t_f": t_f,
         "phi_x0": rng.normal(0, 0.005, n), "phi_y0": rng.normal(0, 0.005, n), "phi_z0": rng.uniform(-3, 3, n),
     }
+
+
+def plan_and_run(cfg):
+    """``(plan, run settings)`` of a plain Monte Carlo config, as the job receives them."""
+    from spinup_mc.settings import load_settings
+
+    settings = load_settings(cfg)
+    return settings.plan, settings.run

@@ -7,8 +7,8 @@ import pytest
 import scipy.stats
 
 import spinup_mc as sm
-from spinup_mc import sampling
 from spinup_mc.analysis import budget, linear
+from spinup_mc.dispersions import sampling
 from spinup_mc.galileo import GALILEO
 
 SPACECRAFT = {"name": "galileo", "Ix": 2985.0, "Iy": 2729.0, "Iz": 4183.0, "Mx": -1.253, "My": -1.494,
@@ -35,7 +35,7 @@ def _scaled(factor):
 
 def _central_difference(cases_of, x0, names, rel=1e-6):
     cols = []
-    for i, name in enumerate(names):
+    for i in range(len(names)):
         h = rel * max(abs(x0[i]), 1e-3)
         up, down = x0.copy(), x0.copy()
         up[i] += h

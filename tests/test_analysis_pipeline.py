@@ -6,19 +6,21 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import plan_and_run
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, ValidationError
 
-from spinup_mc import kernels, sampling
-from spinup_mc.aggregation import aggregate_run
 from spinup_mc.analysis import budget, requirements, sobol
-from spinup_mc.montecarlo import make_plan_from_config, run_cases
+from spinup_mc.dispersions import sampling
+from spinup_mc.montecarlo.aggregation import aggregate_run
+from spinup_mc.montecarlo.chunks import run_cases
+from spinup_mc.propagation import kernels
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "pipelines"))
-from schema import register  # noqa: E402
+from _run_mc.schema import register  # noqa: E402
 
 register()
 ENTRY = "{name:a,variable:h_angle,max:0.006,probability:0.9973,confidence:0.95}"
@@ -61,7 +63,7 @@ def test_bad_requirements_and_analysis_options_fail_at_plan_time(override, messa
     plain = OmegaConf.to_container(_compose(override), resolve=True)
     before = kernels.propagate._cache_size(), sampling._draw._cache_size()
     with pytest.raises(ValueError, match=message):
-        make_plan_from_config(plain)
+        plan_and_run(plain)
     assert (kernels.propagate._cache_size(), sampling._draw._cache_size()) == before
 
 
@@ -69,7 +71,7 @@ def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):
     out = tmp_path / "run"
     plain = OmegaConf.to_container(_compose("experiment=ci_smoke", "truth_check.n_cases=0"), resolve=True)
     plain.pop("progress")
-    plan, settings = make_plan_from_config(plain)
+    plan, settings = plan_and_run(plain)
     run_cases(plan, settings, out, OmegaConf.to_yaml(OmegaConf.create(plain)), progress=False)
     aggregate_run(out)  # reads the requirements and analysis options from the stored config
     req = pd.read_parquet(out / "requirements.parquet")

@@ -4,9 +4,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from spinup_mc import sampling
 from spinup_mc.analysis import budget, linear, sobol
-from spinup_mc.sampling import CorrelatedGroup, Dispersion, Plan
+from spinup_mc.dispersions import sampling
+from spinup_mc.dispersions.sampling import CorrelatedGroup, Dispersion, Plan
 
 
 def _plan(nominal, dispersions, groups=()):

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from spinup_mc.attitude import dcm_312, kinematics_312
+from spinup_mc.model.attitude import dcm_312, kinematics_312
 
 
 def _frame_rotation(angle, axis):

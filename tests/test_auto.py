@@ -3,10 +3,10 @@
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import random_cases
+from conftest import plan_and_run, random_cases
 
 import spinup_mc as sm
-from spinup_mc import kernels
+from spinup_mc.propagation import kernels
 
 OUT = list(sm.OUTPUTS + sm.VALIDITY)
 
@@ -73,11 +73,11 @@ def test_too_many_truth_cases_stop_before_any_truth_case_is_computed():
 def test_pipeline_auto_replaces_the_rows_outside_and_stops_past_max_truth_fraction(tmp_path):
     from test_pipeline import _plain
 
-    from spinup_mc.montecarlo import make_plan_from_config, run_cases
+    from spinup_mc.montecarlo.chunks import run_cases
 
     wide = ("experiment=ci_smoke", "truth_check.n_cases=0", "method=auto", "n_samples=64", "chunk_size=32",
             "checkpoints=8", "uncertainty.dispersions.wx0.scale=0.012", "uncertainty.dispersions.wy0.scale=0.012")
-    plan, s = make_plan_from_config(_plain(*wide, "max_truth_fraction=0.6"))
+    plan, s = plan_and_run(_plain(*wide, "max_truth_fraction=0.6"))
     info = run_cases(plan, s, tmp_path / "run", "cfg", progress=False)
     rows = pd.read_parquet(tmp_path / "run" / "cases")
     truth = rows.method_used == "numerical"
@@ -89,7 +89,7 @@ def test_pipeline_auto_replaces_the_rows_outside_and_stops_past_max_truth_fracti
                                rtol=1e-12, atol=1e-15)
     num = sm.final_state(inputs[truth], "numerical")
     np.testing.assert_allclose(rows[OUT][truth].to_numpy(float), num[OUT].to_numpy(float), rtol=1e-12, atol=1e-15)
-    plan, s = make_plan_from_config(_plain(*wide, "max_truth_fraction=0.01"))
+    plan, s = plan_and_run(_plain(*wide, "max_truth_fraction=0.01"))
     with pytest.raises(RuntimeError, match="max_truth_fraction: .* outside the closed form's validity limits"):
         run_cases(plan, s, tmp_path / "stopped", "cfg", progress=False)
     assert not list((tmp_path / "stopped" / "cases").glob("*.parquet"))

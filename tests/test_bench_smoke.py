@@ -12,12 +12,12 @@ import numpy as np
 import pandas as pd
 
 from spinup_mc.galileo import GALILEO
-from spinup_mc.truth import rigid_body_rhs
+from spinup_mc.model.truth import rigid_body_rhs
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "pipelines"))
-from bench_accuracy import rhs_312  # noqa: E402
-from bench_cases import burn_time  # noqa: E402
+from _bench.accuracy import rhs_312  # noqa: E402
+from _bench.cases import burn_time  # noqa: E402
 
 TABLES = {
     "throughput": ["api", "checkpoints", "n", "status", "cases_per_s", "compile_s", "peak_rss_mb"],

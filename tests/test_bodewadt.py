@@ -11,9 +11,9 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 import spinup_mc as sm
-from spinup_mc import bodewadt as bw
-from spinup_mc.attitude import dcm_312
-from spinup_mc.dcm_truth import integrate_dcm
+from spinup_mc.model import bodewadt as bw
+from spinup_mc.model.attitude import dcm_312
+from spinup_mc.model.dcm_truth import integrate_dcm
 
 TIMES = np.array([0.0, 3.0, 7.5, 14.0, 20.0])
 

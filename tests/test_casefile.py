@@ -4,12 +4,13 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from conftest import plan_and_run
 from test_pipeline import _plain
 
 import spinup_mc as sm
-from spinup_mc import kernels
 from spinup_mc.galileo import GALILEO
-from spinup_mc.montecarlo import make_plan_from_config, run_cases
+from spinup_mc.montecarlo.chunks import run_cases
+from spinup_mc.propagation import kernels
 
 N = 40
 
@@ -36,7 +37,7 @@ def _write(frame, path):
 
 
 def _settings(path, *overrides):
-    return make_plan_from_config(_plain("experiment=ci_smoke", "truth_check.n_cases=0", "uncertainty=from_file",
+    return plan_and_run(_plain("experiment=ci_smoke", "truth_check.n_cases=0", "uncertainty=from_file",
                                         f"uncertainty.path={path}", *overrides))
 
 

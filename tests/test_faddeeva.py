@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.special as ss
 
-from spinup_mc.faddeeva import faddeeva_upper
+from spinup_mc.model.faddeeva import faddeeva_upper
 
 
 def test_matches_scipy_on_the_upper_half_plane():

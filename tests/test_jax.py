@@ -3,9 +3,9 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+from conftest import random_cases
 
 import spinup_mc as sm
-from conftest import random_cases
 
 
 def _params(cases):

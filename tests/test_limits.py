@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from conftest import random_cases
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 import spinup_mc as sm
-from conftest import random_cases
 
 
 def _linear_model_rhs(c):

@@ -10,18 +10,20 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from conftest import plan_and_run
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, ValidationError
 
-from spinup_mc import kernels, sampling
-from spinup_mc.aggregation import aggregate_run
-from spinup_mc.montecarlo import make_plan_from_config, run_cases
+from spinup_mc.dispersions import sampling
+from spinup_mc.montecarlo.aggregation import aggregate_run
+from spinup_mc.montecarlo.chunks import run_cases
+from spinup_mc.propagation import kernels
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "pipelines"))
-from schema import register  # noqa: E402
+from _run_mc.schema import register  # noqa: E402
 
 register()
 
@@ -70,12 +72,12 @@ def test_typos_and_wrong_types_fail_at_compose(override, error):
 def test_bad_config_fails_before_any_compilation(override, message):
     before = kernels.propagate._cache_size(), sampling._draw._cache_size()
     with pytest.raises(ValueError, match=message):
-        make_plan_from_config(_plain(override))
+        plan_and_run(_plain(override))
     assert (kernels.propagate._cache_size(), sampling._draw._cache_size()) == before
 
 
 def _run(tmp_path, name, *overrides):
-    plan, settings = make_plan_from_config(_plain("experiment=ci_smoke", "truth_check.n_cases=0", *overrides))
+    plan, settings = plan_and_run(_plain("experiment=ci_smoke", "truth_check.n_cases=0", *overrides))
     out = tmp_path / name
     info = run_cases(plan, settings, out, "cfg", progress=False)
     return out, info
@@ -117,7 +119,7 @@ def test_resume_keeps_parts_and_matches_uninterrupted(tmp_path):
 
 def test_resume_refuses_a_different_configuration(tmp_path):
     _run(tmp_path, "x", "n_samples=64", "chunk_size=64")
-    plan, settings = make_plan_from_config(_plain("experiment=ci_smoke", "n_samples=64", "chunk_size=64"))
+    plan, settings = plan_and_run(_plain("experiment=ci_smoke", "n_samples=64", "chunk_size=64"))
     with pytest.raises(ValueError, match="holds a run with a different configuration"):
         run_cases(plan, settings, tmp_path / "x", "another cfg", progress=False)
 

@@ -10,9 +10,9 @@ O(tilt^2) in the kinematics and the (Iy - Ix) wx wy / Iz term of eq. (3):
 
 import numpy as np
 import pytest
+from conftest import random_cases
 
 import spinup_mc as sm
-from conftest import random_cases
 
 
 @pytest.mark.parametrize(

@@ -5,21 +5,21 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from conftest import plan_and_run
 from omegaconf import OmegaConf
+from rerun import rerun  # noqa: E402  (pipelines/ is on the path via test_pipeline)
 from test_casefile import _file_cases, _write
 from test_pipeline import ROOT, _plain
 
 import spinup_mc as sm
-from spinup_mc.aggregation import aggregate_run
-from spinup_mc.montecarlo import make_plan_from_config, run_cases
-from spinup_mc.rundir import recreate_cases, worst_cases
-
-from rerun import rerun  # noqa: E402  (pipelines/ is on the path via test_pipeline)
+from spinup_mc.montecarlo.aggregation import aggregate_run
+from spinup_mc.montecarlo.chunks import run_cases
+from spinup_mc.montecarlo.rundir import recreate_cases, worst_cases
 
 
 def _run(out, *overrides):
     cfg = _plain("experiment=ci_smoke", "truth_check.n_cases=0", *overrides)
-    plan, s = make_plan_from_config(cfg)
+    plan, s = plan_and_run(cfg)
     cfg["n_samples"] = s.n_samples
     run_cases(plan, s, out, OmegaConf.to_yaml(OmegaConf.create(cfg)), progress=False)
     aggregate_run(out)
@@ -43,10 +43,10 @@ def test_sampled_run_cases_are_recreated_bit_for_bit_and_tampering_is_caught(tmp
 
 
 def test_sharded_run_cases_are_recreated_bit_for_bit(tmp_path):
-    from spinup_mc.shards import Shard
+    from spinup_mc.settings import Shard
 
     cfg = _plain("experiment=ci_smoke", "truth_check.n_cases=0", "n_samples=150", "chunk_size=32", "shard.count=2")
-    plan, s = make_plan_from_config(cfg)
+    plan, s = plan_and_run(cfg)
     text = OmegaConf.to_yaml(OmegaConf.create(cfg))
     for index in (1, 0):  # each shard widens its own layout over its own chunks
         run_cases(plan, s, tmp_path / "run", text, progress=False, chunks=Shard(index, 2).chunks(5))

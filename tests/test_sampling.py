@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from spinup_mc import sampling
+from spinup_mc.dispersions import sampling
 from spinup_mc.galileo import GALILEO
 
 SPACECRAFT = {k: v for k, v in GALILEO.items() if k != "t_f"}

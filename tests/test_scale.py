@@ -22,8 +22,11 @@ import pyarrow.parquet as pq
 import pytest
 from hydra import compose, initialize_config_dir
 
-from spinup_mc import kernels, sampling
-from spinup_mc.shards import IncompleteRunError, Shard, finish_run
+from spinup_mc.dispersions import sampling
+from spinup_mc.montecarlo.aggregation import finish_run
+from spinup_mc.montecarlo.shards import IncompleteRunError
+from spinup_mc.propagation import kernels
+from spinup_mc.settings import Shard
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("run_mc_entry", ROOT / "pipelines" / "run_mc.py")

@@ -11,12 +11,12 @@ import numpy as np
 import pandas as pd
 
 import spinup_mc as sm
-from spinup_mc import kernels
-from spinup_mc.api import bucket_size, propagate_columns
-from spinup_mc.compilation import CompileTimer, disable_compilation_cache, enable_compilation_cache
 from spinup_mc.galileo import GALILEO
-from spinup_mc.longuski import case_layouts
-from spinup_mc.truth import DEFAULT_RTOL
+from spinup_mc.model.longuski import case_layouts
+from spinup_mc.model.truth import DEFAULT_RTOL
+from spinup_mc.propagation import kernels
+from spinup_mc.propagation.buckets import bucket_size, propagate_columns
+from spinup_mc.propagation.compilation import CompileTimer, disable_compilation_cache, enable_compilation_cache
 
 FINAL_STATE = {"method": "analytic", "checkpoints": 8, "rtol": DEFAULT_RTOL, "limits": sm.ValidityLimits()}
 
@@ -70,7 +70,7 @@ def test_mixed_batch_equals_its_parts_alone():
 
 _ONE_DEVICE = """
 import sys, numpy as np, pandas as pd, spinup_mc as sm
-from spinup_mc.api import propagate_columns
+from spinup_mc.propagation.buckets import propagate_columns
 cols = sm.as_columns(pd.read_parquet(sys.argv[1]))
 out = propagate_columns(cols, chunk_size=1024, method="analytic", checkpoints=8)
 np.savez(sys.argv[2], **{k: out[k] for k in sm.OUTPUTS + ("phi_xy_max",)})

@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 
-from spinup_mc.stats import Moments, covariance_table, sensitivity_table, summary
+from spinup_mc.analysis.moments import Moments, covariance_table, sensitivity_table, summary
 
 
 def test_chunked_moments_equal_whole_sample():

@@ -1,10 +1,11 @@
 """The diffrax truth against scipy's DOP853 on the same equations (independent integrator)."""
 
 import numpy as np
+from conftest import random_cases
 from scipy.integrate import solve_ivp
 
 import spinup_mc as sm
-from conftest import random_cases
+from spinup_mc.model.columns import STATE
 
 
 def _scipy_reference(c, t):
@@ -26,7 +27,7 @@ def _compare(case, rtol):
     """Largest error over the maneuver of each state, relative to that state's largest value."""
     t = np.linspace(0, case["t_f"], 50)
     ref = _scipy_reference(case, t)
-    got = sm.trajectory(case, t, method="numerical", rtol=rtol)[list(sm.columns.STATE)].to_numpy()
+    got = sm.trajectory(case, t, method="numerical", rtol=rtol)[list(STATE)].to_numpy()
     return np.max(np.abs(got - ref) / np.max(np.abs(ref), axis=0))
 
 

@@ -1,5 +1,7 @@
-"""From a distribution to a verdict: requirement verification, linear covariance, error budgets and
-Sobol indices.
+"""Statistics and analysis, from a distribution to a verdict: streaming moments and summaries
+(``moments``), requirement verification, linear covariance, error budgets and Sobol indices.
+
+Owns every statistic of a run; writes no file. May import ``dispersions``, ``propagation`` and ``model``.
 
 >>> import spinup_mc as sm
 >>> sm.analysis.verify(h_angle, {"name": "pointing", "variable": "h_angle", "max": 6e-3,
@@ -8,9 +10,25 @@ Sobol indices.
 """
 
 from .budget import combined_budget, linear_budget, linear_holds, one_at_a_time, sobol_budget
-from .linear import LinearCovariance, Source, input_covariance, jacobian, linear_covariance, plan_linear_covariance, sources
-from .requirements import (Requirement, cases_needed, clopper_pearson, order_statistic_index, parse_requirements,
-                           tolerance_bound, verify, verify_all)
+from .linear import (
+    LinearCovariance,
+    Source,
+    input_covariance,
+    jacobian,
+    linear_covariance,
+    plan_linear_covariance,
+    sources,
+)
+from .requirements import (
+    Requirement,
+    cases_needed,
+    clopper_pearson,
+    order_statistic_index,
+    parse_requirements,
+    tolerance_bound,
+    verify,
+    verify_all,
+)
 from .sobol import kernel_model, problem, sobol_indices, unit_to_values
 
 __all__ = [

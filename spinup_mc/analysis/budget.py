@@ -10,6 +10,8 @@ its budget from the Sobol indices when there are some.
 import numpy as np
 import pandas as pd
 
+from ..dispersions.sampling import Plan, sample
+
 COLUMNS = ("variable", "source", "std_contribution", "variance_fraction", "method")
 INTERACTIONS = "interactions"
 
@@ -66,8 +68,6 @@ def one_at_a_time(plan, model, n_cases: int, seed: int, sources) -> pd.DataFrame
     the variance with every source dispersed. Each variable draws from its own stream, so a source's
     values are the same in its run as in the full one. The fractions add up to 1 only for an additive
     model: their sum shows how much the sources act together."""
-    from ..sampling import Plan, sample
-
     def variances(p):
         draws = sample(p, seed, np.arange(n_cases))
         return {k: float(np.var(v, ddof=1)) for k, v in model(draws).items()}

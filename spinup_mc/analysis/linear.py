@@ -16,11 +16,11 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from .. import kernels
-from ..columns import INPUTS, OUTPUTS
-from ..longuski import Layout
-from ..sampling import Plan, kernel_inputs, variance
-from ..validation import as_columns
+from ..dispersions.sampling import Plan, kernel_inputs, variance
+from ..model.columns import INPUTS, OUTPUTS
+from ..model.longuski import Layout
+from ..model.validation import as_columns
+from ..propagation import kernels
 
 
 @dataclass(frozen=True)

@@ -13,10 +13,10 @@ import numpy as np
 import pandas as pd
 from jax.scipy.special import ndtri
 
-from ..api import propagate_columns
-from ..columns import INPUTS, OUTPUTS
-from ..sampling import Plan, inverse_cdf, kernel_inputs
-from ..validation import physics_violations
+from ..dispersions.sampling import Plan, inverse_cdf, kernel_inputs
+from ..model.columns import INPUTS, OUTPUTS
+from ..model.validation import physics_violations
+from ..propagation.buckets import propagate_columns
 
 COLUMNS = ("variable", "source", "S1", "S1_conf", "ST", "ST_conf")
 _U_EPS = 1e-12  # keeps the inverse CDFs finite at the cube's faces
@@ -59,7 +59,7 @@ def unit_to_values(plan: Plan, u: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=16384, rtol=1e-10, outputs=OUTPUTS):
-    """``values -> outputs`` through ``api.propagate_columns`` (the Monte Carlo's chunked kernel;
+    """``values -> outputs`` through ``propagation.buckets.propagate_columns`` (the Monte Carlo's chunked kernel;
     fewer cases than a chunk are padded to one chunk, and the options are passed as the Monte Carlo
     passes them, so its compiled kernel is reused)."""
 

@@ -1,0 +1,70 @@
+"""Section 8: where the time of a Galileo case goes, by ablation. The array kernel is timed as it is,
+then with one part replaced by a trivial stand-in (results wrong, cost removed); a part's share is
+the time it adds. Each variant compiles anew; the calls go round robin so that load hits all alike."""
+
+import contextlib
+
+import jax
+import numpy as np
+import pandas as pd
+
+import spinup_mc as sm
+from spinup_mc.model import longuski
+from spinup_mc.propagation import kernels
+from spinup_mc.propagation.api import device_batch
+
+from .cases import galileo_like
+from .timing import timed
+
+
+def _zero_convolutions(x, wz_dot, sigma):
+    return 0j * x, 0j * x
+
+
+def _trivial_outputs(inertia, w, phi, w0, phi0):
+    return {k: w[0] * phi[0] for k in ("hx", "hy", "hz", "h_angle", "nutation")}
+
+
+ABLATIONS = {  # name: (module, attribute, stand-in, checkpoints)
+    "whole kernel": (None, None, None, 8),
+    "no interior tilt checkpoints (checkpoints=1)": (None, None, None, 1),
+    "no start-of-maneuver convolution (20 Faddeeva)": (longuski, "slow_convolutions", _zero_convolutions, 8),
+    "no H outputs (DCM, angles)": (kernels, "momentum_outputs", _trivial_outputs, 8),
+}
+
+
+@contextlib.contextmanager
+def _replaced(module, name, value):
+    if module is None:
+        yield
+        return
+    saved = getattr(module, name)
+    setattr(module, name, value)
+    try:
+        yield
+    finally:
+        setattr(module, name, saved)
+
+
+def profile(s):
+    """cases/s of ``sm.propagate`` on ``n_regimes`` Galileo-like cases per ablation, and the share
+    of the whole kernel's time that each removed part accounts for."""
+    cols = sm.as_columns(galileo_like(s["n_regimes"], s["seed"]))
+    layout, params = sm.Layout.of(cols), device_batch(cols)
+    calls = {}
+    for name, (module, attr, stand_in, checkpoints) in ABLATIONS.items():
+        jax.clear_caches()  # so that the kernel is traced again, with the stand-in
+        with _replaced(module, attr, stand_in):
+            compiled = kernels.propagate.lower(params, checkpoints=checkpoints, **layout._asdict()).compile()
+        calls[name] = lambda c=compiled: jax.block_until_ready(c(params))
+        calls[name]()
+    steady = {name: [] for name in calls}
+    for _ in range(max(s["repeats"], 1)):
+        for name, call in calls.items():
+            steady[name].append(timed(call))
+    whole = np.median(steady["whole kernel"])
+    rows = [{"variant": name, "n": s["n_regimes"], "cases_per_s": s["n_regimes"] / np.median(t),
+             "share_of_whole": 1.0 - np.median(t) / whole} for name, t in steady.items()]
+    for r in rows:
+        print(f"bench: profile {r['variant']}: {r['cases_per_s']:,.0f} cases/s", flush=True)
+    return pd.DataFrame(rows)

@@ -1,0 +1,1 @@
+"""Helpers of ``pipelines/rerun.py``: the trajectories of a rerun case and their figure."""

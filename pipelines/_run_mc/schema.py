@@ -1,0 +1,137 @@
+"""Structured-config schemas: a typo or a wrong type fails when Hydra composes the config."""
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+
+@dataclass
+class SpacecraftConf:
+    name: str = MISSING
+    Ix: float = MISSING  # kg m^2, principal axes; z is the spin axis
+    Iy: float = MISSING
+    Iz: float = MISSING
+    Mx: float = MISSING  # N m, body-fixed
+    My: float = MISSING
+    Mz: float = MISSING
+    wx0: float = 0.0  # rad/s
+    wy0: float = 0.0
+    wz0: float = MISSING
+    phi_x0: float = 0.0  # rad, 3-1-2
+    phi_y0: float = 0.0
+    phi_z0: float = 0.0
+    torque_model: str = "components"  # or "misalignment": disperse Mt (magnitude) and theta
+
+
+@dataclass
+class ManeuverConf:
+    name: str = MISSING
+    kind: str = "final_spin"  # "final_spin": to wz_final; "duration": for `duration` seconds
+    wz_final: float | None = None  # rad/s
+    duration: float | None = None  # s
+    cutoff: str = "timer"  # "timer": t_f from the nominal; "spin_rate": each case stops at wz_final
+
+
+@dataclass
+class DistributionConf:
+    dist: str = "normal"  # fixed | normal | truncnormal | uniform | lognormal
+    scale: float = 0.0  # 1 sigma (uniform: half width; lognormal: std of ln x)
+    relative: bool = False  # scale is a fraction of |nominal|
+    low: float = -3.0  # truncnormal bounds, in sigmas
+    high: float = 3.0
+
+
+@dataclass
+class CorrelatedConf:
+    names: list[str] = MISSING
+    scale: list[float] = MISSING
+    correlation: list[list[float]] = MISSING
+    relative: bool = False
+
+
+@dataclass
+class UncertaintyConf:
+    name: str = MISSING
+    description: str = ""
+    # Dict[str, Any] so that `+uncertainty.dispersions.Iz={dist:normal,scale:0.01,relative:true}`
+    # works on the command line; each entry's keys and types are checked as a DistributionConf.
+    dispersions: dict[str, Any] = field(default_factory=dict)
+    correlated: list[CorrelatedConf] = field(default_factory=list)
+    path: str | None = None  # uncertainty=from_file: Parquet or CSV of cases, one row per case
+
+
+@dataclass
+class RequirementConf:
+    name: str = MISSING
+    variable: str = MISSING  # an output column, e.g. h_angle
+    max: float | None = None  # exactly one of max (variable <= max) or min (variable >= min)
+    min: float | None = None
+    probability: float = MISSING  # fraction of cases that must meet it, e.g. 0.9973
+    confidence: float = MISSING  # e.g. 0.95
+
+
+@dataclass
+class RequirementsConf:
+    name: str = "none"
+    description: str = ""
+    entries: list[RequirementConf] = field(default_factory=list)
+
+
+@dataclass
+class SobolConf:
+    n_base: int = 0  # SALib base sample (a power of 2); n_base * (sources + 2) cases; 0 = off
+    num_resamples: int = 100  # bootstrap resamples for the confidence intervals
+    conf_level: float = 0.95
+
+
+@dataclass
+class AnalysisConf:
+    linear: bool = True  # linear covariance and budget by jax.jacfwd at the nominal
+    linear_tolerance: float = 0.1  # the linearisation holds where std_linear / std is in 1 +- this
+    sobol: SobolConf = field(default_factory=SobolConf)
+
+
+@dataclass
+class TruthCheckConf:
+    n_cases: int = 200  # random cases re-propagated with the numerical truth; 0 disables
+    rtol: float = 1e-10
+
+
+@dataclass
+class CompilationCacheConf:
+    enabled: bool = True  # JAX's persistent compilation cache: compile once per machine, not per run
+    dir: str | None = None  # null: $XDG_CACHE_HOME/spinup_mc/jax (~/.cache/spinup_mc/jax)
+
+
+@dataclass
+class ShardConf:
+    index: int = 0  # this job computes the chunks c with c % count == index
+    count: int = 1
+
+
+@dataclass
+class MonteCarloConf:
+    spacecraft: SpacecraftConf = MISSING
+    maneuver: ManeuverConf = MISSING
+    uncertainty: UncertaintyConf = MISSING
+    requirements: RequirementsConf = field(default_factory=RequirementsConf)
+    analysis: AnalysisConf = field(default_factory=AnalysisConf)
+    n_samples: int = 10000
+    seed: int = 0
+    chunk_size: int = 16384
+    method: str = "auto"  # auto | analytic | bodewadt | numerical
+    checkpoints: int = 8  # times per case at which the small-angle tilt is sampled
+    max_rejected_fraction: float = 0.05
+    max_truth_fraction: float = 0.05  # method=auto: stop when more cases need the numerical truth
+    truth_check: TruthCheckConf = field(default_factory=TruthCheckConf)
+    shard: ShardConf = field(default_factory=ShardConf)
+    run_dir: str | None = None  # where the parts go; default: the job's dir, the sweep dir for shards
+    progress: bool = True
+    compilation_cache: CompilationCacheConf = field(default_factory=CompilationCacheConf)
+    extras: dict[str, Any] = field(default_factory=dict)  # free-form notes carried into the metadata
+
+
+def register() -> None:
+    ConfigStore.instance().store(name="mc_schema", node=MonteCarloConf)

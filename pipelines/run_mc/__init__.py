@@ -1,1 +1,0 @@
-"""Helpers of ``pipelines/run_mc.py``: worker resources, the end-of-multirun callback."""

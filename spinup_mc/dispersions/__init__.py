@@ -1,0 +1,6 @@
+"""The cases of a Monte Carlo run: the dispersion plan of the inputs (``sampling.make_plan``), each
+case's draw from ``(seed, case_id)`` alone, the inverse CDFs and variances the analysis uses, and
+cases read from a Parquet or CSV file (``casefile``), validated before any work.
+
+Owns what a case is. May import ``model`` only.
+"""

@@ -1,0 +1,266 @@
+"""Monte Carlo dispersions of the inputs, drawn per case from ``(seed, case_id)`` only.
+
+Case ``i`` uses the key ``fold_in(key(seed), i)``, and each variable its own stream
+``fold_in(case_key, VARIABLES.index(name))``, so a case's draw does not depend on the chunking,
+on the number of workers, or on which other variables are dispersed.
+
+Distributions (1-sigma convention: ``scale`` is one standard deviation, except ``uniform``):
+
+* ``fixed``: the nominal value;
+* ``normal``: nominal + scale * N(0, 1);
+* ``truncnormal``: the same, truncated to ``[low, high]`` standard deviations (default -3, 3);
+* ``uniform``: nominal + scale * U(-1, 1) (``scale`` is the half width);
+* ``lognormal``: nominal * exp(scale * N(0, 1)) (nominal > 0 is the median, ``scale`` the std of ln x).
+
+``relative: true`` multiplies ``scale`` by |nominal| (not for lognormal, which is relative already).
+A correlated group draws a multivariate normal over several variables from their scales and a
+correlation matrix. The transverse torque can be parametrised as components (Mx, My) or as a
+thrust misalignment: magnitude ``Mt`` and direction ``theta`` (rad, from body x towards y).
+"""
+
+from dataclasses import dataclass
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import scipy.stats
+from jax.scipy.special import ndtr, ndtri
+
+from ..model.columns import INPUTS
+from ..model.validation import check_physics
+
+VARIABLES = ("Ix", "Iy", "Iz", "Mx", "My", "Mz", "Mt", "theta",
+             "wx0", "wy0", "wz0", "phi_x0", "phi_y0", "phi_z0", "t_f")  # order = stream index
+DISTRIBUTIONS = ("fixed", "normal", "truncnormal", "uniform", "lognormal")
+TORQUE_MODELS = {"components": ("Mx", "My"), "misalignment": ("Mt", "theta")}
+_GROUP_STREAM = 1000  # correlated groups use streams 1000, 1001, ...
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    name: str
+    dist: str
+    scale: float  # absolute
+    low: float = -3.0
+    high: float = 3.0
+
+
+@dataclass(frozen=True)
+class CorrelatedGroup:
+    names: tuple[str, ...]
+    factor: tuple[tuple[float, ...], ...]  # L with L L^T = covariance (absolute units)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Everything sampling needs, validated and hashable (a static argument of the jit)."""
+
+    nominal: tuple[tuple[str, float], ...]
+    dispersions: tuple[Dispersion, ...]
+    groups: tuple[CorrelatedGroup, ...]
+    torque_model: str
+    wz_final: float | None  # set when t_f follows each case's spin rate (cutoff: spin_rate)
+
+    @property
+    def nominal_dict(self):
+        return dict(self.nominal)
+
+    @property
+    def dispersed(self) -> tuple[str, ...]:
+        names = [d.name for d in self.dispersions if d.dist != "fixed"]
+        return tuple(names + [n for g in self.groups for n in g.names])
+
+
+def _fail(field, rule):
+    raise ValueError(f"{field}: {rule}")
+
+
+def nominal_inputs(spacecraft, maneuver):
+    """Nominal input columns (1 case) and t_f from the maneuver; checked against the model."""
+    values = {k: float(spacecraft.get(k, 0.0)) for k in INPUTS if k != "t_f"}
+    kind = maneuver.get("kind", "final_spin")
+    if kind == "duration":
+        t_f = float(maneuver["duration"])
+    elif kind == "final_spin":
+        wz_f = float(maneuver["wz_final"])
+        if values["Mz"] == 0 or (wz_f - values["wz0"]) * values["Mz"] <= 0:
+            _fail("maneuver.wz_final", f"{wz_f} rad/s cannot be reached from wz0 = {values['wz0']} "
+                  f"rad/s with Mz = {values['Mz']} N m (sign of Mz)")
+        t_f = (wz_f - values["wz0"]) * spacecraft["Iz"] / values["Mz"]
+    else:
+        _fail("maneuver.kind", f"must be 'final_spin' or 'duration', got {kind!r}")
+    values["t_f"] = t_f
+    try:
+        check_physics({k: np.array([v]) for k, v in values.items()})
+    except ValueError as err:
+        raise ValueError(f"spacecraft (nominal): {err}") from None
+    return values
+
+
+_DISPERSION_KEYS = ("dist", "scale", "relative", "low", "high")
+
+
+def _dispersion(name, spec, nominal):
+    field = f"uncertainty.dispersions.{name}"
+    if not isinstance(spec, dict):
+        _fail(field, f"must be a mapping with keys {_DISPERSION_KEYS}, got {spec!r}")
+    unknown = sorted(set(spec) - set(_DISPERSION_KEYS))
+    if unknown:
+        _fail(field, f"unknown keys {unknown}; allowed {_DISPERSION_KEYS}")
+    dist = spec.get("dist", "normal")
+    if dist not in DISTRIBUTIONS:
+        _fail(f"{field}.dist", f"unknown distribution {dist!r}; expected one of {DISTRIBUTIONS}")
+    if dist == "fixed":
+        return Dispersion(name, dist, 0.0)
+    scale = float(spec.get("scale", 0.0))
+    if not scale > 0:
+        _fail(f"{field}.scale", f"must be > 0, got {scale}")
+    relative = bool(spec.get("relative", False))
+    if dist == "lognormal":
+        if relative:
+            _fail(f"{field}.relative", "lognormal is relative already (scale = std of ln x)")
+        if not nominal > 0:
+            _fail(field, f"lognormal needs a nominal > 0, got {nominal}")
+    elif relative:
+        if nominal == 0:
+            _fail(f"{field}.relative", "a relative scale needs a nonzero nominal")
+        scale *= abs(nominal)
+    low, high = float(spec.get("low", -3.0)), float(spec.get("high", 3.0))
+    if dist == "truncnormal" and not low < high:
+        _fail(f"{field}.low", f"truncation bounds must satisfy low < high, got [{low}, {high}]")
+    return Dispersion(name, dist, scale, low, high)
+
+
+def _group(i, spec, nominal):
+    field = f"uncertainty.correlated[{i}]"
+    names = tuple(spec["names"])
+    scales = np.asarray(spec["scale"], dtype=float)
+    corr = np.asarray(spec["correlation"], dtype=float)
+    n = len(names)
+    if scales.shape != (n,) or corr.shape != (n, n):
+        _fail(field, f"needs {n} scales and an {n}x{n} correlation matrix")
+    if not np.all(scales > 0):
+        _fail(f"{field}.scale", f"must all be > 0, got {scales.tolist()}")
+    if spec.get("relative", False):
+        absn = np.abs([nominal[k] for k in names])
+        if np.any(absn == 0):
+            _fail(f"{field}.relative", "a relative scale needs nonzero nominals")
+        scales = scales * absn
+    if not (np.allclose(corr, corr.T) and np.allclose(np.diag(corr), 1.0) and np.all(np.abs(corr) <= 1)):
+        _fail(f"{field}.correlation", "must be symmetric with unit diagonal and entries in [-1, 1]")
+    vals, vecs = np.linalg.eigh(corr)
+    if vals.min() < -1e-10:
+        _fail(f"{field}.correlation", f"must be positive semi-definite (eigenvalue {vals.min():.3g})")
+    root = vecs * np.sqrt(np.clip(vals, 0, None))  # root @ root.T = corr, also when singular
+    factor = scales[:, None] * root
+    return CorrelatedGroup(names, tuple(map(tuple, factor)))
+
+
+def make_plan(spacecraft, maneuver, uncertainty) -> Plan:
+    """Validate the three config groups (plain dicts) and build the sampling plan."""
+    nominal = nominal_inputs(spacecraft, maneuver)
+    model = spacecraft.get("torque_model", "components")
+    if model not in TORQUE_MODELS:
+        _fail("spacecraft.torque_model", f"must be one of {tuple(TORQUE_MODELS)}, got {model!r}")
+    nominal["Mt"] = float(np.hypot(nominal["Mx"], nominal["My"]))
+    nominal["theta"] = float(np.arctan2(nominal["My"], nominal["Mx"]))
+    cutoff = maneuver.get("cutoff", "timer")
+    if cutoff not in ("timer", "spin_rate") or (cutoff == "spin_rate" and maneuver.get("kind") == "duration"):
+        _fail("maneuver.cutoff", "must be 'timer', or 'spin_rate' with kind 'final_spin'")
+    unused = TORQUE_MODELS["misalignment" if model == "components" else "components"]
+    if cutoff == "spin_rate":
+        unused = unused + ("t_f",)
+    allowed = [v for v in VARIABLES if v not in unused]
+    disp_specs = dict(uncertainty.get("dispersions") or {})
+    group_specs = list(uncertainty.get("correlated") or [])
+    seen = []
+    for name in list(disp_specs) + [n for g in group_specs for n in g["names"]]:
+        if name not in allowed:
+            _fail(f"uncertainty: {name}", f"cannot be dispersed here; allowed: {allowed}")
+        if name in seen:
+            _fail(f"uncertainty: {name}", "is dispersed twice")
+        if disp_specs.get(name, {}).get("dist") != "fixed":
+            seen.append(name)
+    dispersions = tuple(_dispersion(k, v, nominal[k]) for k, v in disp_specs.items())
+    groups = tuple(_group(i, g, nominal) for i, g in enumerate(group_specs))
+    wz_final = float(maneuver["wz_final"]) if cutoff == "spin_rate" else None
+    return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final)
+
+
+def _draw_one(d: Dispersion, key, nominal):
+    if d.dist == "uniform":
+        return nominal + d.scale * jax.random.uniform(key, minval=-1.0, maxval=1.0)
+    if d.dist == "truncnormal":
+        lo, hi = ndtr(d.low), ndtr(d.high)
+        return nominal + d.scale * ndtri(lo + (hi - lo) * jax.random.uniform(key))
+    z = jax.random.normal(key)
+    return nominal * jnp.exp(d.scale * z) if d.dist == "lognormal" else nominal + d.scale * z
+
+
+def inverse_cdf(d: Dispersion, u, nominal):
+    """The value of quantile ``u`` in (0, 1) of a dispersion (for samples drawn in the unit cube)."""
+    if d.dist == "fixed":
+        return nominal + 0.0 * u
+    if d.dist == "uniform":
+        return nominal + d.scale * (2.0 * u - 1.0)
+    if d.dist == "truncnormal":
+        lo, hi = ndtr(d.low), ndtr(d.high)
+        return nominal + d.scale * ndtri(lo + (hi - lo) * u)
+    z = ndtri(u)
+    return nominal * jnp.exp(d.scale * z) if d.dist == "lognormal" else nominal + d.scale * z
+
+
+def variance(d: Dispersion, nominal) -> float:
+    """The exact variance of a dispersion."""
+    if d.dist == "fixed":
+        return 0.0
+    if d.dist == "uniform":
+        return d.scale**2 / 3.0
+    if d.dist == "truncnormal":
+        return d.scale**2 * float(scipy.stats.truncnorm(d.low, d.high).var())
+    if d.dist == "lognormal":
+        return nominal**2 * float(np.expm1(d.scale**2) * np.exp(d.scale**2))
+    return d.scale**2
+
+
+def _draw_case(plan: Plan, base_key, case_id):
+    key = jax.random.fold_in(base_key, case_id)
+    values = {k: jnp.asarray(v) for k, v in plan.nominal}
+    for d in plan.dispersions:
+        if d.dist != "fixed":
+            stream = jax.random.fold_in(key, VARIABLES.index(d.name))
+            values[d.name] = _draw_one(d, stream, values[d.name])
+    for i, g in enumerate(plan.groups):
+        z = jax.random.normal(jax.random.fold_in(key, _GROUP_STREAM + i), (len(g.names),))
+        delta = jnp.asarray(g.factor) @ z
+        for j, name in enumerate(g.names):
+            values[name] = values[name] + delta[j]
+    return kernel_inputs(values, plan.torque_model, plan.wz_final)
+
+
+def kernel_inputs(values, torque_model="components", wz_final=None):
+    """The kernel's inputs from the sampled variables (shared by the sampler, the linearisation and
+    the Sobol samples): the torque components of a misalignment, and t_f when the burn ends at the
+    target spin rate instead of at the nominal time."""
+    values = dict(values)
+    if torque_model == "misalignment":
+        values["Mx"] = values["Mt"] * jnp.cos(values["theta"])
+        values["My"] = values["Mt"] * jnp.sin(values["theta"])
+    if wz_final is not None:  # burn until the spin rate reaches wz_final
+        values["t_f"] = (wz_final - values["wz0"]) * values["Iz"] / values["Mz"]
+    return values
+
+
+@partial(jax.jit, static_argnames="plan")
+def _draw(plan: Plan, seed, case_ids):
+    base = jax.random.key(seed)
+    return jax.vmap(lambda i: _draw_case(plan, base, i))(case_ids)
+
+
+def sample(plan: Plan, seed: int, case_ids) -> dict[str, np.ndarray]:
+    """Inputs (``INPUTS`` plus ``Mt``, ``theta``) for the given case ids, as NumPy columns."""
+    ids = jnp.asarray(np.asarray(case_ids, dtype=np.uint32))
+    out = _draw(plan, jnp.uint32(seed), ids)
+    names = INPUTS + (("Mt", "theta") if plan.torque_model == "misalignment" else ())
+    return {k: np.asarray(out[k]) for k in names}

@@ -1,0 +1,71 @@
+"""The Monte Carlo job's analysis step: requirement verdicts, linear covariance, budget, Sobol.
+
+``analyse_run`` writes ``requirements.parquet``, ``linear_covariance.parquet``, ``budget.parquet``
+and ``sobol.parquet`` from the settings of a run's stored config, so re-aggregating a run
+re-creates them.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..analysis.budget import combined_budget, linear_budget, linear_holds, sobol_budget
+from ..analysis.linear import covariance_long, plan_linear_covariance, sources
+from ..analysis.requirements import verify_all
+from ..analysis.sobol import kernel_model, sobol_indices
+from ..model.columns import OUTPUTS
+from ..settings import AnalysisSettings, Settings
+
+
+@dataclass
+class AnalysisResult:
+    requirements: pd.DataFrame | None = None
+    linear: object = None  # LinearCovariance
+    ratio: pd.Series | None = None  # std_linear / std per output
+    holds: pd.Series | None = None
+    budget: pd.DataFrame | None = None
+    sobol: pd.DataFrame | None = None
+    sobol_info: dict | None = None
+    settings: AnalysisSettings | None = None
+
+
+def analyse_run(run_dir: Path, settings: Settings, table: pd.DataFrame, column) -> AnalysisResult:
+    """Write the analysis outputs of a run; adds ``std_linear`` to the summary ``table`` in place."""
+    run_dir = Path(run_dir)
+    s, plan, run = settings.analysis, settings.plan, settings.run
+    res = AnalysisResult(settings=s)
+    if s.requirements:
+        res.requirements = verify_all(column, s.requirements)
+        res.requirements.to_parquet(run_dir / "requirements.parquet", index=False)
+    stats = table.set_index("variable")
+    linear_rows = None
+    if s.linear and plan.dispersed:
+        res.linear = plan_linear_covariance(plan)
+        cov = res.linear.covariance
+        covariance_long(cov).to_parquet(run_dir / "linear_covariance.parquet", index=False)
+        std_linear = res.linear.std
+        table["std_linear"] = table["variable"].map(std_linear).astype(float)
+        mc = stats.loc[list(OUTPUTS)]
+        res.ratio = std_linear / mc["std"]
+        # an output fixed by the maneuver (wz at a spin-rate cutoff) varies by rounding only: nothing to check
+        tiny = 1e-12 * np.maximum(mc["mean"].abs(), 1.0)
+        rounding = (mc["std"] <= tiny) & (std_linear <= tiny)
+        res.holds = linear_holds(res.ratio, s.tolerance) | rounding
+        linear_rows = linear_budget(res.linear.jacobian, sources(plan))
+    if s.sobol_n_base > 0 and plan.dispersed:
+        method = "analytic" if run.method == "auto" else run.method  # Sobol samples stay near the nominal
+        model = kernel_model(plan, method=method, checkpoints=run.checkpoints, chunk_size=run.chunk_size,
+                             rtol=run.truth_rtol)
+        res.sobol, res.sobol_info = sobol_indices(plan, model, s.sobol_n_base, run.seed,
+                                                  num_resamples=s.sobol_resamples, conf_level=s.sobol_conf_level)
+        res.sobol.to_parquet(run_dir / "sobol.parquet", index=False)
+    sobol_rows = sobol_budget(res.sobol, stats["var"]) if res.sobol is not None else None
+    if linear_rows is not None:
+        res.budget = combined_budget(linear_rows, sobol_rows, res.holds)
+    elif sobol_rows is not None:
+        res.budget = sobol_rows
+    if res.budget is not None:
+        res.budget.to_parquet(run_dir / "budget.parquet", index=False)
+    return res

@@ -1,0 +1,95 @@
+"""The DataFrame API: ``final_state`` and ``trajectory`` (and ``device_batch`` for array callers)."""
+
+from collections.abc import Mapping
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from ..model.columns import KERNEL_METHODS, METHOD_USED, OUTPUTS, VALIDITY
+from ..model.longuski import needs_core
+from ..model.truth import DEFAULT_RTOL
+from ..model.validation import ValidityLimits, as_columns, check_method
+from . import auto, kernels
+from .buckets import propagate_columns
+
+
+def _to_frame(out, index=None):
+    frame = pd.DataFrame({name: np.asarray(out[name]) for name in OUTPUTS + VALIDITY}, index=index, copy=False)
+    if METHOD_USED in out:
+        frame[METHOD_USED] = out[METHOD_USED]
+    return frame
+
+
+def device_batch(cols: dict[str, np.ndarray], min_per_device: int = 256) -> dict:
+    """Columns as JAX arrays, placed across the local devices when there are several (one per core
+    by default, see ``spinup_mc/__init__.py``). ``kernels.propagate`` splits any batch that the
+    devices divide itself; arrays placed beforehand save that copy at each call. Padded (with the
+    last case) to a multiple of the device count; trim the outputs to ``len``."""
+    devices = jax.local_devices()
+    n = len(next(iter(cols.values())))
+    if len(devices) < 2 or n < min_per_device * len(devices):
+        return {k: jnp.asarray(v) for k, v in cols.items()}
+    pad = -n % len(devices)
+    sharding = NamedSharding(Mesh(np.array(devices), ("case",)), PartitionSpec("case"))
+    return {k: jax.device_put(np.concatenate([v, np.repeat(v[-1:], pad)]), sharding) for k, v in cols.items()}
+
+
+def final_state(cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, limits=ValidityLimits(),
+                max_truth_fraction=1.0):
+    """Final state of every case: one row per case, columns ``OUTPUTS + VALIDITY + (method_used,)``.
+
+    ``cases``: a DataFrame or a mapping of equal-length 1-D arrays with the columns
+    ``Ix, Iy, Iz, Mx, My, Mz, wx0, wy0, wz0, t_f`` and optionally ``phi_x0, phi_y0, phi_z0``
+    (SI units). ``method``: ``"analytic"`` (eqs. 5, 68-70), ``"bodewadt"`` (symmetric body with
+    ``I_T = sqrt(Ix Iy)``), ``"numerical"`` (diffrax truth at ``rtol``) or ``"auto"``: analytic,
+    and the numerical truth for the cases outside ``limits`` (``method_used`` says which); more
+    than ``max_truth_fraction`` of them raises before any truth case is computed.
+    """
+    check_method(method)
+    if not (isinstance(checkpoints, int) and checkpoints >= 1):
+        raise ValueError(f"checkpoints: must be a positive integer, got {checkpoints!r}")
+    if not 0.0 <= max_truth_fraction <= 1.0:
+        raise ValueError(f"max_truth_fraction: must be in [0, 1], got {max_truth_fraction!r}")
+    cols = as_columns(cases)
+    kernel_method = "analytic" if method == "auto" else method
+    out = propagate_columns(cols, method=kernel_method, checkpoints=checkpoints, rtol=rtol, limits=limits)
+    if method == "auto":
+        out = auto.refine(cols, out, checkpoints=checkpoints, rtol=rtol, limits=limits,
+                          max_truth_fraction=max_truth_fraction)
+    else:
+        out[METHOD_USED] = np.full(len(cols["Ix"]), method, dtype=object)
+    index = cases.index if isinstance(cases, pd.DataFrame) else None
+    return _to_frame(out, index)
+
+
+def _one_case(case):
+    if isinstance(case, pd.DataFrame):
+        if len(case) != 1:
+            raise ValueError(f"case: a DataFrame must have exactly one row, got {len(case)}")
+        case = case.iloc[0]
+    if not isinstance(case, (Mapping, pd.Series)):
+        raise ValueError(f"case: must be a mapping, Series or one-row DataFrame, got {type(case).__name__}")
+    return {k: np.atleast_1d(np.asarray(v, dtype=np.float64)) for k, v in dict(case).items()}
+
+
+def trajectory(case, t, method="analytic", *, rtol=DEFAULT_RTOL, limits=ValidityLimits()):
+    """Outputs of one case at the times ``t`` (s, increasing, >= 0): columns ``t``, ``OUTPUTS``,
+    ``VALIDITY`` (``phi_xy_max`` is the running maximum). ``t_f`` may be omitted from ``case``."""
+    check_method(method, KERNEL_METHODS)
+    t = np.asarray(t, dtype=np.float64)
+    if t.ndim != 1 or t.size == 0:
+        raise ValueError(f"t: must be a non-empty 1-D array of times, got shape {t.shape}")
+    if not np.all(np.isfinite(t)) or t[0] < 0 or np.any(np.diff(t) <= 0):
+        raise ValueError("t: times must be finite, >= 0 and strictly increasing")
+    raw = _one_case(case)
+    raw["t_f"] = np.atleast_1d(t[-1] if t[-1] > 0 else 1.0)
+    cols = as_columns(raw)
+    general = needs_core(cols["wz0"], cols["Mz"] / cols["Iz"], np.array([t[-1]]))
+    params = {k: jnp.asarray(v[0]) for k, v in cols.items()}
+    out = kernels.history(params, jnp.asarray(t), method=method, general=general, rtol=rtol, limits=limits)
+    frame = _to_frame(out)
+    frame.insert(0, "t", t)
+    return frame

@@ -1,0 +1,56 @@
+"""``kernels.propagate`` over columns of any length: the cases grouped by their own layout and
+propagated in pieces of a few bucketed shapes, so each kernel compiles once per process."""
+
+import numpy as np
+
+from ..model.longuski import Layout, case_layouts
+from . import kernels
+
+MIN_BUCKET = 128
+
+
+def bucket_size(n: int, chunk_size: int) -> int:
+    """The shape a piece of ``n`` cases is padded to: the next power of two (at least
+    ``MIN_BUCKET``), at most ``chunk_size``; so batches of many sizes share a few compiled kernels."""
+    return min(chunk_size, max(MIN_BUCKET, 1 << max(n - 1, 0).bit_length()))
+
+
+def _pieces(codes, layouts, chunk_size):
+    """``(rows, layout)`` pieces of at most ``chunk_size`` cases of one layout."""
+    for code, layout in enumerate(layouts):
+        rows = np.flatnonzero(codes == code) if len(layouts) > 1 else np.arange(len(codes))
+        for start in range(0, len(rows), chunk_size):
+            yield rows[start : start + chunk_size], layout
+
+
+def propagate_columns(cols, *, chunk_size=16384, layout=None, **options) -> dict[str, np.ndarray]:
+    """``kernels.propagate`` over validated columns: the cases are grouped by their own layout
+    (``case_layouts``: only those near zero spin pay for the core), each group is propagated in
+    pieces of bucketed shapes (``bucket_size``; padded with the piece's last case), and the rows are
+    put back in order. Memory stays bounded, a shape compiles once, and every device is used; the
+    next piece is dispatched before the last one is fetched, so the host and devices overlap.
+    ``layout``: one layout for every case instead (the numerical truth needs none)."""
+    n = len(cols["Ix"])
+    if layout is not None or options.get("method") == "numerical":
+        codes, layouts = np.zeros(n, dtype=np.int64), [layout or Layout()]
+    else:
+        codes, layouts = case_layouts(cols)
+    out, pending = {}, None
+    for rows, piece_layout in _pieces(codes, layouts, chunk_size):
+        size = bucket_size(len(rows), chunk_size)
+        take = np.concatenate([rows, np.repeat(rows[-1:], size - len(rows))])
+        part = {k: v[take] for k, v in cols.items()}
+        result = kernels.propagate(part, **options, **piece_layout._asdict())
+        if pending is not None:
+            _store(out, *pending, n)
+        pending = rows, result
+    _store(out, *pending, n)
+    return out
+
+
+def _store(out, rows, result, n):
+    for k, v in result.items():
+        v = np.asarray(v)
+        if k not in out:
+            out[k] = np.empty(n, dtype=v.dtype)
+        out[k][rows] = v[: len(rows)]

@@ -1,0 +1,106 @@
+"""The data dictionary: unit and one-line description of every output column, written into the
+Parquet field metadata (keys ``unit`` and ``description``) of the parts, the summary and the reruns."""
+
+import os
+import uuid
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..analysis.moments import PERCENTILES
+
+# name: (unit, description); "-" is dimensionless
+COLUMNS = {
+    "case_id": ("-", "case number: the draw of case i depends only on (seed, i); or the file's case_id / row"),
+    "Ix": ("kg m^2", "principal moment of inertia about body x"),
+    "Iy": ("kg m^2", "principal moment of inertia about body y"),
+    "Iz": ("kg m^2", "principal moment of inertia about the spin axis z"),
+    "Mx": ("N m", "body-fixed torque about x (transverse, from thrust misalignment)"),
+    "My": ("N m", "body-fixed torque about y (transverse)"),
+    "Mz": ("N m", "body-fixed torque about the spin axis z (spin-up if of the sign of wz0)"),
+    "Mt": ("N m", "transverse torque magnitude (torque_model=misalignment)"),
+    "theta": ("rad", "transverse torque direction from body x towards y (torque_model=misalignment)"),
+    "wx0": ("rad/s", "initial body rate about x"),
+    "wy0": ("rad/s", "initial body rate about y"),
+    "wz0": ("rad/s", "initial spin rate about z"),
+    "t_f": ("s", "burn time: the final state is at t = t_f"),
+    "phi_x0": ("rad", "initial 3-1-2 angle phi_x (second rotation, about x)"),
+    "phi_y0": ("rad", "initial 3-1-2 angle phi_y (third rotation, about y)"),
+    "phi_z0": ("rad", "initial 3-1-2 angle phi_z (first rotation, about z)"),
+    "wx": ("rad/s", "final body rate about x"),
+    "wy": ("rad/s", "final body rate about y"),
+    "wz": ("rad/s", "final spin rate"),
+    "phi_x": ("rad", "final 3-1-2 angle phi_x; C_BN = R2(phi_y) R1(phi_x) R3(phi_z)"),
+    "phi_y": ("rad", "final 3-1-2 angle phi_y"),
+    "phi_z": ("rad", "final 3-1-2 angle phi_z (the spin phase, not wrapped)"),
+    "hx": ("-", "final unit angular momentum H, inertial x (the inertial frame is the body frame at t = 0)"),
+    "hy": ("-", "final unit angular momentum H, inertial y"),
+    "hz": ("-", "final unit angular momentum H, inertial z"),
+    "h_angle": ("rad", "angle of the final H from H(0)"),
+    "nutation": ("rad", "final half-cone angle between the spin axis z and H"),
+    "phi_xy_max": ("rad", "largest |phi_x|, |phi_y| at the tilt checkpoints (small-angle validity)"),
+    "asymmetry": ("-", "|Ix - Iy| / (Ix + Iy) (near-symmetry validity)"),
+    "spin_through_zero": ("-", "true if wz changes sign during the maneuver"),
+    "valid": ("-", "true if inside sm.ValidityLimits (phi_xy_max <= 0.1 rad, asymmetry <= 0.1)"),
+    "method_used": ("-", "method that produced the row: analytic, numerical (diffrax truth) or bodewadt"),
+    "t": ("s", "time from the start of the maneuver"),
+}
+SUMMARY = {
+    "variable": ("-", "the column summarised (its unit is in `unit`)"),
+    "unit": ("-", "unit of the variable and of every statistic of the row except n"),
+    "n": ("-", "number of accepted cases"),
+    "mean": ("unit", "sample mean"),
+    "std": ("unit", "sample standard deviation (n - 1)"),
+    "var": ("unit^2", "sample variance (n - 1)"),
+    "min": ("unit", "smallest value"),
+    "max": ("unit", "largest value"),
+    **{f"p{p:g}": ("unit", f"{p:g} % percentile") for p in PERCENTILES},
+    "three_sigma": ("unit", "mean + 3 std"),
+    "se_mean": ("unit", "standard error of the mean, std / sqrt(n)"),
+    "se_std": ("unit", "standard error of std for near-normal data, std / sqrt(2 (n - 1))"),
+    "std_linear": ("unit", "standard deviation from the linear covariance at the nominal (analysis.linear)"),
+}
+
+
+def unit(name: str) -> str:
+    return COLUMNS.get(name, ("", ""))[0]
+
+
+def _entry(name: str, entries: dict):
+    if name in entries:
+        return entries[name]
+    base, _, method = name.rpartition("_")  # trajectory columns: <output>_<method>
+    if base in COLUMNS and method in ("analytic", "numerical"):
+        u, text = COLUMNS[base]
+        return u, f"{text}; {method} at time t"
+    return None
+
+
+def describe(table: pa.Table, entries: dict = COLUMNS) -> pa.Table:
+    """``table`` with ``unit`` and ``description`` in the field metadata of every known column."""
+    fields = []
+    for f in table.schema:
+        entry = _entry(f.name, entries)
+        meta = {**(f.metadata or {}), b"unit": entry[0].encode(), b"description": entry[1].encode()} if entry else f.metadata
+        fields.append(f.with_metadata(meta))
+    return table.cast(pa.schema(fields, metadata=table.schema.metadata))
+
+
+def write_table(frame: pd.DataFrame, path: Path, meta: dict | None = None, entries: dict = COLUMNS) -> None:
+    """Write ``frame`` as Parquet with the dictionary's field metadata and ``meta`` as key-value
+    metadata, to a temporary name then renamed (a crash leaves no half-written file)."""
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}), **(meta or {})})
+    path = Path(path)
+    # A hidden name of its own: two jobs given the same chunk never write one file (the last rename
+    # wins), and readers of cases/ (pyarrow, pandas) skip what a killed job leaves.
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    try:
+        # dictionary-encode the text columns only: for float columns it is most of the write time, for nothing
+        text = [f.name for f in table.schema if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)]
+        pq.write_table(describe(table, entries), tmp, use_dictionary=text)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)

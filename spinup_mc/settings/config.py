@@ -1,0 +1,183 @@
+"""A resolved config (the plain form of a Hydra config, or the one a run stored in its parts) into
+typed, validated settings: the one place where config keys are read. Every entry point calls
+``load_settings``; the Monte Carlo job and its analysis receive ``Settings``, never the raw dict.
+A bad value raises ``ValueError`` naming the field and the rule, before anything is compiled."""
+
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from ..analysis.requirements import Requirement, parse_requirements
+from ..dispersions.casefile import CaseFile, open_cases
+from ..dispersions.sampling import Plan, make_plan
+from ..model.columns import METHODS, OUTPUTS
+
+REQUIREMENT_VARIABLES = OUTPUTS + ("phi_xy_max",)
+# keys that do not change a run's numbers: left out of the configuration stored in its parts
+_NOT_IDENTITY = ("progress", "run_dir", "compilation_cache")
+
+
+def _is_int(value) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, np.integer))
+
+
+def _positive_int(name, value):
+    if not _is_int(value) or value < 1:
+        raise ValueError(f"{name}: must be a positive integer, got {value!r}")
+
+
+def _fraction(name, value):
+    if not 0.0 <= value <= 1.0:
+        raise ValueError(f"{name}: must be in [0, 1], got {value}")
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How the cases of a run are drawn (or read) and propagated; checked on construction."""
+
+    n_samples: int
+    seed: int
+    chunk_size: int
+    method: str = "analytic"
+    checkpoints: int = 8
+    max_rejected_fraction: float = 0.05
+    truth_cases: int = 200
+    truth_rtol: float = 1e-10
+    max_truth_fraction: float = 0.05  # method=auto: stop when more cases than this need the truth
+    cases: CaseFile | None = None  # cases from a file (uncertainty=from_file) instead of sampled
+
+    def __post_init__(self):
+        _positive_int("n_samples", self.n_samples)
+        _positive_int("chunk_size", self.chunk_size)
+        _positive_int("checkpoints", self.checkpoints)
+        if self.n_samples >= 2**32:
+            raise ValueError(f"n_samples: must be < 2**32 (case ids are 32-bit), got {self.n_samples}")
+        if not _is_int(self.seed) or not 0 <= self.seed < 2**32:
+            raise ValueError(f"seed: must be an integer in [0, 2**32), got {self.seed!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"method: must be one of {METHODS}, got {self.method!r}")
+        _fraction("max_truth_fraction", self.max_truth_fraction)
+        _fraction("max_rejected_fraction", self.max_rejected_fraction)
+        if not _is_int(self.truth_cases) or self.truth_cases < 0:
+            raise ValueError(f"truth_check.n_cases: must be an integer >= 0, got {self.truth_cases!r}")
+
+    @property
+    def n_chunks(self) -> int:
+        return -(-self.n_samples // self.chunk_size)
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    requirements: tuple[Requirement, ...] = ()
+    linear: bool = True
+    tolerance: float = 0.1  # the linearisation holds where std_linear / std is within 1 +- tolerance
+    sobol_n_base: int = 0  # 0: no Sobol indices
+    sobol_resamples: int = 100
+    sobol_conf_level: float = 0.95
+
+
+class Shard(NamedTuple):
+    """Shard ``index`` of ``count`` computes the chunks ``c`` with ``c % count == index``."""
+
+    index: int = 0
+    count: int = 1
+
+    def check(self) -> "Shard":
+        for name, value in (("shard.count", self.count), ("shard.index", self.index)):
+            if not _is_int(value):
+                raise ValueError(f"{name}: must be an integer, got {value!r}")
+        if self.count < 1:
+            raise ValueError(f"shard.count: must be >= 1, got {self.count}")
+        if not 0 <= self.index < self.count:
+            raise ValueError(f"shard.index: must be in [0, shard.count) = [0, {self.count}), got {self.index}")
+        return self
+
+    def chunks(self, n_chunks: int) -> range:
+        return range(self.index, n_chunks, self.count)
+
+
+@dataclass(frozen=True)
+class CacheSettings:
+    enabled: bool = True  # JAX's persistent compilation cache
+    dir: str | None = None  # None: $XDG_CACHE_HOME/spinup_mc/jax
+
+
+@dataclass(frozen=True)
+class Settings:
+    plan: Plan
+    run: RunSettings
+    analysis: AnalysisSettings
+    shard: Shard = Shard()
+    cache: CacheSettings = CacheSettings()
+    progress: bool = True
+    run_dir: str | None = None
+    identity: dict = field(default_factory=dict, compare=False)  # the config stored in the run's parts
+
+    @property
+    def config_yaml(self) -> str:
+        """The run's identity as YAML: what every part stores and a resumed run must match."""
+        return OmegaConf.to_yaml(OmegaConf.create(self.identity))
+
+
+def analysis_settings(cfg: dict) -> AnalysisSettings:
+    """The ``requirements`` and ``analysis`` config groups; errors name the field."""
+    reqs = parse_requirements((cfg.get("requirements") or {}).get("entries"), "requirements.entries",
+                              REQUIREMENT_VARIABLES)
+    a = cfg.get("analysis") or {}
+    sob = a.get("sobol") or {}
+    tol = float(a.get("linear_tolerance", 0.1))
+    if not 0 < tol < 1:
+        raise ValueError(f"analysis.linear_tolerance: must be in (0, 1), got {tol}")
+    n_base = sob.get("n_base", 0)
+    if not _is_int(n_base) or n_base < 0 or (n_base & (n_base - 1)):
+        raise ValueError(f"analysis.sobol.n_base: must be 0 (off) or a power of 2 (Sobol sequence), got {n_base!r}")
+    resamples = sob.get("num_resamples", 100)
+    if not _is_int(resamples) or resamples < 1:
+        raise ValueError(f"analysis.sobol.num_resamples: must be a positive integer, got {resamples!r}")
+    conf = float(sob.get("conf_level", 0.95))
+    if not 0 < conf < 1:
+        raise ValueError(f"analysis.sobol.conf_level: must be in (0, 1), got {conf}")
+    return AnalysisSettings(reqs, bool(a.get("linear", True)), tol, n_base, resamples, conf)
+
+
+def _run_settings(cfg: dict) -> RunSettings:
+    truth = cfg.get("truth_check") or {}
+    return RunSettings(
+        n_samples=cfg["n_samples"], seed=cfg["seed"], chunk_size=cfg["chunk_size"], method=cfg["method"],
+        checkpoints=cfg.get("checkpoints", 8), max_rejected_fraction=cfg.get("max_rejected_fraction", 0.05),
+        truth_cases=truth.get("n_cases", 200), truth_rtol=truth.get("rtol", 1e-10),
+        max_truth_fraction=cfg.get("max_truth_fraction", 0.05),
+    )
+
+
+def _plan(cfg: dict, run: RunSettings) -> tuple[Plan, RunSettings]:
+    uncertainty = cfg["uncertainty"]
+    if not uncertainty.get("path"):
+        return make_plan(cfg["spacecraft"], cfg["maneuver"], uncertainty), run
+    if uncertainty.get("dispersions") or uncertainty.get("correlated"):
+        raise ValueError("uncertainty.path: cases from a file take no dispersions or correlated groups")
+    plan = make_plan(cfg["spacecraft"], cfg["maneuver"], {})
+    spin_cutoff = cfg["maneuver"].get("cutoff", "timer") == "spin_rate"
+    cases = open_cases(uncertainty["path"], plan.nominal_dict, plan.wz_final if spin_cutoff else None)
+    return plan, replace(run, n_samples=cases.n_rows, cases=cases)
+
+
+def load_settings(cfg: dict | DictConfig) -> Settings:
+    """Validated settings from a Monte Carlo config (a ``DictConfig`` is resolved first). Every input
+    error is raised here, before any case is drawn or any kernel compiled; a cases file is validated
+    in one streaming pass."""
+    plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    shard = Shard(**(plain.get("shard") or {})).check()
+    run = _run_settings(plain)
+    analysis = analysis_settings(plain)  # requirements fail here too, before any case is drawn
+    plan, run = _plan(plain, run)
+    cache = plain.get("compilation_cache") or {}
+    identity = {k: v for k, v in plain.items() if k not in _NOT_IDENTITY}
+    if "shard" in identity:
+        identity["shard"] = {"count": shard.count}  # every shard of a run has the same identity
+    identity["n_samples"] = run.n_samples  # the number of rows, for cases from a file
+    return Settings(plan=plan, run=run, analysis=analysis, shard=shard,
+                    cache=CacheSettings(bool(cache.get("enabled", True)), cache.get("dir")),
+                    progress=bool(plain.get("progress", True)), run_dir=plain.get("run_dir"), identity=identity)
