@@ -1,5 +1,6 @@
 # `make run`: set up .venv (if missing or older than pyproject.toml) and run the Galileo Monte Carlo.
 # `make test`: set up .venv and run the test suite.
+# `make lint`: ruff (lint and format) and the import contract (lint-imports), as .ci/run does.
 PYTHON ?= python3.11
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -10,7 +11,7 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $@
 
-.PHONY: setup run test validate bench
+.PHONY: setup run test lint validate bench docs
 setup: $(VENV)/.installed
 
 run: setup
@@ -18,6 +19,14 @@ run: setup
 
 test: setup
 	$(PY) -m pytest -q $(ARGS)
+
+lint: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/lint-imports
+
+docs: setup
+	$(PY) pipelines/docs.py
 
 validate: setup
 	$(PY) pipelines/validate.py $(ARGS)

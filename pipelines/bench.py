@@ -24,6 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # sibling modules, wha
 logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)
 
 from _bench import report as bench_report  # noqa: E402
+from spinup_mc.reporting.markdown import write_generated  # noqa: E402
 from _bench.accuracy import accuracy  # noqa: E402
 from _bench.mc import montecarlo  # noqa: E402
 from _bench.profile import profile  # noqa: E402
@@ -103,6 +104,8 @@ def main(cfg: DictConfig) -> None:
     command = " ".join(["python pipelines/bench.py", *HydraConfig.get().overrides.task])
     text = bench_report.summary(tables, env, command, "bench.png" if has_figure else None)
     (out / "summary.md").write_text(text)
+    if out == REPO / "results" / "bench":  # the committed figures: their page follows them
+        write_generated(REPO / "docs" / "benchmarks.md", "bench", "\n".join(bench_report.headline(tables, env, command)))
     print(text)
     print(f"bench: wrote {out}")
 

@@ -20,6 +20,7 @@ from _validate import accuracy, figures, readme, regions  # noqa: E402  (the pac
 from spinup_mc.galileo import GALILEO  # noqa: E402
 from spinup_mc.model.validation import ValidityLimits  # noqa: E402
 from spinup_mc.propagation.compilation import use_compilation_cache  # noqa: E402
+from spinup_mc.reporting.markdown import write_generated  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -56,7 +57,10 @@ def main(cfg: DictConfig) -> None:
     regions.to_frame(maps).to_csv(out / "validity_regions.csv", index=False)
     shown.append("fig7_validity_regions.png")
 
-    (out / "README_SECTION.md").write_text(readme.section(table, maps, shown, r.error_level))
+    text = readme.section(table, maps, shown, r.error_level)
+    (out / "README_SECTION.md").write_text(text)
+    if out == REPO / readme.FIGURE_DIR:  # the committed figures: their page follows them
+        write_generated(REPO / "docs" / "paper.md", "paper", text)
     print(f"validate: n_times={n_times} grid={grid} -> {out} ({time.perf_counter() - start:.0f} s)")
     print(table[["quantity", "max_rel_error", "paper_value"]].to_string(index=False))
 

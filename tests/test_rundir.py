@@ -94,6 +94,6 @@ def test_read_run_and_the_field_metadata_of_every_column(tmp_path):
         for field in pq.read_schema(path):
             assert field.metadata and field.metadata[b"unit"] and len(field.metadata[b"description"]) > 10, \
                 (path.name, field.name)
-    readme = (ROOT / "README.md").read_text()
+    page = (ROOT / "docs" / "data-dictionary.md").read_text()
     for name in frame.columns:
-        assert f"| `{name}` |" in readme, f"{name} missing from the README's data dictionary"
+        assert f"| `{name}` |" in page, f"{name} missing from docs/data-dictionary.md"

@@ -151,16 +151,21 @@ def _findings(tables):
     return out
 
 
-def summary(tables, env, command, figure_name):
+def headline(tables, env, command) -> list[str]:
+    """How to regenerate, where and when it was measured, and the findings (also docs/benchmarks.md's block)."""
     head = ", ".join(f"{k} {v}" for k, v in env.items())
-    parts = ["# spinup_mc benchmark", "", f"Regenerate: `{command}`", "",
+    parts = [f"Regenerate: `{command}`", "",
              f"Measured: {head}.", "",
              "Speed is measured, never asserted: it varies with the machine and its load (see the load "
              "averages above; on a shared machine, compare runs made at a similar load). "
              "cases/s = N / median steady call (cases_per_s_best: the fastest call, least disturbed by "
              "other load); compile_s = first call - steady call (noisy at large N); "
              "compile_aot_s = `sm.propagate.lower(...).compile()` alone; peak_rss_mb is polled (MB).", ""]
-    parts += [f"- {line}" for line in _findings(tables)] + [""]
+    return parts + [f"- {line}" for line in _findings(tables)] + [""]
+
+
+def summary(tables, env, command, figure_name):
+    parts = ["# spinup_mc benchmark", "", *headline(tables, env, command)]
     for name, title in TITLES.items():
         if name in tables:
             parts += [f"## {title}", "", markdown(tables[name], COLUMNS[name]), ""]

@@ -1,11 +1,13 @@
-"""The README section of the validation (written next to the figures; merged into README.md by hand)."""
+"""The text of docs/paper.md (its block ``paper``), written by the validation next to its figures and,
+when they are the committed ones in results/paper, into the page itself."""
 
 import numpy as np
 
 from .accuracy import markdown
 from .regions import valid_fraction
 
-FIGURE_DIR = "results/paper"  # links are relative to the repository root, where README.md lives
+FIGURE_DIR = "results/paper"  # the committed figures
+FIGURE_LINKS = f"../{FIGURE_DIR}"  # relative to docs/, where the page lives
 
 
 def section(table, maps, figures, error_level):
@@ -21,10 +23,8 @@ def section(table, maps, figures, error_level):
         + (r.note if r.note.startswith("Differs") else r.note.split(". ")[0] + ".")
         for r in table.itertuples() if np.isfinite(r.paper_value)
     )
-    images = "\n".join(f"![{name[:-4]}]({FIGURE_DIR}/{name})" for name in figures)
-    return f"""## Reproducing the paper: Longuski (1984) for the Galileo spin-up
-
-Regenerate everything below (figures, `accuracy.csv`, `accuracy.md`, this text) with
+    images = "\n".join(f"![{name[:-4]}]({FIGURE_LINKS}/{name})" for name in figures)
+    return f"""Regenerate everything below (figures, `accuracy.csv`, `accuracy.md`, this text) with
 
 ```bash
 python pipelines/validate.py            # or: make validate   (full resolution, writes {FIGURE_DIR}/)
@@ -36,7 +36,7 @@ The configuration is `conf/validate.yaml` (its own primary Hydra config). The ca
 (diffrax, rtol 1e-10), eq. (5), Bodewadt's symmetric solution with I_T = sqrt(Ix Iy) (eq. 15) and
 eqs. (68)-(70).
 
-### Accuracy against the paper's statements
+## Accuracy against the paper's statements
 
 Relative error = the largest absolute error over the maneuver / the largest absolute value of the
 quantity (phi_z: / its final value; H direction: angle between the two H_N / the largest angle of
@@ -50,7 +50,7 @@ Where the paper gives a number (`paper_value` in the CSV is our numeric reading 
 
 {differ}
 
-### Bodewadt's attitude solution and its regions of validity
+## Bodewadt's attitude solution and its regions of validity
 
 `spinup_mc.model.bodewadt` implements A = A0 exp(U) (eqs. 16-20) with exp(U) by eq. (65)-(66), the rate
 solutions and integrals of Bodewadt's Cases 1-4 (eqs. 29-37, 42-46, 51 with eq. 5, 58-60), the
@@ -63,7 +63,7 @@ exact rates, and {share['longuski']:.0%} for Longuski's eqs. (5), (68)-(70).{lin
 case itself the spin axis of exp(U) is off by {pct('spin_axis_exp_u')} of the tilt, that of eqs.
 (68)-(70) by {pct('spin_axis_eq68_70')}.
 
-### Figures
+## Figures
 
 {images}
 """

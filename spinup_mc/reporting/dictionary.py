@@ -104,3 +104,13 @@ def write_table(frame: pd.DataFrame, path: Path, meta: dict | None = None, entri
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def markdown() -> str:
+    """The data dictionary as two Markdown tables (the block ``data-dictionary`` of docs/data-dictionary.md)."""
+
+    def rows(entries):
+        return [f"| `{name}` | {u} | {text.replace('|', chr(92) + '|')} |" for name, (u, text) in entries.items()]
+
+    return "\n".join(["| column | unit | description |", "|---|---|---|", *rows(COLUMNS), "",
+                      "| summary column | unit | description |", "|---|---|---|", *rows(SUMMARY)])
