@@ -24,7 +24,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # sibling modules, wha
 logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)
 
 from _bench import report as bench_report  # noqa: E402
-from spinup_mc.reporting.markdown import write_generated  # noqa: E402
 from _bench.accuracy import accuracy  # noqa: E402
 from _bench.mc import montecarlo  # noqa: E402
 from _bench.profile import profile  # noqa: E402
@@ -33,12 +32,16 @@ from _bench.revolutions import revolution_accuracy, revolution_cost  # noqa: E40
 from _bench.throughput import throughput  # noqa: E402
 from _bench.timing import PeakRSS, environment, free_memory_mb, process_peak_rss_mb  # noqa: E402
 
+from spinup_mc.reporting.markdown import write_generated  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[1]
 RUNNERS = {
     "throughput": lambda s: {"throughput": pd.DataFrame(throughput(s))},
     "accuracy": lambda s: {"accuracy": accuracy(s)},
-    "revolutions": lambda s: {"revolutions": revolution_cost(s),
-                              "revolution_accuracy": revolution_accuracy(s["revolutions"])},
+    "revolutions": lambda s: {
+        "revolutions": revolution_cost(s),
+        "revolution_accuracy": revolution_accuracy(s["revolutions"]),
+    },
     "montecarlo": lambda s: {"montecarlo": montecarlo(REPO, s)},
     "regimes": lambda s: {"regimes": regime_table(s)},
     "compile": lambda s: {"compile": compile_cache(REPO, s)},
@@ -58,8 +61,9 @@ def settings(cfg: DictConfig) -> tuple[dict, Path]:
         s[key] = sorted(int(v) for v in s[key])
     for key in POSITIVE:
         s[key] = int(s[key])
-    bad = [k for k in POSITIVE if s[k] < 1] + [k for k in ("n_list", "revolutions", "checkpoints")
-                                                if any(v < 1 for v in s[k])]
+    bad = [k for k in POSITIVE if s[k] < 1] + [
+        k for k in ("n_list", "revolutions", "checkpoints") if any(v < 1 for v in s[k])
+    ]
     unknown = set(s["sections"]) - set(RUNNERS)
     if bad or unknown:
         raise ValueError(f"bench: values must be >= 1: {bad}; unknown sections: {sorted(unknown)}")
@@ -105,7 +109,9 @@ def main(cfg: DictConfig) -> None:
     text = bench_report.summary(tables, env, command, "bench.png" if has_figure else None)
     (out / "summary.md").write_text(text)
     if out == REPO / "results" / "bench":  # the committed figures: their page follows them
-        write_generated(REPO / "docs" / "benchmarks.md", "bench", "\n".join(bench_report.headline(tables, env, command)))
+        write_generated(
+            REPO / "docs" / "benchmarks.md", "bench", "\n".join(bench_report.headline(tables, env, command))
+        )
     print(text)
     print(f"bench: wrote {out}")
 

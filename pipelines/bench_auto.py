@@ -52,8 +52,11 @@ def _timed(overrides):
 @hydra.main(config_path="../conf", config_name="bench_auto", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     base = [f"n_samples={cfg.n_samples}", f"chunk_size={cfg.chunk_size}", "truth_check.n_cases=0"]
-    wide = [f"uncertainty.dispersions.wx0.scale={cfg.wide_scale}",
-            f"uncertainty.dispersions.wy0.scale={cfg.wide_scale}", "max_truth_fraction=1.0"]
+    wide = [
+        f"uncertainty.dispersions.wx0.scale={cfg.wide_scale}",
+        f"uncertainty.dispersions.wy0.scale={cfg.wide_scale}",
+        "max_truth_fraction=1.0",
+    ]
     sets = {"galileo_default": base, f"wide (wx0, wy0 sigma {cfg.wide_scale} rad/s)": base + wide}
     rows, raw = [], []
     for name, overrides in sets.items():
@@ -66,8 +69,17 @@ def main(cfg: DictConfig) -> None:
                 raw.append({"set": name, "method": m, "seconds": runs[m][-1][0]})
         ana, auto = (np.median([r[0] for r in runs[m]]) for m in ("analytic", "auto"))
         truth, accepted = runs["auto"][0][1], runs["auto"][0][2]
-        rows.append({"set": name, "n_cases": accepted, "truth_cases": truth, "truth_fraction": truth / accepted,
-                     "analytic_s": ana, "auto_s": auto, "auto_cost": auto / ana - 1})
+        rows.append(
+            {
+                "set": name,
+                "n_cases": accepted,
+                "truth_cases": truth,
+                "truth_fraction": truth / accepted,
+                "analytic_s": ana,
+                "auto_s": auto,
+                "auto_cost": auto / ana - 1,
+            }
+        )
         print(f"bench_auto: {rows[-1]}", flush=True)
     table = pd.DataFrame(rows)
     out = Path(cfg.out_dir) if Path(cfg.out_dir).is_absolute() else REPO / cfg.out_dir
@@ -75,11 +87,20 @@ def main(cfg: DictConfig) -> None:
     table.to_csv(out / "auto_cost.csv", index=False)
     pd.DataFrame(raw).to_csv(out / "auto_runs.csv", index=False)
     command = " ".join(["python pipelines/bench_auto.py", *HydraConfig.get().overrides.task])
-    lines = ["# Cost of method=auto", "", f"`{command}` (median of {cfg.repeats} warm runs each, "
-             f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end)", "",
-             "| set | cases | outside the limits (truth) | analytic s | auto s | auto cost |", "|---|---|---|---|---|---|"]
-    lines += [f"| {r.set} | {r.n_cases} | {r.truth_cases} ({r.truth_fraction:.1%}) | {r.analytic_s:.2f} | "
-              f"{r.auto_s:.2f} | {r.auto_cost:+.1%} |" for r in table.itertuples()]
+    lines = [
+        "# Cost of method=auto",
+        "",
+        f"`{command}` (median of {cfg.repeats} warm runs each, "
+        f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end)",
+        "",
+        "| set | cases | outside the limits (truth) | analytic s | auto s | auto cost |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r.set} | {r.n_cases} | {r.truth_cases} ({r.truth_fraction:.1%}) | {r.analytic_s:.2f} | "
+        f"{r.auto_s:.2f} | {r.auto_cost:+.1%} |"
+        for r in table.itertuples()
+    ]
     (out / "summary.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

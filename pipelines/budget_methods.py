@@ -27,8 +27,9 @@ def main():
     enable_compilation_cache()  # the run's kernels, compiled once per machine
     settings = run_settings(args.run_dir)
     plan, run = settings.plan, settings.run
-    model = kernel_model(plan, method=run.method, checkpoints=run.checkpoints, chunk_size=run.chunk_size,
-                         rtol=run.truth_rtol)
+    model = kernel_model(
+        plan, method=run.method, checkpoints=run.checkpoints, chunk_size=run.chunk_size, rtol=run.truth_rtol
+    )
     start = time.perf_counter()
     oat = one_at_a_time(plan, model, args.cases, run.seed, sources(plan))
     seconds = time.perf_counter() - start

@@ -33,9 +33,12 @@ def rerun(run_dir: Path, case_ids, points: int = 401, rtol: float = 1e-10) -> li
         out.mkdir(parents=True, exist_ok=True)
         frame = trajectories(case_inputs(row), points, rtol)
         write_table(frame, out / "trajectory.parquet")
-        figure(frame, out / "trajectory.png",
-               f"case {case_id}: closed form (solid) and numerical truth (dashed); method_used: "
-               f"{row.get('method_used', 'n/a')}")
+        figure(
+            frame,
+            out / "trajectory.png",
+            f"case {case_id}: closed form (solid) and numerical truth (dashed); method_used: "
+            f"{row.get('method_used', 'n/a')}",
+        )
         written.append(out)
     aggregate_run(run_dir)  # the report links the reruns
     return written

@@ -1,10 +1,10 @@
 """Monte Carlo entry point: sample -> propagate -> Parquet -> statistics -> report.
 
-    python pipelines/run_mc.py                         # Galileo defaults (10,000 cases)
-    python pipelines/run_mc.py n_samples=200000 seed=7
-    python pipelines/run_mc.py experiment=ci_smoke hydra.run.dir=outputs/smoke   # rerun resumes
-    python pipelines/run_mc.py -m seed=1,2 hydra/launcher=joblib
-    python pipelines/run_mc.py -m n_samples=1000000 shard.count=4 'shard.index=range(0,4)' hydra/launcher=ray
+python pipelines/run_mc.py                         # Galileo defaults (10,000 cases)
+python pipelines/run_mc.py n_samples=200000 seed=7
+python pipelines/run_mc.py experiment=ci_smoke hydra.run.dir=outputs/smoke   # rerun resumes
+python pipelines/run_mc.py -m seed=1,2 hydra/launcher=joblib
+python pipelines/run_mc.py -m n_samples=1000000 shard.count=4 'shard.index=range(0,4)' hydra/launcher=ray
 """
 
 import logging
@@ -53,9 +53,11 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     rate = info["computed"] / busy if info["computed"] and busy > 0 else float("nan")
     part = f"shard {shard.index} of {shard.count} ({len(chunks)} chunks): " if shard.count > 1 else ""
     auto = f", {info['truth']} by the numerical truth (method=auto)" if s.method == "auto" else ""
-    log.info(f"spinup_mc: {part}{info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed "
-             f"now, {rate:,.0f} cases/s after compilation, compile {info['compile_seconds']:.1f} s, "
-             f"{info['seconds']:.1f} s in all, on {jax.device_count()} XLA devices{auto}) in {run_dir}")
+    log.info(
+        f"spinup_mc: {part}{info['drawn']} cases ({info['rejected']} rejected, {info['computed']} computed "
+        f"now, {rate:,.0f} cases/s after compilation, compile {info['compile_seconds']:.1f} s, "
+        f"{info['seconds']:.1f} s in all, on {jax.device_count()} XLA devices{auto}) in {run_dir}"
+    )
     if multirun and shard.count > 1:
         return None
     try:
@@ -66,8 +68,10 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     print(f"spinup_mc: outputs in {run_dir}")
     analysis = result.get("analysis")
     if analysis is not None and analysis.sobol_info:
-        print(f"spinup_mc: Sobol indices from {analysis.sobol_info['cases']} cases in "
-              f"{analysis.sobol_info['seconds']:.1f} s")
+        print(
+            f"spinup_mc: Sobol indices from {analysis.sobol_info['cases']} cases in "
+            f"{analysis.sobol_info['seconds']:.1f} s"
+        )
     print(f"spinup_mc: report {run_dir / 'report.md'}")
     return result
 

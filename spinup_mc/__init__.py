@@ -41,7 +41,20 @@ from .propagation.compilation import enable_compilation_cache  # noqa: E402
 from .propagation.kernels import propagate  # noqa: E402
 
 __all__ = [
-    "final_state", "trajectory", "propagate", "rates_and_angles", "Layout", "as_columns", "ValidityLimits",
-    "read_run", "analysis", "enable_compilation_cache",
-    "INPUTS", "REQUIRED_INPUTS", "OPTIONAL_INPUTS", "OUTPUTS", "VALIDITY", "METHODS",
+    "final_state",
+    "trajectory",
+    "propagate",
+    "rates_and_angles",
+    "Layout",
+    "as_columns",
+    "ValidityLimits",
+    "read_run",
+    "analysis",
+    "enable_compilation_cache",
+    "INPUTS",
+    "REQUIRED_INPUTS",
+    "OPTIONAL_INPUTS",
+    "OUTPUTS",
+    "VALIDITY",
+    "METHODS",
 ]

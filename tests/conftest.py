@@ -32,10 +32,19 @@ def random_cases(n, seed, *, spin_down=False, asymmetry=0.05, prolate=False):
     wz_target = np.abs(wz0) * (rng.uniform(0.3, 0.8, n) if spin_down else rng.uniform(1.5, 3.0, n))
     t_f = np.abs((sign * wz_target - wz0) * iz / mz)
     return {
-        "Ix": ix, "Iy": iy, "Iz": iz,
-        "Mx": rng.normal(0, 1.0, n), "My": rng.normal(0, 1.0, n), "Mz": mz,
-        "wx0": rng.normal(0, 0.005, n), "wy0": rng.normal(0, 0.005, n), "wz0": wz0, "t_f": t_f,
-        "phi_x0": rng.normal(0, 0.005, n), "phi_y0": rng.normal(0, 0.005, n), "phi_z0": rng.uniform(-3, 3, n),
+        "Ix": ix,
+        "Iy": iy,
+        "Iz": iz,
+        "Mx": rng.normal(0, 1.0, n),
+        "My": rng.normal(0, 1.0, n),
+        "Mz": mz,
+        "wx0": rng.normal(0, 0.005, n),
+        "wy0": rng.normal(0, 0.005, n),
+        "wz0": wz0,
+        "t_f": t_f,
+        "phi_x0": rng.normal(0, 0.005, n),
+        "phi_y0": rng.normal(0, 0.005, n),
+        "phi_z0": rng.uniform(-3, 3, n),
     }
 
 

@@ -11,17 +11,37 @@ from spinup_mc.analysis import budget, linear
 from spinup_mc.dispersions import sampling
 from spinup_mc.galileo import GALILEO
 
-SPACECRAFT = {"name": "galileo", "Ix": 2985.0, "Iy": 2729.0, "Iz": 4183.0, "Mx": -1.253, "My": -1.494,
-              "Mz": 13.5, "wx0": 0.0, "wy0": 0.0, "wz0": 0.33}
+SPACECRAFT = {
+    "name": "galileo",
+    "Ix": 2985.0,
+    "Iy": 2729.0,
+    "Iz": 4183.0,
+    "Mx": -1.253,
+    "My": -1.494,
+    "Mz": 13.5,
+    "wx0": 0.0,
+    "wy0": 0.0,
+    "wz0": 0.33,
+}
 SPIN_UP = {"kind": "final_spin", "wz_final": 1.047, "cutoff": "timer"}
 DEFAULT = {  # conf/uncertainty/galileo_default.yaml
-    "dispersions": {"Mx": {"dist": "normal", "scale": 0.2}, "My": {"dist": "normal", "scale": 0.2},
-                    "Mz": {"dist": "normal", "scale": 0.02, "relative": True},
-                    "wx0": {"dist": "normal", "scale": 1e-3}, "wy0": {"dist": "normal", "scale": 1e-3},
-                    "wz0": {"dist": "truncnormal", "scale": 3e-3, "low": -3, "high": 3},
-                    "t_f": {"dist": "normal", "scale": 0.5}},
-    "correlated": [{"names": ["Ix", "Iy", "Iz"], "scale": [0.01] * 3, "relative": True,
-                    "correlation": [[1, 0.5, 0.5], [0.5, 1, 0.5], [0.5, 0.5, 1]]}],
+    "dispersions": {
+        "Mx": {"dist": "normal", "scale": 0.2},
+        "My": {"dist": "normal", "scale": 0.2},
+        "Mz": {"dist": "normal", "scale": 0.02, "relative": True},
+        "wx0": {"dist": "normal", "scale": 1e-3},
+        "wy0": {"dist": "normal", "scale": 1e-3},
+        "wz0": {"dist": "truncnormal", "scale": 3e-3, "low": -3, "high": 3},
+        "t_f": {"dist": "normal", "scale": 0.5},
+    },
+    "correlated": [
+        {
+            "names": ["Ix", "Iy", "Iz"],
+            "scale": [0.01] * 3,
+            "relative": True,
+            "correlation": [[1, 0.5, 0.5], [0.5, 1, 0.5], [0.5, 0.5, 1]],
+        }
+    ],
 }
 
 
@@ -58,19 +78,32 @@ def test_jacfwd_matches_central_differences_of_final_state():
 
 def test_jacfwd_through_misalignment_torque_and_spin_rate_cutoff():
     """Mt, theta and t_f = (wz_final - wz0) Iz / Mz are differentiated as the sampler maps them."""
-    plan = sampling.make_plan({**SPACECRAFT, "torque_model": "misalignment"}, {**SPIN_UP, "cutoff": "spin_rate"},
-                              {"dispersions": {"Mt": {"dist": "lognormal", "scale": 0.3},
-                                               "theta": {"dist": "normal", "scale": 0.1},
-                                               "wz0": {"dist": "normal", "scale": 3e-3},
-                                               "Mz": {"dist": "normal", "scale": 0.02, "relative": True}}})
+    plan = sampling.make_plan(
+        {**SPACECRAFT, "torque_model": "misalignment"},
+        {**SPIN_UP, "cutoff": "spin_rate"},
+        {
+            "dispersions": {
+                "Mt": {"dist": "lognormal", "scale": 0.3},
+                "theta": {"dist": "normal", "scale": 0.1},
+                "wz0": {"dist": "normal", "scale": 3e-3},
+                "Mz": {"dist": "normal", "scale": 0.02, "relative": True},
+            }
+        },
+    )
     names = ["Mt", "theta", "wz0", "Mz"]
     _, jac = sm.analysis.jacobian(plan.nominal_dict, names, torque_model="misalignment", wz_final=1.047)
     nominal = plan.nominal_dict
 
     def cases_of(x):
         mt, theta, wz0, mz = x.T
-        return {**{k: np.full(len(x), nominal[k]) for k in sm.REQUIRED_INPUTS}, "Mx": mt * np.cos(theta),
-                "My": mt * np.sin(theta), "wz0": wz0, "Mz": mz, "t_f": (1.047 - wz0) * nominal["Iz"] / mz}
+        return {
+            **{k: np.full(len(x), nominal[k]) for k in sm.REQUIRED_INPUTS},
+            "Mx": mt * np.cos(theta),
+            "My": mt * np.sin(theta),
+            "wz0": wz0,
+            "Mz": mz,
+            "t_f": (1.047 - wz0) * nominal["Iz"] / mz,
+        }
 
     fd = _central_difference(cases_of, np.array([nominal[n] for n in names]), names)
     scale = np.maximum(np.abs(fd).max(axis=1, keepdims=True), 1e-9)
@@ -79,10 +112,18 @@ def test_jacfwd_through_misalignment_torque_and_spin_rate_cutoff():
 
 
 def test_exact_input_variances_against_the_sampler():
-    plan = sampling.make_plan(SPACECRAFT, SPIN_UP, {"dispersions": {
-        "Mx": {"dist": "truncnormal", "scale": 0.2, "low": -1.0, "high": 2.0},
-        "My": {"dist": "uniform", "scale": 0.3}, "Mz": {"dist": "lognormal", "scale": 0.2},
-        "wx0": {"dist": "normal", "scale": 1e-3}}})
+    plan = sampling.make_plan(
+        SPACECRAFT,
+        SPIN_UP,
+        {
+            "dispersions": {
+                "Mx": {"dist": "truncnormal", "scale": 0.2, "low": -1.0, "high": 2.0},
+                "My": {"dist": "uniform", "scale": 0.3},
+                "Mz": {"dist": "lognormal", "scale": 0.2},
+                "wx0": {"dist": "normal", "scale": 1e-3},
+            }
+        },
+    )
     names, sigma = sm.analysis.input_covariance(plan)
     draws = sampling.sample(plan, 5, np.arange(200_000))
     n = len(draws["Mx"])

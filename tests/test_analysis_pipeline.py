@@ -39,26 +39,32 @@ def test_default_run_verifies_galileo_pointing_with_linear_and_sobol():
     assert _compose("requirements=none").requirements.entries == []
 
 
-@pytest.mark.parametrize("override", [
-    f"requirements.entries=[{ENTRY[:-1]},maxx:1}}]",
-    "requirements.entries=[{name:a,variable:h_angle,max:big,probability:0.9,confidence:0.9}]",
-    "analysis.sobol.nbase=8",
-    "analysis.linear=maybe",
-])
+@pytest.mark.parametrize(
+    "override",
+    [
+        f"requirements.entries=[{ENTRY[:-1]},maxx:1}}]",
+        "requirements.entries=[{name:a,variable:h_angle,max:big,probability:0.9,confidence:0.9}]",
+        "analysis.sobol.nbase=8",
+        "analysis.linear=maybe",
+    ],
+)
 def test_typos_and_wrong_types_fail_at_compose(override):
     with pytest.raises((ConfigCompositionException, ConfigKeyError, ValidationError)):
         _compose(override)
 
 
-@pytest.mark.parametrize("override, message", [
-    (f"requirements.entries=[{ENTRY[:-1]},min:1}}]", r"requirements.entries\[0\]: needs exactly one of"),
-    ("requirements.entries=[{name:a,variable:h_angle,probability:0.9,confidence:0.9}]", "got neither"),
-    (f"requirements.entries=[{ENTRY.replace('0.9973', '1.5')}]", r"entries\[0\].probability: must be in \(0, 1\)"),
-    (f"requirements.entries=[{ENTRY.replace('h_angle', 'pointing')}]", r"entries\[0\].variable: unknown variable"),
-    (f"requirements.entries=[{ENTRY},{ENTRY}]", r"entries\[1\].name: 'a' is used twice"),
-    ("analysis.sobol.n_base=1000", r"analysis.sobol.n_base: must be 0 \(off\) or a power of 2"),
-    ("analysis.linear_tolerance=2", r"analysis.linear_tolerance: must be in \(0, 1\)"),
-])
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        (f"requirements.entries=[{ENTRY[:-1]},min:1}}]", r"requirements.entries\[0\]: needs exactly one of"),
+        ("requirements.entries=[{name:a,variable:h_angle,probability:0.9,confidence:0.9}]", "got neither"),
+        (f"requirements.entries=[{ENTRY.replace('0.9973', '1.5')}]", r"entries\[0\].probability: must be in \(0, 1\)"),
+        (f"requirements.entries=[{ENTRY.replace('h_angle', 'pointing')}]", r"entries\[0\].variable: unknown variable"),
+        (f"requirements.entries=[{ENTRY},{ENTRY}]", r"entries\[1\].name: 'a' is used twice"),
+        ("analysis.sobol.n_base=1000", r"analysis.sobol.n_base: must be 0 \(off\) or a power of 2"),
+        ("analysis.linear_tolerance=2", r"analysis.linear_tolerance: must be in \(0, 1\)"),
+    ],
+)
 def test_bad_requirements_and_analysis_options_fail_at_plan_time(override, message):
     plain = OmegaConf.to_container(_compose(override), resolve=True)
     before = kernels.propagate._cache_size(), sampling._draw._cache_size()
@@ -75,7 +81,11 @@ def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):
     run_cases(plan, settings, out, OmegaConf.to_yaml(OmegaConf.create(plain)), progress=False)
     aggregate_run(out)  # reads the requirements and analysis options from the stored config
     req = pd.read_parquet(out / "requirements.parquet")
-    assert list(req.columns) == list(requirements.COLUMNS) and list(req.name) == ["h_direction", "nutation", "final_spin"]
+    assert list(req.columns) == list(requirements.COLUMNS) and list(req.name) == [
+        "h_direction",
+        "nutation",
+        "final_spin",
+    ]
     cases = pd.read_parquet(out / "cases")
     h = req.set_index("name").loc["h_direction"]
     assert h.n == 300 and h.n_violations == int((cases.h_angle > 6e-3).sum())
@@ -94,13 +104,26 @@ def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):
     sob = pd.read_parquet(out / "sobol.parquet")
     assert list(sob.columns) == list(sobol.COLUMNS) and "Ix,Iy,Iz" in set(sob.source)
     report = (out / "report.md").read_text()
-    for heading in ("## Requirements", "## Linear covariance against Monte Carlo", "## Error budget",
-                    "## Sobol indices", "does **not** hold for"):
+    for heading in (
+        "## Requirements",
+        "## Linear covariance against Monte Carlo",
+        "## Error budget",
+        "## Sobol indices",
+        "does **not** hold for",
+    ):
         assert heading in report
     assert (out / "budget.png").exists()
     # re-aggregation re-creates every analysis output from the run's stored config, identically
-    saved = {n: pd.read_parquet(out / n) for n in ("requirements.parquet", "budget.parquet", "sobol.parquet",
-                                                   "linear_covariance.parquet", "summary.parquet")}
+    saved = {
+        n: pd.read_parquet(out / n)
+        for n in (
+            "requirements.parquet",
+            "budget.parquet",
+            "sobol.parquet",
+            "linear_covariance.parquet",
+            "summary.parquet",
+        )
+    }
     for name in saved:
         (out / name).unlink()
     aggregate_run(out)

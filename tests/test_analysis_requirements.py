@@ -64,7 +64,7 @@ def test_order_statistic_index_is_the_smallest_with_enough_coverage():
         k = rq.order_statistic_index(n, p, c)
         # P(X_(k) >= x_p) = P(fewer than k of n below x_p), from the binomial pmf summed directly
         pmf = scipy.stats.binom.pmf(np.arange(n + 1), n, p)
-        assert pmf[:k].sum() >= c and pmf[:k - 1].sum() < c
+        assert pmf[:k].sum() >= c and pmf[: k - 1].sum() < c
     assert rq.order_statistic_index(1109, 0.9973, 0.95) == 1109  # the largest of 1109 cases
     assert rq.order_statistic_index(1108, 0.9973, 0.95) is None
     assert np.isnan(sm.analysis.tolerance_bound(np.arange(1108.0), 0.9973, 0.95))
@@ -96,25 +96,32 @@ def test_verdicts_pass_fail_undecided_and_columns():
     assert failing["verdict"] == "fail" and failing["n_violations"] == 200 and failing["p_upper"] < 0.9973
     undecided = sm.analysis.verify(np.where(np.arange(20000) < 50, 7e-3, base), H_ANGLE)  # 0.25 %
     assert undecided["verdict"] == "undecided" and undecided["p_lower"] < 0.9973 <= undecided["p_upper"]
-    low = sm.analysis.verify(np.full(5000, 1.05), {"name": "spin", "variable": "wz", "min": 1.0,
-                                                    "probability": 0.9973, "confidence": 0.95})
+    low = sm.analysis.verify(
+        np.full(5000, 1.05), {"name": "spin", "variable": "wz", "min": 1.0, "probability": 0.9973, "confidence": 0.95}
+    )
     assert low["verdict"] == "pass" and low["bound"] == "min" and low["tolerance_bound"] == 1.05
     nan = sm.analysis.verify(np.array([np.nan] + [0.0] * 2000), H_ANGLE)
     assert nan["n_violations"] == 1  # a non-finite value does not meet the requirement
     table = sm.analysis.verify_all(lambda name: base, [H_ANGLE])
     assert list(table.columns) == list(rq.COLUMNS) and len(table) == 1
-    pd.testing.assert_series_equal(table.iloc[0][["n_violations", "verdict"]],
-                                   pd.Series({"n_violations": 0, "verdict": "pass"}, name=0), check_dtype=False)
+    pd.testing.assert_series_equal(
+        table.iloc[0][["n_violations", "verdict"]],
+        pd.Series({"n_violations": 0, "verdict": "pass"}, name=0),
+        check_dtype=False,
+    )
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"min": 1.0}, "needs exactly one of 'max' or 'min'"),
-    ({"max": None}, "needs exactly one of 'max' or 'min', got neither"),
-    ({"probability": 1.0}, r"\.probability: must be in \(0, 1\)"),
-    ({"confidence": 0.0}, r"\.confidence: must be in \(0, 1\)"),
-    ({"variable": "h_angel"}, r"\.variable: unknown variable 'h_angel'"),
-    ({"sigma": 3}, r"unknown keys \['sigma'\]"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"min": 1.0}, "needs exactly one of 'max' or 'min'"),
+        ({"max": None}, "needs exactly one of 'max' or 'min', got neither"),
+        ({"probability": 1.0}, r"\.probability: must be in \(0, 1\)"),
+        ({"confidence": 0.0}, r"\.confidence: must be in \(0, 1\)"),
+        ({"variable": "h_angel"}, r"\.variable: unknown variable 'h_angel'"),
+        ({"sigma": 3}, r"unknown keys \['sigma'\]"),
+    ],
+)
 def test_bad_requirement_entries_name_the_field(change, message):
     entry = {**H_ANGLE, **change}
     with pytest.raises(ValueError, match=message) as err:

@@ -17,18 +17,27 @@ def test_linear_model_indices_are_exact_including_a_correlated_group():
     corr = np.array([[1.0, 0.6], [0.6, 1.0]])
     scales = np.array([0.5, 2.0])
     root = np.linalg.cholesky(corr) * scales[:, None]
-    plan = _plan({"a": 1.0, "b": -2.0, "c": 0.0, "d": 0.0, "e": 3.0},
-                 [Dispersion("a", "normal", 1.0), Dispersion("b", "truncnormal", 0.5, -2.0, 2.0),
-                  Dispersion("c", "uniform", 1.5)],
-                 [CorrelatedGroup(("d", "e"), tuple(map(tuple, root)))])
+    plan = _plan(
+        {"a": 1.0, "b": -2.0, "c": 0.0, "d": 0.0, "e": 3.0},
+        [
+            Dispersion("a", "normal", 1.0),
+            Dispersion("b", "truncnormal", 0.5, -2.0, 2.0),
+            Dispersion("c", "uniform", 1.5),
+        ],
+        [CorrelatedGroup(("d", "e"), tuple(map(tuple, root)))],
+    )
     coef = {"a": 1.0, "b": 2.0, "c": 3.0, "d": 1.0, "e": -1.5}
     model = lambda v: {"y": sum(coef[k] * v[k] for k in coef)}  # noqa: E731
     table, info = sobol.sobol_indices(plan, model, 4096, seed=3)
     assert info["cases"] == 4096 * (4 + 2)
     names, sigma = linear.input_covariance(plan)
     g = np.array([coef[n] for n in names])
-    parts = {s.name: float(np.array([coef[v] for v in s.variables]) @ s.covariance
-                           @ np.array([coef[v] for v in s.variables])) for s in linear.sources(plan)}
+    parts = {
+        s.name: float(
+            np.array([coef[v] for v in s.variables]) @ s.covariance @ np.array([coef[v] for v in s.variables])
+        )
+        for s in linear.sources(plan)
+    }
     exact = pd.Series(parts) / (g @ sigma @ g)
     got = table.set_index("source")
     assert list(got.index) == ["a", "b", "c", "d,e"]
@@ -68,9 +77,15 @@ def test_constant_output_gives_nan_indices_and_nan_outputs_are_an_error():
 
 
 def test_unit_cube_maps_through_the_inverse_cdfs():
-    plan = _plan({"n": 1.0, "u": 0.0, "l": 2.0, "t": 0.0},
-                 [Dispersion("n", "normal", 0.1), Dispersion("u", "uniform", 2.0), Dispersion("l", "lognormal", 0.3),
-                  Dispersion("t", "truncnormal", 1.0, -1.0, 0.5)])
+    plan = _plan(
+        {"n": 1.0, "u": 0.0, "l": 2.0, "t": 0.0},
+        [
+            Dispersion("n", "normal", 0.1),
+            Dispersion("u", "uniform", 2.0),
+            Dispersion("l", "lognormal", 0.3),
+            Dispersion("t", "truncnormal", 1.0, -1.0, 0.5),
+        ],
+    )
     u = np.array([[0.5, 0.5, 0.5, 0.5], [0.975, 0.0, 0.975, 1.0]])
     v = sobol.unit_to_values(plan, u)
     np.testing.assert_allclose([v["n"][0], v["u"][0], v["l"][0]], [1.0, 0.0, 2.0], atol=1e-14)
@@ -81,14 +96,39 @@ def test_unit_cube_maps_through_the_inverse_cdfs():
 
 
 def test_galileo_first_order_indices_match_the_linear_fractions_where_it_holds():
-    spacecraft = {"name": "galileo", "Ix": 2985.0, "Iy": 2729.0, "Iz": 4183.0, "Mx": -1.253, "My": -1.494,
-                  "Mz": 13.5, "wx0": 0.0, "wy0": 0.0, "wz0": 0.33}
-    plan = sampling.make_plan(spacecraft, {"kind": "final_spin", "wz_final": 1.047}, {
-        "dispersions": {"Mx": {"dist": "normal", "scale": 0.2}, "My": {"dist": "normal", "scale": 0.2},
-                        "Mz": {"dist": "normal", "scale": 0.02, "relative": True},
-                        "wx0": {"dist": "normal", "scale": 1e-3}, "wy0": {"dist": "normal", "scale": 1e-3}},
-        "correlated": [{"names": ["Ix", "Iy", "Iz"], "scale": [0.01] * 3, "relative": True,
-                        "correlation": [[1, 0.5, 0.5], [0.5, 1, 0.5], [0.5, 0.5, 1]]}]})
+    spacecraft = {
+        "name": "galileo",
+        "Ix": 2985.0,
+        "Iy": 2729.0,
+        "Iz": 4183.0,
+        "Mx": -1.253,
+        "My": -1.494,
+        "Mz": 13.5,
+        "wx0": 0.0,
+        "wy0": 0.0,
+        "wz0": 0.33,
+    }
+    plan = sampling.make_plan(
+        spacecraft,
+        {"kind": "final_spin", "wz_final": 1.047},
+        {
+            "dispersions": {
+                "Mx": {"dist": "normal", "scale": 0.2},
+                "My": {"dist": "normal", "scale": 0.2},
+                "Mz": {"dist": "normal", "scale": 0.02, "relative": True},
+                "wx0": {"dist": "normal", "scale": 1e-3},
+                "wy0": {"dist": "normal", "scale": 1e-3},
+            },
+            "correlated": [
+                {
+                    "names": ["Ix", "Iy", "Iz"],
+                    "scale": [0.01] * 3,
+                    "relative": True,
+                    "correlation": [[1, 0.5, 0.5], [0.5, 1, 0.5], [0.5, 0.5, 1]],
+                }
+            ],
+        },
+    )
     # hy, wz, phi_z: outputs whose linear std is within 1-2 % of Monte Carlo. Not hx: its linear std is
     # 6 % high because Mz spreads the spin phase of the body-fixed torque's residual by ~1.6 rad, so
     # its linear Mz fraction (0.08) is twice the first-order index.

@@ -37,8 +37,9 @@ def test_auto_rows_are_the_truth_outside_the_limits_and_the_closed_form_inside()
     assert np.array_equal(~ana.valid.to_numpy(), outside)
     auto = sm.final_state(cases, "auto", max_truth_fraction=0.5)
     assert auto.method_used.tolist() == np.where(outside, "numerical", "analytic").tolist()
-    np.testing.assert_allclose(auto[OUT][outside].to_numpy(float), num[OUT][outside].to_numpy(float),
-                               rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(
+        auto[OUT][outside].to_numpy(float), num[OUT][outside].to_numpy(float), rtol=1e-13, atol=1e-15
+    )
     pd.testing.assert_frame_equal(auto[OUT][~outside], ana[OUT][~outside])
     # the closed form and the truth differ visibly on the rows replaced (so the check above can fail)
     assert np.all(np.abs(ana.h_angle - num.h_angle)[outside] > 1e-7)
@@ -75,8 +76,16 @@ def test_pipeline_auto_replaces_the_rows_outside_and_stops_past_max_truth_fracti
 
     from spinup_mc.montecarlo.chunks import run_cases
 
-    wide = ("experiment=ci_smoke", "truth_check.n_cases=0", "method=auto", "n_samples=64", "chunk_size=32",
-            "checkpoints=8", "uncertainty.dispersions.wx0.scale=0.012", "uncertainty.dispersions.wy0.scale=0.012")
+    wide = (
+        "experiment=ci_smoke",
+        "truth_check.n_cases=0",
+        "method=auto",
+        "n_samples=64",
+        "chunk_size=32",
+        "checkpoints=8",
+        "uncertainty.dispersions.wx0.scale=0.012",
+        "uncertainty.dispersions.wy0.scale=0.012",
+    )
     plan, s = plan_and_run(_plain(*wide, "max_truth_fraction=0.6"))
     info = run_cases(plan, s, tmp_path / "run", "cfg", progress=False)
     rows = pd.read_parquet(tmp_path / "run" / "cases")
@@ -85,8 +94,9 @@ def test_pipeline_auto_replaces_the_rows_outside_and_stops_past_max_truth_fracti
     inputs = rows[list(sm.INPUTS)]
     ana = sm.final_state(inputs, "analytic")
     assert np.array_equal(truth, ~ana.valid)
-    np.testing.assert_allclose(rows[OUT][~truth].to_numpy(float), ana[OUT][~truth].to_numpy(float),
-                               rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        rows[OUT][~truth].to_numpy(float), ana[OUT][~truth].to_numpy(float), rtol=1e-12, atol=1e-15
+    )
     num = sm.final_state(inputs[truth], "numerical")
     np.testing.assert_allclose(rows[OUT][truth].to_numpy(float), num[OUT].to_numpy(float), rtol=1e-12, atol=1e-15)
     plan, s = plan_and_run(_plain(*wide, "max_truth_fraction=0.01"))

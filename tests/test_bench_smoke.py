@@ -48,8 +48,15 @@ def test_bench_tiny(tmp_path):
     out = tmp_path / "bench"
     # every section but the compile-cache one (three fresh processes, each compiling: the full run's)
     sections = "sections=[throughput,accuracy,revolutions,montecarlo,regimes,profile]"
-    cmd = [sys.executable, "pipelines/bench.py", "size=tiny", "mc.chunk_size=128", f"out_dir={out}", sections,
-           f"hydra.run.dir={tmp_path / 'hydra'}"]
+    cmd = [
+        sys.executable,
+        "pipelines/bench.py",
+        "size=tiny",
+        "mc.chunk_size=128",
+        f"out_dir={out}",
+        sections,
+        f"hydra.run.dir={tmp_path / 'hydra'}",
+    ]
     done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "cases_per_s" in done.stdout  # the table is printed

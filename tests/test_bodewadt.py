@@ -120,7 +120,12 @@ def test_case3_linear_spin():
     for (mx, my, wx0), valid in (((0.0, 0.0, 0.0), True), ((-1.253, -1.494, 0.0), False), ((0.0, 0.0, 1e-3), False)):
         assert (np.abs(np.asarray(bw.case3_condition(mx, my, wx0, 0.0))).max() == 0) == valid
         check_case(
-            bw.case3_linear_spin, (IT, IZ, mx, my, mz, wx0, 0.0, wz0), (IT, IT, IZ), (mx, my, mz), (wx0, 0.0, wz0), valid
+            bw.case3_linear_spin,
+            (IT, IZ, mx, my, mz, wx0, 0.0, wz0),
+            (IT, IT, IZ),
+            (mx, my, mz),
+            (wx0, 0.0, wz0),
+            valid,
         )
 
 
@@ -141,7 +146,11 @@ def test_case4_kinetic_symmetry():
         assert (np.abs(np.asarray(bw.case4_condition(jnp.asarray(m), jnp.asarray(w0)))).max() < 1e-15) == valid
         check_case(
             lambda t, *a: bw.case4_kinetic_symmetry(t, a[0], jnp.asarray(a[1]), jnp.asarray(a[2])),
-            (i, m, w0), (i, i, i), m, w0, valid,
+            (i, m, w0),
+            (i, i, i),
+            m,
+            w0,
+            valid,
         )
 
 

@@ -18,14 +18,16 @@ N = 40
 def _file_cases(seed=0):
     """Galileo-like cases; Iy, Iz, Mz, wx0, wy0 and the angles left out (the nominal fills them)."""
     rng = np.random.default_rng(seed)
-    return pd.DataFrame({
-        "case_id": rng.permutation(N) * 3 + 5,
-        "Ix": GALILEO["Ix"] * (1 + 0.01 * rng.standard_normal(N)),
-        "Mx": GALILEO["Mx"] + 0.2 * rng.standard_normal(N),
-        "My": GALILEO["My"] + 0.2 * rng.standard_normal(N),
-        "wz0": GALILEO["wz0"] + 3e-3 * rng.standard_normal(N),
-        "t_f": GALILEO["t_f"] + 0.5 * rng.standard_normal(N),
-    })
+    return pd.DataFrame(
+        {
+            "case_id": rng.permutation(N) * 3 + 5,
+            "Ix": GALILEO["Ix"] * (1 + 0.01 * rng.standard_normal(N)),
+            "Mx": GALILEO["Mx"] + 0.2 * rng.standard_normal(N),
+            "My": GALILEO["My"] + 0.2 * rng.standard_normal(N),
+            "wz0": GALILEO["wz0"] + 3e-3 * rng.standard_normal(N),
+            "t_f": GALILEO["t_f"] + 0.5 * rng.standard_normal(N),
+        }
+    )
 
 
 def _write(frame, path):
@@ -37,8 +39,15 @@ def _write(frame, path):
 
 
 def _settings(path, *overrides):
-    return plan_and_run(_plain("experiment=ci_smoke", "truth_check.n_cases=0", "uncertainty=from_file",
-                                        f"uncertainty.path={path}", *overrides))
+    return plan_and_run(
+        _plain(
+            "experiment=ci_smoke",
+            "truth_check.n_cases=0",
+            "uncertainty=from_file",
+            f"uncertainty.path={path}",
+            *overrides,
+        )
+    )
 
 
 @pytest.mark.parametrize("suffix", [".parquet", ".csv"])
@@ -57,24 +66,39 @@ def test_file_cases_give_the_library_rows(tmp_path, suffix):
     ref = sm.final_state(inputs)
     for k in sm.INPUTS:
         np.testing.assert_array_equal(got[k], inputs[k])
-    np.testing.assert_allclose(got[list(sm.OUTPUTS)].to_numpy(), ref[list(sm.OUTPUTS)].to_numpy(),
-                               rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        got[list(sm.OUTPUTS)].to_numpy(), ref[list(sm.OUTPUTS)].to_numpy(), rtol=1e-12, atol=1e-15
+    )
 
 
-
-@pytest.mark.parametrize("edit, suffix, message", [
-    (lambda f: f.assign(Ix=f.Ix.where(f.index != 7, -1.0)), ".parquet",
-     r"row 7, column Ix: inertia must be > 0 \(value -1.0\)"),
-    (lambda f: f.assign(case_id=f.case_id.where(f.index != 12, f.case_id[3])), ".parquet",
-     r"row 12, column case_id: duplicate id \(also in row 3\)"),
-    (lambda f: f.assign(case_id=f.case_id.where(f.index != 4, -2)), ".csv",
-     r"row 4, column case_id: must be a non-negative integer"),
-    (lambda f: f.assign(Mz_typo=1.0), ".csv", r"column Mz_typo: unknown column"),
-    (lambda f: f.assign(My=f.My.astype(object).where(f.index != 9, "abc")), ".csv",
-     r"row 9, column My: must be a number \(value 'abc'\)"),
-    (lambda f: f.assign(wz0=f.wz0.where(f.index != 30, np.nan)), ".parquet", r"row 30, column wz0: missing value"),
-    (lambda f: f.assign(t_f=f.t_f.where(f.index != 2, 0.0)), ".csv", r"row 2, column t_f: must be > 0"),
-])
+@pytest.mark.parametrize(
+    "edit, suffix, message",
+    [
+        (
+            lambda f: f.assign(Ix=f.Ix.where(f.index != 7, -1.0)),
+            ".parquet",
+            r"row 7, column Ix: inertia must be > 0 \(value -1.0\)",
+        ),
+        (
+            lambda f: f.assign(case_id=f.case_id.where(f.index != 12, f.case_id[3])),
+            ".parquet",
+            r"row 12, column case_id: duplicate id \(also in row 3\)",
+        ),
+        (
+            lambda f: f.assign(case_id=f.case_id.where(f.index != 4, -2)),
+            ".csv",
+            r"row 4, column case_id: must be a non-negative integer",
+        ),
+        (lambda f: f.assign(Mz_typo=1.0), ".csv", r"column Mz_typo: unknown column"),
+        (
+            lambda f: f.assign(My=f.My.astype(object).where(f.index != 9, "abc")),
+            ".csv",
+            r"row 9, column My: must be a number \(value 'abc'\)",
+        ),
+        (lambda f: f.assign(wz0=f.wz0.where(f.index != 30, np.nan)), ".parquet", r"row 30, column wz0: missing value"),
+        (lambda f: f.assign(t_f=f.t_f.where(f.index != 2, 0.0)), ".csv", r"row 2, column t_f: must be > 0"),
+    ],
+)
 def test_bad_rows_are_named_before_any_propagation(tmp_path, edit, suffix, message):
     path = _write(edit(_file_cases()), tmp_path / f"bad{suffix}")
     before = kernels.propagate._cache_size()

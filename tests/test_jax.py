@@ -73,8 +73,11 @@ def test_general_and_fast_layouts_agree():
     layout = sm.Layout.of(sm.as_columns(cases))
     assert not layout.general and layout.series[1]
     params = _params(cases)
-    results = [sm.propagate(params, general=True), sm.propagate(params, general=False),
-               sm.propagate(params, general=False, series=layout.series)]
+    results = [
+        sm.propagate(params, general=True),
+        sm.propagate(params, general=False),
+        sm.propagate(params, general=False, series=layout.series),
+    ]
     for other in results[1:]:
         for col in sm.OUTPUTS:
             np.testing.assert_allclose(other[col], results[0][col], rtol=1e-11, atol=1e-15)

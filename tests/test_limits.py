@@ -79,8 +79,14 @@ def test_small_mz_tends_to_constant_spin():
 def test_closed_form_solves_its_linear_model(galileo, change):
     """The integrals are exact: eqs. (5), (68)-(69) against DOP853 on the same linear equations."""
     c = {**galileo, "wx0": 0.004, "wy0": -0.003, "phi_x0": 0.01, "phi_y0": -0.02, "t_f": 200.0, **change}
-    sol = solve_ivp(_linear_model_rhs(c), (0, c["t_f"]), [c["wx0"], c["wy0"], c["phi_x0"], c["phi_y0"]],
-                    method="DOP853", rtol=1e-13, atol=1e-16)
+    sol = solve_ivp(
+        _linear_model_rhs(c),
+        (0, c["t_f"]),
+        [c["wx0"], c["wy0"], c["phi_x0"], c["phi_y0"]],
+        method="DOP853",
+        rtol=1e-13,
+        atol=1e-16,
+    )
     ref = sol.y[:, -1]
     got = sm.final_state({k: [v] for k, v in c.items()}).loc[0, ["wx", "wy", "phi_x", "phi_y"]].to_numpy(float)
     np.testing.assert_allclose(got[:2], ref[:2], rtol=0, atol=1e-10 * np.max(np.abs(ref[:2])))

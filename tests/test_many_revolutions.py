@@ -15,8 +15,19 @@ NODES, WEIGHTS = np.polynomial.legendre.leggauss(16)
 
 
 def _case(revolutions):
-    c = {"Ix": 2985.0, "Iy": 2729.0, "Iz": 4183.0, "Mx": -1.253, "My": -1.494, "Mz": 13.5,
-         "wx0": 0.002, "wy0": -0.001, "wz0": 0.33, "phi_x0": 0.001, "phi_y0": 0.002}
+    c = {
+        "Ix": 2985.0,
+        "Iy": 2729.0,
+        "Iz": 4183.0,
+        "Mx": -1.253,
+        "My": -1.494,
+        "Mz": 13.5,
+        "wx0": 0.002,
+        "wy0": -0.001,
+        "wz0": 0.33,
+        "phi_x0": 0.001,
+        "phi_y0": 0.002,
+    }
     a = c["Mz"] / c["Iz"]
     phase = 2 * np.pi * revolutions
     c["t_f"] = (-c["wz0"] + np.sqrt(c["wz0"] ** 2 + 2 * a * phase)) / a
@@ -37,16 +48,19 @@ def _brute_force(c, panels):
     lo, hi = edges[:-1, None], edges[1:, None]
     t = lo + (hi - lo) * (1 + NODES) / 2  # (panels, 16) outer nodes
     inner = lambda x0, x1: np.sum(  # noqa: E731
-        (x1 - x0)[..., None] / 2 * WEIGHTS
-        * np.exp(-1j * sigma * gamma(x0[..., None] + (x1 - x0)[..., None] * (1 + NODES) / 2)), axis=-1)
+        (x1 - x0)[..., None]
+        / 2
+        * WEIGHTS
+        * np.exp(-1j * sigma * gamma(x0[..., None] + (x1 - x0)[..., None] * (1 + NODES) / 2)),
+        axis=-1,
+    )
     start = np.concatenate([[0.0], np.cumsum(inner(lo[:, 0], hi[:, 0]))[:-1]])
     e = start[:, None] + inner(np.broadcast_to(lo, t.shape), t)
     z = np.exp(1j * sigma * gamma(t)) * (c["wx0"] + 1j * k * c["wy0"] + force * e)
-    w = (z.real + 1j * z.imag / k)
+    w = z.real + 1j * z.imag / k
     integrand = np.exp(1j * gamma(t)) * w
     psi = c["phi_x0"] + 1j * c["phi_y0"] + np.sum((hi - lo) / 2 * WEIGHTS * integrand)
     return np.exp(-1j * gamma(c["t_f"])) * psi, z[-1, -1]
-
 
 
 @pytest.mark.parametrize("revolutions", [1, 50, 500, 5000])

@@ -49,26 +49,32 @@ def test_compose_defaults_and_experiment():
     assert _compose("uncertainty=none").uncertainty.dispersions == {}
 
 
-@pytest.mark.parametrize("override, error", [
-    ("n_samplez=5", ConfigCompositionException),
-    ("n_samples=many", ConfigCompositionException),
-    ("spacecraft.Ixx=1", ConfigCompositionException),
-])
+@pytest.mark.parametrize(
+    "override, error",
+    [
+        ("n_samplez=5", ConfigCompositionException),
+        ("n_samples=many", ConfigCompositionException),
+        ("spacecraft.Ixx=1", ConfigCompositionException),
+    ],
+)
 def test_typos_and_wrong_types_fail_at_compose(override, error):
     with pytest.raises((error, ConfigKeyError, ValidationError)):
         _compose(override)
 
 
-@pytest.mark.parametrize("override, message", [
-    ("n_samples=0", "n_samples: must be a positive integer"),
-    ("chunk_size=-4", "chunk_size: must be a positive integer"),
-    ("uncertainty.dispersions.Mx.scale=-0.2", "uncertainty.dispersions.Mx.scale: must be > 0"),
-    ("uncertainty.dispersions.Mx.dist=gauss", "unknown distribution 'gauss'"),
-    ("spacecraft.Iz=2800", "spacecraft \\(nominal\\): Iz: spin axis z must be"),
-    ("maneuver.wz_final=0.2", "maneuver.wz_final: 0.2 rad/s cannot be reached"),
-    ("method=euler", "method: must be one of"),
-    ("+uncertainty.dispersions.Mx.sigma=0.1", r"uncertainty.dispersions.Mx: unknown keys \['sigma'\]"),
-])
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("n_samples=0", "n_samples: must be a positive integer"),
+        ("chunk_size=-4", "chunk_size: must be a positive integer"),
+        ("uncertainty.dispersions.Mx.scale=-0.2", "uncertainty.dispersions.Mx.scale: must be > 0"),
+        ("uncertainty.dispersions.Mx.dist=gauss", "unknown distribution 'gauss'"),
+        ("spacecraft.Iz=2800", "spacecraft \\(nominal\\): Iz: spin axis z must be"),
+        ("maneuver.wz_final=0.2", "maneuver.wz_final: 0.2 rad/s cannot be reached"),
+        ("method=euler", "method: must be one of"),
+        ("+uncertainty.dispersions.Mx.sigma=0.1", r"uncertainty.dispersions.Mx: unknown keys \['sigma'\]"),
+    ],
+)
 def test_bad_config_fails_before_any_compilation(override, message):
     before = kernels.propagate._cache_size(), sampling._draw._cache_size()
     with pytest.raises(ValueError, match=message):
@@ -125,8 +131,7 @@ def test_resume_refuses_a_different_configuration(tmp_path):
 
 
 def test_rejected_samples_are_counted_or_stop_the_run(tmp_path):
-    wide = ("+uncertainty.dispersions.Iz={dist:normal,scale:900}",
-            "uncertainty.correlated=[]", "n_samples=256")
+    wide = ("+uncertainty.dispersions.Iz={dist:normal,scale:900}", "uncertainty.correlated=[]", "n_samples=256")
     out, info = _run(tmp_path, "r", *wide, "max_rejected_fraction=0.5")
     frame = _cases(out)
     assert 0 < info["rejected"] < 256 and len(frame) == 256 - info["rejected"]
@@ -147,19 +152,35 @@ def _cli(*args, cwd=ROOT):
 
 def test_cli_smoke_run(tmp_path):
     out, cache = tmp_path / "run", tmp_path / "jax_cache"
-    stdout = _cli("pipelines/run_mc.py", "experiment=ci_smoke", f"hydra.run.dir={out}",
-                  f"compilation_cache.dir={cache}")
+    stdout = _cli(
+        "pipelines/run_mc.py", "experiment=ci_smoke", f"hydra.run.dir={out}", f"compilation_cache.dir={cache}"
+    )
     assert f"outputs in {out}" in stdout and "cases/s after compilation, compile" in stdout
     assert any(cache.iterdir())  # the persistent compilation cache is on by default
-    for name in ("summary.parquet", "summary.csv", "covariance.parquet", "sensitivity.parquet",
-                 "truth_check.parquet", "report.md", "h_direction.png", "h_angle_hist.png",
-                 "nutation_hist.png", "convergence.png"):
+    for name in (
+        "summary.parquet",
+        "summary.csv",
+        "covariance.parquet",
+        "sensitivity.parquet",
+        "truth_check.parquet",
+        "report.md",
+        "h_direction.png",
+        "h_angle_hist.png",
+        "nutation_hist.png",
+        "convergence.png",
+    ):
         assert (out / name).exists(), name
     cases = pd.read_parquet(out / "cases")
     assert len(cases) == 300 and {"case_id", "Ix", "t_f", "hx", "h_angle", "valid"} <= set(cases.columns)
     meta = pq.read_schema(next((out / "cases").glob("*.parquet"))).metadata
-    for key in (b"spinup_mc.config", b"spinup_mc.seed", b"spinup_mc.version", b"jax.version",
-                b"jaxlib.version", b"git.commit"):
+    for key in (
+        b"spinup_mc.config",
+        b"spinup_mc.seed",
+        b"spinup_mc.version",
+        b"jax.version",
+        b"jaxlib.version",
+        b"git.commit",
+    ):
         assert key in meta
     assert b"galileo" in meta[b"spinup_mc.config"]
     n, mean = duckdb.sql(f"select count(*), avg(h_angle) from '{out}/cases/*.parquet'").fetchall()[0]
@@ -172,9 +193,19 @@ def test_cli_smoke_run(tmp_path):
 
 def test_cli_multirun_with_joblib_and_sweep_aggregate(tmp_path):
     sweep, cache = tmp_path / "sweep", tmp_path / "jax_cache"
-    _cli("pipelines/run_mc.py", "-m", "experiment=ci_smoke", "seed=1,2", "n_samples=100", "chunk_size=64",
-         "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}",
-         "compilation_cache.enabled=false", f"compilation_cache.dir={cache}")
+    _cli(
+        "pipelines/run_mc.py",
+        "-m",
+        "experiment=ci_smoke",
+        "seed=1,2",
+        "n_samples=100",
+        "chunk_size=64",
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        f"hydra.sweep.dir={sweep}",
+        "compilation_cache.enabled=false",
+        f"compilation_cache.dir={cache}",
+    )
     assert not cache.exists()  # one setting turns the cache off
     stdout = _cli("pipelines/aggregate.py", f"dir={sweep}")
     assert "2 jobs summarised" in stdout

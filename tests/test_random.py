@@ -15,9 +15,7 @@ from conftest import random_cases
 import spinup_mc as sm
 
 
-@pytest.mark.parametrize(
-    "kind", [{}, {"spin_down": True}, {"prolate": True}, {"spin_down": True, "prolate": True}]
-)
+@pytest.mark.parametrize("kind", [{}, {"spin_down": True}, {"prolate": True}, {"spin_down": True, "prolate": True}])
 def test_random_cases_within_budget(kind):
     cases = random_cases(24, seed=11, **kind)
     ana = sm.final_state(cases)
@@ -35,8 +33,18 @@ def test_random_cases_within_budget(kind):
 
 def test_spin_reversal_is_continued():
     """A spin-down through zero spin: the closed form is continued, and flagged."""
-    case = {"Ix": 2985.0, "Iy": 2729.0, "Iz": 4183.0, "Mx": 0.02, "My": -0.03, "Mz": -13.5,
-            "wx0": 0.0, "wy0": 0.0, "wz0": 0.33, "t_f": 200.0}
+    case = {
+        "Ix": 2985.0,
+        "Iy": 2729.0,
+        "Iz": 4183.0,
+        "Mx": 0.02,
+        "My": -0.03,
+        "Mz": -13.5,
+        "wx0": 0.0,
+        "wy0": 0.0,
+        "wz0": 0.33,
+        "t_f": 200.0,
+    }
     t = np.linspace(0, case["t_f"], 400)
     ana, num = sm.trajectory(case, t), sm.trajectory(case, t, method="numerical")
     assert ana.spin_through_zero.iloc[-1] and not ana.spin_through_zero.iloc[0]

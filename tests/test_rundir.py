@@ -92,8 +92,10 @@ def test_read_run_and_the_field_metadata_of_every_column(tmp_path):
     assert run.summary.set_index("variable").loc["h_angle", "unit"] == "rad"
     for path in [*sorted((out / "cases").glob("*.parquet")), out / "summary.parquet"]:
         for field in pq.read_schema(path):
-            assert field.metadata and field.metadata[b"unit"] and len(field.metadata[b"description"]) > 10, \
-                (path.name, field.name)
+            assert field.metadata and field.metadata[b"unit"] and len(field.metadata[b"description"]) > 10, (
+                path.name,
+                field.name,
+            )
     page = (ROOT / "docs" / "data-dictionary.md").read_text()
     for name in frame.columns:
         assert f"| `{name}` |" in page, f"{name} missing from docs/data-dictionary.md"

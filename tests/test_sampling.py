@@ -12,18 +12,23 @@ SPIN_UP = {"kind": "final_spin", "wz_final": 1.047}
 
 
 def _plan(dispersions=None, correlated=None, spacecraft=None, maneuver=None):
-    return sampling.make_plan(spacecraft or SPACECRAFT, maneuver or SPIN_UP,
-                              {"dispersions": dispersions or {}, "correlated": correlated or []})
+    return sampling.make_plan(
+        spacecraft or SPACECRAFT,
+        maneuver or SPIN_UP,
+        {"dispersions": dispersions or {}, "correlated": correlated or []},
+    )
 
 
 def test_distribution_moments():
-    plan = _plan({
-        "Mx": {"dist": "normal", "scale": 0.2},
-        "My": {"dist": "truncnormal", "scale": 0.3, "low": -1.0, "high": 2.0},
-        "wx0": {"dist": "uniform", "scale": 0.01},
-        "Mz": {"dist": "lognormal", "scale": 0.1},
-        "wz0": {"dist": "normal", "scale": 0.01, "relative": True},
-    })
+    plan = _plan(
+        {
+            "Mx": {"dist": "normal", "scale": 0.2},
+            "My": {"dist": "truncnormal", "scale": 0.3, "low": -1.0, "high": 2.0},
+            "wx0": {"dist": "uniform", "scale": 0.01},
+            "Mz": {"dist": "lognormal", "scale": 0.1},
+            "wz0": {"dist": "normal", "scale": 0.01, "relative": True},
+        }
+    )
     s = sampling.sample(plan, seed=1, case_ids=np.arange(40000))
     n = np.sqrt(40000)
     assert abs(s["Mx"].mean() - GALILEO["Mx"]) < 4 * 0.2 / n
@@ -41,8 +46,9 @@ def test_distribution_moments():
 
 def test_correlated_group():
     corr = [[1.0, 0.8, -0.3], [0.8, 1.0, 0.0], [-0.3, 0.0, 1.0]]
-    plan = _plan(correlated=[{"names": ["Ix", "Iy", "Iz"], "scale": [0.01, 0.02, 0.01],
-                              "relative": True, "correlation": corr}])
+    plan = _plan(
+        correlated=[{"names": ["Ix", "Iy", "Iz"], "scale": [0.01, 0.02, 0.01], "relative": True, "correlation": corr}]
+    )
     s = sampling.sample(plan, seed=2, case_ids=np.arange(40000))
     x = np.stack([s["Ix"], s["Iy"], s["Iz"]])
     np.testing.assert_allclose(np.corrcoef(x), corr, atol=0.02)
@@ -50,16 +56,18 @@ def test_correlated_group():
 
 
 def test_misalignment_parametrisation():
-    plan = _plan({"theta": {"dist": "uniform", "scale": np.pi}},
-                 spacecraft={**SPACECRAFT, "torque_model": "misalignment"})
+    plan = _plan(
+        {"theta": {"dist": "uniform", "scale": np.pi}}, spacecraft={**SPACECRAFT, "torque_model": "misalignment"}
+    )
     s = sampling.sample(plan, seed=3, case_ids=np.arange(2000))
     np.testing.assert_allclose(np.hypot(s["Mx"], s["My"]), np.hypot(GALILEO["Mx"], GALILEO["My"]), rtol=1e-12)
     assert np.ptp(np.arctan2(s["My"], s["Mx"])) > 6.0
 
 
 def test_spin_rate_cutoff_reaches_target():
-    plan = _plan({"Mz": {"dist": "normal", "scale": 0.05, "relative": True}},
-                 maneuver={**SPIN_UP, "cutoff": "spin_rate"})
+    plan = _plan(
+        {"Mz": {"dist": "normal", "scale": 0.05, "relative": True}}, maneuver={**SPIN_UP, "cutoff": "spin_rate"}
+    )
     s = sampling.sample(plan, seed=4, case_ids=np.arange(100))
     np.testing.assert_allclose(s["wz0"] + s["Mz"] / s["Iz"] * s["t_f"], 1.047, rtol=1e-12)
 
@@ -77,23 +85,43 @@ def test_case_draw_depends_only_on_seed_and_id():
     assert np.array_equal(sampling.sample(more, seed=5, case_ids=np.arange(1000))["Mx"], full["Mx"])
 
 
-@pytest.mark.parametrize("spec, message", [
-    ({"dispersions": {"Mx": {"dist": "normal", "scale": 0.0}}}, r"uncertainty.dispersions.Mx.scale: must be > 0"),
-    ({"dispersions": {"Mx": {"dist": "normal", "scale": -1.0}}}, r"Mx.scale: must be > 0"),
-    ({"dispersions": {"Mx": {"dist": "truncnormal", "scale": 1.0, "low": 2.0, "high": -2.0}}},
-     r"Mx.low: truncation bounds must satisfy low < high"),
-    ({"dispersions": {"Mx": {"dist": "gaussian", "scale": 1.0}}}, r"Mx.dist: unknown distribution 'gaussian'"),
-    ({"dispersions": {"Mx": {"dist": "lognormal", "scale": 0.1}}}, r"lognormal needs a nominal > 0"),
-    ({"dispersions": {"Mt": {"dist": "normal", "scale": 0.1}}}, r"Mt: cannot be dispersed here"),
-    ({"dispersions": {"Ix": {"dist": "normal", "scale": 1.0}},
-      "correlated": [{"names": ["Ix", "Iy"], "scale": [1, 1], "correlation": [[1, 0], [0, 1]]}]},
-     r"Ix: is dispersed twice"),
-    ({"correlated": [{"names": ["Ix", "Iy"], "scale": [1, 1], "correlation": [[1, 2], [2, 1]]}]},
-     r"correlation: must be symmetric with unit diagonal"),
-    ({"correlated": [{"names": ["Ix", "Iy", "Iz"], "scale": [1, 1, 1],
-                      "correlation": [[1, 0.9, -0.9], [0.9, 1, 0.9], [-0.9, 0.9, 1]]}]},
-     r"must be positive semi-definite"),
-])
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ({"dispersions": {"Mx": {"dist": "normal", "scale": 0.0}}}, r"uncertainty.dispersions.Mx.scale: must be > 0"),
+        ({"dispersions": {"Mx": {"dist": "normal", "scale": -1.0}}}, r"Mx.scale: must be > 0"),
+        (
+            {"dispersions": {"Mx": {"dist": "truncnormal", "scale": 1.0, "low": 2.0, "high": -2.0}}},
+            r"Mx.low: truncation bounds must satisfy low < high",
+        ),
+        ({"dispersions": {"Mx": {"dist": "gaussian", "scale": 1.0}}}, r"Mx.dist: unknown distribution 'gaussian'"),
+        ({"dispersions": {"Mx": {"dist": "lognormal", "scale": 0.1}}}, r"lognormal needs a nominal > 0"),
+        ({"dispersions": {"Mt": {"dist": "normal", "scale": 0.1}}}, r"Mt: cannot be dispersed here"),
+        (
+            {
+                "dispersions": {"Ix": {"dist": "normal", "scale": 1.0}},
+                "correlated": [{"names": ["Ix", "Iy"], "scale": [1, 1], "correlation": [[1, 0], [0, 1]]}],
+            },
+            r"Ix: is dispersed twice",
+        ),
+        (
+            {"correlated": [{"names": ["Ix", "Iy"], "scale": [1, 1], "correlation": [[1, 2], [2, 1]]}]},
+            r"correlation: must be symmetric with unit diagonal",
+        ),
+        (
+            {
+                "correlated": [
+                    {
+                        "names": ["Ix", "Iy", "Iz"],
+                        "scale": [1, 1, 1],
+                        "correlation": [[1, 0.9, -0.9], [0.9, 1, 0.9], [-0.9, 0.9, 1]],
+                    }
+                ]
+            },
+            r"must be positive semi-definite",
+        ),
+    ],
+)
 def test_bad_uncertainty(spec, message):
     with pytest.raises(ValueError, match=message):
         sampling.make_plan(SPACECRAFT, SPIN_UP, spec)

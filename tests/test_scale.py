@@ -34,8 +34,13 @@ run_mc = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(run_mc)  # the entry point's `run`, called in this process
 
 # 300 cases in 5 chunks; the launcher tests skip the truth check and the analysis (checked once, in TRUTH)
-SMOKE = ("experiment=ci_smoke", "chunk_size=64", "truth_check.n_cases=0", "analysis.linear=false",
-         "analysis.sobol.n_base=0")
+SMOKE = (
+    "experiment=ci_smoke",
+    "chunk_size=64",
+    "truth_check.n_cases=0",
+    "analysis.linear=false",
+    "analysis.sobol.n_base=0",
+)
 TRUTH = ("experiment=ci_smoke", "chunk_size=64")  # with its 16-case truth check, linear analysis and Sobol
 AGGREGATES = ("summary.parquet", "summary.csv", "covariance.parquet", "sensitivity.parquet")
 
@@ -108,8 +113,12 @@ def ray_address():
 
 
 def test_the_launching_process_starts_no_jax():
-    code = ("import importlib.util, sys; spec = importlib.util.spec_from_file_location('entry', 'pipelines/run_mc.py'); "
-            "spec.loader.exec_module(importlib.util.module_from_spec(spec)); print(sorted(m for m in sys.modules if m == 'jax'))")
+    code = (
+        "import importlib.util, sys; "
+        "spec = importlib.util.spec_from_file_location('entry', 'pipelines/run_mc.py'); "
+        "spec.loader.exec_module(importlib.util.module_from_spec(spec)); "
+        "print(sorted(m for m in sys.modules if m == 'jax'))"
+    )
     assert _cli("-c", code).stdout.strip() == "[]"
 
 
@@ -120,11 +129,14 @@ def test_shards_split_the_chunks_round_robin():
     assert sorted(sum(chunks, [])) == list(range(n_chunks))
 
 
-@pytest.mark.parametrize("overrides, message", [
-    (("shard.count=3", "shard.index=3"), r"shard.index: must be in \[0, shard.count\) = \[0, 3\), got 3"),
-    (("shard.count=2", "shard.index=-1"), r"shard.index: must be in \[0, shard.count\)"),
-    (("shard.count=0", "shard.index=0"), "shard.count: must be >= 1, got 0"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (("shard.count=3", "shard.index=3"), r"shard.index: must be in \[0, shard.count\) = \[0, 3\), got 3"),
+        (("shard.count=2", "shard.index=-1"), r"shard.index: must be in \[0, shard.count\)"),
+        (("shard.count=0", "shard.index=0"), "shard.count: must be >= 1, got 0"),
+    ],
+)
 def test_bad_shard_fails_before_any_work(tmp_path, overrides, message):
     before = kernels.propagate._cache_size(), sampling._draw._cache_size()
     with pytest.raises(ValueError, match=message):
@@ -176,7 +188,10 @@ def test_three_shards_on_a_launcher_equal_the_one_process_run(tmp_path, referenc
     """Shards 0 and 2 in one multirun (it ends naming shard 1, exit status 1), shard 1 in a second."""
     sweep = tmp_path / "sweep"
     if launcher == "ray":
-        args = ["hydra/launcher=ray_cluster", f"hydra.launcher.ray.init.address={request.getfixturevalue('ray_address')}"]
+        args = [
+            "hydra/launcher=ray_cluster",
+            f"hydra.launcher.ray.init.address={request.getfixturevalue('ray_address')}",
+        ]
     else:
         args = ["hydra/launcher=submitit_local", "hydra.launcher.cpus_per_task=1", "hydra.launcher.timeout_min=10"]
     base = ["pipelines/run_mc.py", "-m", *SMOKE, "shard.count=3", f"hydra.sweep.dir={sweep}", *args]
@@ -194,15 +209,31 @@ def test_three_shards_on_a_launcher_equal_the_one_process_run(tmp_path, referenc
 
 def test_trade_sweep_on_ray_ends_in_sweep_summary(tmp_path, ray_address):
     sweep = tmp_path / "sweep"
-    _cli("pipelines/run_mc.py", "-m", "experiment=sweep_misalignment", "n_samples=200", "chunk_size=100",
-         "checkpoints=2", "truth_check.n_cases=0", "analysis.linear=false", "analysis.sobol.n_base=0",
-         "progress=false", "uncertainty.dispersions.Mt.scale=0.1,0.6",
-         "hydra/launcher=ray_cluster", f"hydra.launcher.ray.init.address={ray_address}", f"hydra.sweep.dir={sweep}")
+    _cli(
+        "pipelines/run_mc.py",
+        "-m",
+        "experiment=sweep_misalignment",
+        "n_samples=200",
+        "chunk_size=100",
+        "checkpoints=2",
+        "truth_check.n_cases=0",
+        "analysis.linear=false",
+        "analysis.sobol.n_base=0",
+        "progress=false",
+        "uncertainty.dispersions.Mt.scale=0.1,0.6",
+        "hydra/launcher=ray_cluster",
+        f"hydra.launcher.ray.init.address={ray_address}",
+        f"hydra.sweep.dir={sweep}",
+    )
     table = pd.read_parquet(sweep / "sweep_summary.parquet").set_index("uncertainty.dispersions.Mt.scale")
     assert sorted(table.index) == [0.1, 0.6] and set(table.n) == {200}
     for job in ("0", "1"):
         summary = pd.read_parquet(sweep / job / "summary.parquet").set_index("variable")
-        scale = float(pd.read_parquet(sweep / "sweep_summary.parquet").set_index("job").loc[job, "uncertainty.dispersions.Mt.scale"])
+        scale = float(
+            pd.read_parquet(sweep / "sweep_summary.parquet")
+            .set_index("job")
+            .loc[job, "uncertainty.dispersions.Mt.scale"]
+        )
         assert table.loc[scale, "h_angle_std"] == summary.loc["h_angle", "std"]
     # six times the misalignment torque spread: a wider spread of the H direction
     assert table.loc[0.6, "h_angle_std"] > 2 * table.loc[0.1, "h_angle_std"]
@@ -215,10 +246,18 @@ def test_killed_and_duplicated_shard_jobs_leave_complete_parts(tmp_path):
     run = tmp_path / "run"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     env.pop("XLA_FLAGS", None)
-    cmd = [sys.executable, "pipelines/run_mc.py", *config, "shard.count=2", "shard.index=0", f"run_dir={run}",
-           f"hydra.run.dir={tmp_path}/job"]
-    jobs = [subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-            for _ in range(2)]
+    cmd = [
+        sys.executable,
+        "pipelines/run_mc.py",
+        *config,
+        "shard.count=2",
+        "shard.index=0",
+        f"run_dir={run}",
+        f"hydra.run.dir={tmp_path}/job",
+    ]
+    jobs = [
+        subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for _ in range(2)
+    ]
     deadline = time.monotonic() + 300
     while len(list((run / "cases").glob("part-*.parquet"))) < 5 and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -238,13 +277,20 @@ def test_killed_and_duplicated_shard_jobs_leave_complete_parts(tmp_path):
 
 def test_launcher_configs_compose():
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        slurm = compose(config_name="config", overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu",
-                                                          "hydra.launcher.gpus_per_task=1"], return_hydra_config=True)
-        ray = compose(config_name="config", overrides=["hydra/launcher=ray_cluster",
-                                                        "hydra.launcher.ray.init.address=head:6379"],
-                      return_hydra_config=True)
+        slurm = compose(
+            config_name="config",
+            overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu", "hydra.launcher.gpus_per_task=1"],
+            return_hydra_config=True,
+        )
+        ray = compose(
+            config_name="config",
+            overrides=["hydra/launcher=ray_cluster", "hydra.launcher.ray.init.address=head:6379"],
+            return_hydra_config=True,
+        )
     launcher = slurm.hydra.launcher
     assert launcher._target_.endswith("SlurmLauncher") and launcher.partition == "gpu"
     assert launcher.cpus_per_task == 8 and launcher.gpus_per_task == 1 and launcher.timeout_min == 60
-    assert ray.hydra.launcher.ray.init.address == "head:6379" and ray.hydra.launcher.ray.init.object_store_memory is None
+    assert (
+        ray.hydra.launcher.ray.init.address == "head:6379" and ray.hydra.launcher.ray.init.object_store_memory is None
+    )
     assert np.isclose(ray.hydra.launcher.ray.remote.num_cpus, 1)

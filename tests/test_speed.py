@@ -85,8 +85,12 @@ def test_numbers_do_not_depend_on_chunk_size_or_devices(tmp_path):
     runs = [propagate_columns(cols, chunk_size=c, **FINAL_STATE) for c in (16, 64, 1024)]
     mixed.to_parquet(tmp_path / "cases.parquet")
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1"}
-    subprocess.run([sys.executable, "-c", _ONE_DEVICE, str(tmp_path / "cases.parquet"), str(tmp_path / "one.npz")],
-                   check=True, env=env, timeout=600)
+    subprocess.run(
+        [sys.executable, "-c", _ONE_DEVICE, str(tmp_path / "cases.parquet"), str(tmp_path / "one.npz")],
+        check=True,
+        env=env,
+        timeout=600,
+    )
     runs.append(dict(np.load(tmp_path / "one.npz")))
     for col in sm.OUTPUTS + ("phi_xy_max",):
         for other in runs[1:]:

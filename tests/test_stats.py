@@ -8,8 +8,9 @@ from spinup_mc.analysis.moments import Moments, covariance_table, sensitivity_ta
 
 def test_chunked_moments_equal_whole_sample():
     rng = np.random.default_rng(0)
-    frame = pd.DataFrame(rng.normal(size=(1000, 3)) @ [[1, 0.5, 0], [0, 1, 0.2], [0, 0, 3]] + 5,
-                         columns=["a", "b", "c"])
+    frame = pd.DataFrame(
+        rng.normal(size=(1000, 3)) @ [[1, 0.5, 0], [0, 1, 0.2], [0, 0, 3]] + 5, columns=["a", "b", "c"]
+    )
     m = Moments(("a", "b", "c"))
     for lo, hi in [(0, 7), (7, 300), (300, 301), (301, 999), (999, 1000)]:  # uneven chunks
         m.update(frame.iloc[lo:hi])

@@ -15,8 +15,9 @@ BIN = Path(sys.executable).parent
 
 
 def _lint_imports(cwd):
-    return subprocess.run([str(BIN / "lint-imports"), "--no-cache"], cwd=cwd, capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run(
+        [str(BIN / "lint-imports"), "--no-cache"], cwd=cwd, capture_output=True, text=True, timeout=120
+    )
 
 
 def test_the_import_contract_holds():
@@ -39,8 +40,12 @@ def test_the_import_contract_names_an_upward_import_and_a_cycle(tmp_path):
 
 
 def test_the_wheel_holds_every_module(tmp_path):
-    subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(tmp_path)],
-                   check=True, capture_output=True, timeout=300)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(tmp_path)],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
     (wheel,) = tmp_path.glob("spinup_mc-*.whl")
     packaged = {n for n in zipfile.ZipFile(wheel).namelist() if n.endswith(".py")}
     tree = {p.relative_to(ROOT).as_posix() for p in (ROOT / "spinup_mc").rglob("*.py")}

@@ -29,8 +29,14 @@ def test_validate_pipeline_low_resolution(tmp_path):
     out = tmp_path / "paper"
     committed = REPO / "results" / "paper" / "accuracy.csv"
     before = committed.stat().st_mtime_ns if committed.exists() else None
-    cmd = [sys.executable, "pipelines/validate.py", "resolution=low", f"n_times={N_TIMES}",
-           f"out_dir={out}", f"hydra.run.dir={tmp_path / 'hydra'}"]
+    cmd = [
+        sys.executable,
+        "pipelines/validate.py",
+        "resolution=low",
+        f"n_times={N_TIMES}",
+        f"out_dir={out}",
+        f"hydra.run.dir={tmp_path / 'hydra'}",
+    ]
     done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     if before is not None:
@@ -39,8 +45,19 @@ def test_validate_pipeline_low_resolution(tmp_path):
     for name in ("accuracy.csv", "accuracy.md", "README_SECTION.md", "fig7_validity_regions.png"):
         assert (out / name).stat().st_size > 0, name
     pngs = sorted(p.name for p in out.glob("*.png"))
-    for prefix in ("fig1_wx", "fig1_wy", "fig2_wx", "fig2_wy", "fig3_phi_x", "fig3_phi_y", "fig4_phi_x",
-                   "fig4_phi_y", "fig5_phi_z", "fig6_h_direction", "fig7_validity"):
+    for prefix in (
+        "fig1_wx",
+        "fig1_wy",
+        "fig2_wx",
+        "fig2_wy",
+        "fig3_phi_x",
+        "fig3_phi_y",
+        "fig4_phi_x",
+        "fig4_phi_y",
+        "fig5_phi_z",
+        "fig6_h_direction",
+        "fig7_validity",
+    ):
         assert any(p.startswith(prefix) for p in pngs), prefix
     readme = (out / "README_SECTION.md").read_text()
     for png in pngs:

@@ -40,8 +40,16 @@ def scipy_states(cases, rtol, checkpoints):
     for c in cases.itertuples():
         t_eval = c.t_f * np.arange(1, checkpoints + 1) / checkpoints
         y0 = [c.wx0, c.wy0, c.wz0, 0.0, 0.0, 0.0]  # galileo_like cases start at zero angles
-        sol = solve_ivp(rhs_312, (0.0, c.t_f), y0, method="DOP853", t_eval=t_eval, rtol=rtol,
-                        atol=1e-3 * rtol, args=(c.Ix, c.Iy, c.Iz, c.Mx, c.My, c.Mz))
+        sol = solve_ivp(
+            rhs_312,
+            (0.0, c.t_f),
+            y0,
+            method="DOP853",
+            t_eval=t_eval,
+            rtol=rtol,
+            atol=1e-3 * rtol,
+            args=(c.Ix, c.Iy, c.Iz, c.Mx, c.My, c.Mz),
+        )
         states.append(sol.y[:, -1])
     return np.array(states)
 
@@ -59,8 +67,10 @@ def errors(got, ref):
     """Largest angle between the unit H vectors (rad) and largest |phi_x| error (rad)."""
     u, v = got[["hx", "hy", "hz"]].to_numpy(), ref[["hx", "hy", "hz"]].to_numpy()
     angle = np.arctan2(np.linalg.norm(np.cross(u, v), axis=1), np.sum(u * v, axis=1))
-    return {"max_h_direction_err_rad": float(angle.max()),
-            "max_phi_x_err_rad": float(np.max(np.abs(got["phi_x"].to_numpy() - ref["phi_x"].to_numpy())))}
+    return {
+        "max_h_direction_err_rad": float(angle.max()),
+        "max_phi_x_err_rad": float(np.max(np.abs(got["phi_x"].to_numpy() - ref["phi_x"].to_numpy()))),
+    }
 
 
 def _measured(method, cases, s, rtol):
@@ -71,9 +81,16 @@ def _measured(method, cases, s, rtol):
 
 
 def _row(method, rtol, n, m, err):
-    return {"method": method, "rtol": rtol, "n_cases": n, "compile_s": m.get("compile_s", np.nan),
-            "steady_s": m["steady_s"], "cases_per_s": n / m["steady_s"],
-            "cases_per_s_best": n / m.get("best_s", m["steady_s"]), **err}
+    return {
+        "method": method,
+        "rtol": rtol,
+        "n_cases": n,
+        "compile_s": m.get("compile_s", np.nan),
+        "steady_s": m["steady_s"],
+        "cases_per_s": n / m["steady_s"],
+        "cases_per_s_best": n / m.get("best_s", m["steady_s"]),
+        **err,
+    }
 
 
 def accuracy(s):

@@ -66,7 +66,8 @@ def regimes(n, seed):
         "spin-up from rest (wz0 = 0)": _with(base, wz0=0.0),
         "spin-up from a low spin (wz0 = 0.1 rad/s)": _with(base, wz0=0.1 * base["wz0"] / GALILEO["wz0"]),
         "spin-down through zero spin (Mz = -13.5 N m)": _with(base, Mz=-GALILEO["Mz"]),
-        "prolate body (Iz = 2000), fast spin": _with(base, Iz=2000.0 * base["Iz"] / GALILEO["Iz"], wz0=3.0 * base["wz0"]),
-        "Galileo batch with 1 % of its cases starting from rest": _with(
-            base, wz0=np.where(at_rest, 0.0, base["wz0"])),
+        "prolate body (Iz = 2000), fast spin": _with(
+            base, Iz=2000.0 * base["Iz"] / GALILEO["Iz"], wz0=3.0 * base["wz0"]
+        ),
+        "Galileo batch with 1 % of its cases starting from rest": _with(base, wz0=np.where(at_rest, 0.0, base["wz0"])),
     }

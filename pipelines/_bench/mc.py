@@ -47,9 +47,18 @@ def _wait(proc, timeout_s, interval_s=0.05):
 def run_mc(repo: Path, n_samples, chunk_size, seed, timeout_s):
     """One ``pipelines/run_mc.py`` run into a temporary directory (removed afterwards)."""
     run_dir = Path(tempfile.mkdtemp(prefix="bench_mc_"))
-    cmd = [sys.executable, str(repo / "pipelines" / "run_mc.py"), f"n_samples={n_samples}", f"seed={seed}",
-           f"chunk_size={chunk_size}", "truth_check.n_cases=0", "analysis.linear=false", "analysis.sobol.n_base=0",
-           "progress=false", f"hydra.run.dir={run_dir}"]
+    cmd = [
+        sys.executable,
+        str(repo / "pipelines" / "run_mc.py"),
+        f"n_samples={n_samples}",
+        f"seed={seed}",
+        f"chunk_size={chunk_size}",
+        "truth_check.n_cases=0",
+        "analysis.linear=false",
+        "analysis.sobol.n_base=0",
+        "progress=false",
+        f"hydra.run.dir={run_dir}",
+    ]
     log = run_dir.with_suffix(".log")
     try:
         with open(log, "w") as out:
@@ -64,10 +73,15 @@ def run_mc(repo: Path, n_samples, chunk_size, seed, timeout_s):
     if code != 0:
         raise RuntimeError(f"run_mc.py n_samples={n_samples} failed ({code}):\n{text[-3000:]}")
     rate = RATE.search(text)
-    return {"n_samples": n_samples, "chunk_size": chunk_size, "wall_s": wall, "cases_per_s_end_to_end": n_samples / wall,
-            "cases_per_s_reported": float(rate.group(1).replace(",", "")) if rate else float("nan"),
-            "compile_s_reported": float(rate.group(2)) if rate else float("nan"),
-            "peak_rss_mb": peak}
+    return {
+        "n_samples": n_samples,
+        "chunk_size": chunk_size,
+        "wall_s": wall,
+        "cases_per_s_end_to_end": n_samples / wall,
+        "cases_per_s_reported": float(rate.group(1).replace(",", "")) if rate else float("nan"),
+        "compile_s_reported": float(rate.group(2)) if rate else float("nan"),
+        "peak_rss_mb": peak,
+    }
 
 
 def kernel_rate(n, s):
@@ -82,8 +96,11 @@ def montecarlo(repo, s):
     rows = []
     for n in sorted(s["mc_samples"]):
         row = run_mc(repo, n, chunk_size, s["mc"]["seed"], s["mc"]["timeout_s"])
-        print(f"bench: run_mc n_samples={n:,}: {row['wall_s']:.1f} s, {row['cases_per_s_reported']:,.0f} cases/s "
-              f"(reported), peak RSS {row['peak_rss_mb']:,.0f} MB", flush=True)
+        print(
+            f"bench: run_mc n_samples={n:,}: {row['wall_s']:.1f} s, {row['cases_per_s_reported']:,.0f} cases/s "
+            f"(reported), peak RSS {row['peak_rss_mb']:,.0f} MB",
+            flush=True,
+        )
         rows.append(row)
     table = pd.DataFrame(rows)
     table["kernel_cases_per_s"] = [kernel_rate(n, s) for n in table.n_samples]

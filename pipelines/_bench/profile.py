@@ -63,8 +63,15 @@ def profile(s):
         for name, call in calls.items():
             steady[name].append(timed(call))
     whole = np.median(steady["whole kernel"])
-    rows = [{"variant": name, "n": s["n_regimes"], "cases_per_s": s["n_regimes"] / np.median(t),
-             "share_of_whole": 1.0 - np.median(t) / whole} for name, t in steady.items()]
+    rows = [
+        {
+            "variant": name,
+            "n": s["n_regimes"],
+            "cases_per_s": s["n_regimes"] / np.median(t),
+            "share_of_whole": 1.0 - np.median(t) / whole,
+        }
+        for name, t in steady.items()
+    ]
     for r in rows:
         print(f"bench: profile {r['variant']}: {r['cases_per_s']:,.0f} cases/s", flush=True)
     return pd.DataFrame(rows)

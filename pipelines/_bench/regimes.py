@@ -28,14 +28,27 @@ def regime_table(s):
     for name, c in cases.items():
         codes, layouts = case_layouts(sm.as_columns(c))
         core = sum(int(np.sum(codes == i)) for i, lay in enumerate(layouts) if lay.general)
-        rows[name] = {"regime": name, "n": len(c), "core_cases": core, "layouts": len(layouts),
-                      "first_s": timed(calls[name]), "steady": []}
+        rows[name] = {
+            "regime": name,
+            "n": len(c),
+            "core_cases": core,
+            "layouts": len(layouts),
+            "first_s": timed(calls[name]),
+            "steady": [],
+        }
     for _ in range(max(s["repeats"], 1)):
         for name in cases:
             rows[name]["steady"].append(timed(calls[name]))
-    table = pd.DataFrame([{**r, "cases_per_s": r["n"] / np.median(r.pop("steady") or [np.nan]),
-                           "cases_per_s_best": r["n"] / min(rows[r["regime"]]["steady"] or [np.nan])}
-                          for r in [dict(v) for v in rows.values()]])
+    table = pd.DataFrame(
+        [
+            {
+                **r,
+                "cases_per_s": r["n"] / np.median(r.pop("steady") or [np.nan]),
+                "cases_per_s_best": r["n"] / min(rows[r["regime"]]["steady"] or [np.nan]),
+            }
+            for r in [dict(v) for v in rows.values()]
+        ]
+    )
     for row in table.itertuples():
         print(f"bench: regime {row.regime}: {row.cases_per_s:,.0f} cases/s", flush=True)
     table["vs_galileo"] = table.cases_per_s / table.set_index("regime").loc[GALILEO_ROW, "cases_per_s"]
@@ -58,8 +71,14 @@ print(json.dumps({"first_s": first, "steady_s": steady}))
 
 
 def _first_call(repo, cache, n):
-    out = subprocess.run([sys.executable, "-c", _FIRST_CALL, cache, str(n)], cwd=repo, capture_output=True,
-                         text=True, timeout=900, env=None)
+    out = subprocess.run(
+        [sys.executable, "-c", _FIRST_CALL, cache, str(n)],
+        cwd=repo,
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env=None,
+    )
     if out.returncode != 0:
         raise RuntimeError(f"first-call probe failed:\n{out.stderr[-3000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -70,12 +89,16 @@ def compile_cache(repo: Path, s):
     cache = Path(tempfile.mkdtemp(prefix="bench_jax_cache_"))
     rows = []
     try:
-        for label, where in (("no persistent cache", "off"), ("cold cache (empty)", str(cache)),
-                             ("warm cache (second process)", str(cache))):
+        for label, where in (
+            ("no persistent cache", "off"),
+            ("cold cache (empty)", str(cache)),
+            ("warm cache (second process)", str(cache)),
+        ):
             r = _first_call(repo, where, s["n_compile"])
             rows.append({"process": label, "n": s["n_compile"], **r, "compile_s": r["first_s"] - r["steady_s"]})
-            print(f"bench: first call, {label}: {r['first_s']:.2f} s (compile {rows[-1]['compile_s']:.2f} s)",
-                  flush=True)
+            print(
+                f"bench: first call, {label}: {r['first_s']:.2f} s (compile {rows[-1]['compile_s']:.2f} s)", flush=True
+            )
     finally:
         shutil.rmtree(cache, ignore_errors=True)
     return pd.DataFrame(rows)

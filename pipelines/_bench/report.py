@@ -24,16 +24,55 @@ def markdown(frame: pd.DataFrame, columns):
 
 
 COLUMNS = {
-    "throughput": ["api", "checkpoints", "n", "status", "cases_per_s", "cases_per_s_best", "steady_s", "compile_s",
-                   "compile_aot_s", "repeats", "peak_rss_mb", "note"],
-    "accuracy": ["method", "rtol", "n_cases", "cases_per_s", "cases_per_s_best", "speedup_vs_diffrax", "compile_s",
-                 "max_h_direction_err_rad", "max_phi_x_err_rad"],
-    "revolutions": ["revolutions", "t_f_nominal_s", "n", "cases_per_s", "cases_per_s_best", "steady_s", "cost_ratio",
-                    "compile_s"],
+    "throughput": [
+        "api",
+        "checkpoints",
+        "n",
+        "status",
+        "cases_per_s",
+        "cases_per_s_best",
+        "steady_s",
+        "compile_s",
+        "compile_aot_s",
+        "repeats",
+        "peak_rss_mb",
+        "note",
+    ],
+    "accuracy": [
+        "method",
+        "rtol",
+        "n_cases",
+        "cases_per_s",
+        "cases_per_s_best",
+        "speedup_vs_diffrax",
+        "compile_s",
+        "max_h_direction_err_rad",
+        "max_phi_x_err_rad",
+    ],
+    "revolutions": [
+        "revolutions",
+        "t_f_nominal_s",
+        "n",
+        "cases_per_s",
+        "cases_per_s_best",
+        "steady_s",
+        "cost_ratio",
+        "compile_s",
+    ],
     "revolution_accuracy": ["revolutions", "case", "t_f_s", "rel_err", "ref_convergence"],
     "memory": ["section", "peak_rss_mb", "seconds"],
-    "montecarlo": ["n_samples", "chunk_size", "wall_s", "cases_per_s_end_to_end", "cases_per_s_reported",
-                   "compile_s_reported", "kernel_cases_per_s", "reported_vs_kernel", "peak_rss_mb", "rss_ratio"],
+    "montecarlo": [
+        "n_samples",
+        "chunk_size",
+        "wall_s",
+        "cases_per_s_end_to_end",
+        "cases_per_s_reported",
+        "compile_s_reported",
+        "kernel_cases_per_s",
+        "reported_vs_kernel",
+        "peak_rss_mb",
+        "rss_ratio",
+    ],
     "regimes": ["regime", "n", "core_cases", "layouts", "cases_per_s", "cases_per_s_best", "vs_galileo"],
     "compile": ["process", "n", "first_s", "steady_s", "compile_s"],
     "profile": ["variant", "n", "cases_per_s", "share_of_whole"],
@@ -65,11 +104,19 @@ def _throughput(ax, t):
 def _revolutions(ax, t):
     ax.semilogx(t.revolutions, 1e6 * t.steady_s / t.n, "o-")
     for r in t.itertuples():
-        ax.annotate(f"x{r.cost_ratio:.2f}", (r.revolutions, 1e6 * r.steady_s / r.n), fontsize=8,
-                    textcoords="offset points", xytext=(0, 6))
-    ax.set(xlabel="spin revolutions of the maneuver", ylabel="microseconds per case",
-           ylim=(0, 1.2e6 * (t.steady_s / t.n).max()),
-           title=f"Cost against revolutions (N = {int(t.n.iloc[0]):,})")
+        ax.annotate(
+            f"x{r.cost_ratio:.2f}",
+            (r.revolutions, 1e6 * r.steady_s / r.n),
+            fontsize=8,
+            textcoords="offset points",
+            xytext=(0, 6),
+        )
+    ax.set(
+        xlabel="spin revolutions of the maneuver",
+        ylabel="microseconds per case",
+        ylim=(0, 1.2e6 * (t.steady_s / t.n).max()),
+        title=f"Cost against revolutions (N = {int(t.n.iloc[0]):,})",
+    )
 
 
 def _montecarlo(ax, t):
@@ -92,11 +139,11 @@ TITLES = {
     "revolution_accuracy": "3b. phi_x + i phi_y against a brute-force converged evaluation",
     "memory": "4. Peak RSS of the benchmark process",
     "montecarlo": "5. Monte Carlo end to end (`pipelines/run_mc.py`, child process; kernel: `final_state` on "
-                  "as many Galileo-like cases in this process)",
+    "as many Galileo-like cases in this process)",
     "regimes": "6. `sm.final_state` in every regime (same run; vs_galileo: the rate over the Galileo row's)",
     "compile": "7. First `final_state` call of a fresh process: compile with no, a cold and a warm persistent cache",
     "profile": "8. Where a Galileo case's time goes (`sm.propagate`, one part replaced by a trivial stand-in; "
-               "share_of_whole: the time that part adds)",
+    "share_of_whole: the time that part adds)",
 }
 
 
@@ -107,60 +154,83 @@ def _findings(tables):
     acc = tables.get("accuracy")
     if acc is not None:
         a = acc[acc.method == "analytic"].iloc[0]
-        out.append(f"Analytic vs diffrax (rtol {acc.loc[acc.method == 'diffrax', 'rtol'].iloc[0]:g}) on the same "
-                   f"{int(a.n_cases)} cases: {a.speedup_vs_diffrax:,.0f}x.")
+        out.append(
+            f"Analytic vs diffrax (rtol {acc.loc[acc.method == 'diffrax', 'rtol'].iloc[0]:g}) on the same "
+            f"{int(a.n_cases)} cases: {a.speedup_vs_diffrax:,.0f}x."
+        )
         thr = tables.get("throughput")
         api = thr[(thr.status == "ok") & (thr.api == "final_state")] if thr is not None else []
         if len(api):  # like for like: final_state with its default checkpoints, as diffrax ran
             big = api.sort_values("n").iloc[-1]
             rate = acc.loc[acc.method == "diffrax", "cases_per_s"].iloc[0]
-            out.append(f"final_state analytic at N={int(big.n):,} ({big.cases_per_s:,.0f} cases/s) vs diffrax "
-                       f"at {int(a.n_cases)} cases: {big.cases_per_s / rate:,.0f}x.")
+            out.append(
+                f"final_state analytic at N={int(big.n):,} ({big.cases_per_s:,.0f} cases/s) vs diffrax "
+                f"at {int(a.n_cases)} cases: {big.cases_per_s / rate:,.0f}x."
+            )
     rev = tables.get("revolutions")
     if rev is not None:
-        out.append(f"Cost at {int(rev.revolutions.iloc[-1]):,} revolutions: {rev.cost_ratio.iloc[-1]:.2f}x the cost "
-                   f"at {int(rev.revolutions.iloc[0]):,}.")
+        out.append(
+            f"Cost at {int(rev.revolutions.iloc[-1]):,} revolutions: {rev.cost_ratio.iloc[-1]:.2f}x the cost "
+            f"at {int(rev.revolutions.iloc[0]):,}."
+        )
     ra = tables.get("revolution_accuracy")
     if ra is not None:
-        out.append(f"phi_x + i phi_y up to {int(ra.revolutions.max()):,} revolutions: largest relative error "
-                   f"{ra.rel_err.max():.1e} against the brute force (whose own convergence is "
-                   f"{ra.ref_convergence.max():.1e}).")
+        out.append(
+            f"phi_x + i phi_y up to {int(ra.revolutions.max()):,} revolutions: largest relative error "
+            f"{ra.rel_err.max():.1e} against the brute force (whose own convergence is "
+            f"{ra.ref_convergence.max():.1e})."
+        )
     reg = tables.get("regimes")
     if reg is not None:
         slow = reg.sort_values("vs_galileo").iloc[0]
-        out.append(f"Slowest regime: {slow.regime}, {slow.cases_per_s:,.0f} cases/s = {slow.vs_galileo:.0%} of the "
-                   f"Galileo rate ({reg.cases_per_s.iloc[0]:,.0f}); the mixed batch: {reg.vs_galileo.iloc[-1]:.0%}.")
+        out.append(
+            f"Slowest regime: {slow.regime}, {slow.cases_per_s:,.0f} cases/s = {slow.vs_galileo:.0%} of the "
+            f"Galileo rate ({reg.cases_per_s.iloc[0]:,.0f}); the mixed batch: {reg.vs_galileo.iloc[-1]:.0%}."
+        )
     if mc is not None and "reported_vs_kernel" in mc:
         big = mc.iloc[-1]
-        out.append(f"Monte Carlo at n_samples={int(big.n_samples):,}: {big.cases_per_s_reported:,.0f} cases/s after "
-                   f"compilation (sample, propagate, write) = {big.reported_vs_kernel:.0%} of final_state's "
-                   f"{big.kernel_cases_per_s:,.0f}; {big.cases_per_s_end_to_end:,.0f} cases/s over the whole process.")
+        out.append(
+            f"Monte Carlo at n_samples={int(big.n_samples):,}: {big.cases_per_s_reported:,.0f} cases/s after "
+            f"compilation (sample, propagate, write) = {big.reported_vs_kernel:.0%} of final_state's "
+            f"{big.kernel_cases_per_s:,.0f}; {big.cases_per_s_end_to_end:,.0f} cases/s over the whole process."
+        )
     comp = tables.get("compile")
     if comp is not None:
         c = comp.set_index(comp.process.str.split().str[0])
-        out.append(f"First final_state call of a new process: {c.loc['no', 'first_s']:.1f} s without the persistent "
-                   f"cache, {c.loc['warm', 'first_s']:.1f} s with a warm one.")
+        out.append(
+            f"First final_state call of a new process: {c.loc['no', 'first_s']:.1f} s without the persistent "
+            f"cache, {c.loc['warm', 'first_s']:.1f} s with a warm one."
+        )
     prof = tables.get("profile")
     if prof is not None:
-        parts = "; ".join(f"{r.variant.removeprefix('no ')}: {r.share_of_whole:.0%}" for r in prof.iloc[1:].itertuples())
+        parts = "; ".join(
+            f"{r.variant.removeprefix('no ')}: {r.share_of_whole:.0%}" for r in prof.iloc[1:].itertuples()
+        )
         out.append(f"Galileo kernel {prof.cases_per_s.iloc[0]:,.0f} cases/s; shares of its time: {parts}.")
     if mc is not None and len(mc) > 1:
-        out.append(f"Monte Carlo peak RSS at n_samples={int(mc.n_samples.iloc[-1]):,}: {mc.rss_ratio.iloc[-1]:.2f}x "
-                   f"that at {int(mc.n_samples.iloc[0]):,} ({mc.peak_rss_mb.iloc[-1]:,.0f} vs "
-                   f"{mc.peak_rss_mb.iloc[0]:,.0f} MB).")
+        out.append(
+            f"Monte Carlo peak RSS at n_samples={int(mc.n_samples.iloc[-1]):,}: {mc.rss_ratio.iloc[-1]:.2f}x "
+            f"that at {int(mc.n_samples.iloc[0]):,} ({mc.peak_rss_mb.iloc[-1]:,.0f} vs "
+            f"{mc.peak_rss_mb.iloc[0]:,.0f} MB)."
+        )
     return out
 
 
 def headline(tables, env, command) -> list[str]:
     """How to regenerate, where and when it was measured, and the findings (also docs/benchmarks.md's block)."""
     head = ", ".join(f"{k} {v}" for k, v in env.items())
-    parts = [f"Regenerate: `{command}`", "",
-             f"Measured: {head}.", "",
-             "Speed is measured, never asserted: it varies with the machine and its load (see the load "
-             "averages above; on a shared machine, compare runs made at a similar load). "
-             "cases/s = N / median steady call (cases_per_s_best: the fastest call, least disturbed by "
-             "other load); compile_s = first call - steady call (noisy at large N); "
-             "compile_aot_s = `sm.propagate.lower(...).compile()` alone; peak_rss_mb is polled (MB).", ""]
+    parts = [
+        f"Regenerate: `{command}`",
+        "",
+        f"Measured: {head}.",
+        "",
+        "Speed is measured, never asserted: it varies with the machine and its load (see the load "
+        "averages above; on a shared machine, compare runs made at a similar load). "
+        "cases/s = N / median steady call (cases_per_s_best: the fastest call, least disturbed by "
+        "other load); compile_s = first call - steady call (noisy at large N); "
+        "compile_aot_s = `sm.propagate.lower(...).compile()` alone; peak_rss_mb is polled (MB).",
+        "",
+    ]
     return parts + [f"- {line}" for line in _findings(tables)] + [""]
 
 

@@ -62,8 +62,16 @@ def revolution_accuracy(revolutions_list):
             ref, self_check = _reference(c, revolutions)
             out = sm.final_state({k: [v] for k, v in c.items()}).iloc[0]
             psi = out.phi_x + 1j * out.phi_y
-            rows.append({"revolutions": revolutions, "case": name, "t_f_s": c["t_f"], "abs_psi_ref": abs(ref),
-                         "rel_err": abs(psi - ref) / abs(ref), "ref_convergence": self_check})
+            rows.append(
+                {
+                    "revolutions": revolutions,
+                    "case": name,
+                    "t_f_s": c["t_f"],
+                    "abs_psi_ref": abs(ref),
+                    "rel_err": abs(psi - ref) / abs(ref),
+                    "ref_convergence": self_check,
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -79,15 +87,28 @@ def revolution_cost(s):
     for _ in range(s["repeats"]):
         for r, (run, _) in calls.items():
             steady[r].append(timed(run))
-    table = pd.DataFrame([
-        {"revolutions": r, "n": len(base), "checkpoints": s["revolution_checkpoints"], "general": general,
-         "t_f_nominal_s": nominal_revolution_cases(r)["table1"]["t_f"], "first_s": first[r],
-         "steady_s": float(np.median(steady[r])), "best_s": min(steady[r]), "repeats": len(steady[r])}
-        for r, (_, general) in calls.items()])
+    table = pd.DataFrame(
+        [
+            {
+                "revolutions": r,
+                "n": len(base),
+                "checkpoints": s["revolution_checkpoints"],
+                "general": general,
+                "t_f_nominal_s": nominal_revolution_cases(r)["table1"]["t_f"],
+                "first_s": first[r],
+                "steady_s": float(np.median(steady[r])),
+                "best_s": min(steady[r]),
+                "repeats": len(steady[r]),
+            }
+            for r, (_, general) in calls.items()
+        ]
+    )
     table["cases_per_s"] = table["n"] / table["steady_s"]
     table["cases_per_s_best"] = table["n"] / table["best_s"]
     table["cost_ratio"] = table["steady_s"] / table["steady_s"].iloc[0]  # to the first (fewest) count
     table["compile_s"] = np.where(table.index == 0, table["first_s"] - table["steady_s"], np.nan)
-    print(table[["revolutions", "t_f_nominal_s", "steady_s", "cases_per_s", "cost_ratio"]].to_string(index=False),
-          flush=True)
+    print(
+        table[["revolutions", "t_f_nominal_s", "steady_s", "cases_per_s", "cost_ratio"]].to_string(index=False),
+        flush=True,
+    )
     return table

@@ -59,8 +59,14 @@ def _batch(make, n, s):
         m["compile_aot_s"] = timed(compile_only)
     del run, compile_only
     gc.collect()
-    return {"status": "ok", "general": general, **m, "cases_per_s": n / m["steady_s"],
-            "cases_per_s_best": n / m["best_s"], "note": ""}
+    return {
+        "status": "ok",
+        "general": general,
+        **m,
+        "cases_per_s": n / m["steady_s"],
+        "cases_per_s_best": n / m["best_s"],
+        "note": "",
+    }
 
 
 def throughput(s):
@@ -72,13 +78,23 @@ def throughput(s):
             row = {"api": api, "checkpoints": ck, "n": n}
             row["projected_growth_mb"], skip = _too_big(per_case_mb, n, s["max_memory_fraction"])
             if skip:
-                rows.append({**row, "status": "skipped", "note": (
-                    f"projected RSS growth {row['projected_growth_mb']:,.0f} MB > "
-                    f"{s['max_memory_fraction']:.0%} of free memory ({free_memory_mb():,.0f} MB)")})
+                rows.append(
+                    {
+                        **row,
+                        "status": "skipped",
+                        "note": (
+                            f"projected RSS growth {row['projected_growth_mb']:,.0f} MB > "
+                            f"{s['max_memory_fraction']:.0%} of free memory ({free_memory_mb():,.0f} MB)"
+                        ),
+                    }
+                )
                 continue
             row.update(_batch(make, n, s))
             per_case_mb = max(row["rss_growth_mb"], 0.0) / n
             rows.append(row)
-            print(f"bench: {api} checkpoints={ck} n={n:,}: {row['cases_per_s']:,.0f} cases/s, "
-                  f"compile {row['compile_s']:.2f} s, peak RSS {row['peak_rss_mb']:,.0f} MB", flush=True)
+            print(
+                f"bench: {api} checkpoints={ck} n={n:,}: {row['cases_per_s']:,.0f} cases/s, "
+                f"compile {row['compile_s']:.2f} s, peak RSS {row['peak_rss_mb']:,.0f} MB",
+                flush=True,
+            )
     return rows

@@ -71,17 +71,29 @@ def measure(fn, repeats, budget_s, fresh=True):
             steady.append(timed(fn))
     median = statistics.median(steady)
     compile_s = first - median if fresh else float("nan")  # a warm first call compiles nothing
-    return {"first_s": first, "steady_s": median, "best_s": min(steady), "compile_s": compile_s,
-            "repeats": len(steady),
-            "peak_rss_mb": mem.peak, "rss_growth_mb": mem.peak - mem.start}
+    return {
+        "first_s": first,
+        "steady_s": median,
+        "best_s": min(steady),
+        "compile_s": compile_s,
+        "repeats": len(steady),
+        "peak_rss_mb": mem.peak,
+        "rss_growth_mb": mem.peak - mem.start,
+    }
 
 
 def _git_commit(repo):
     try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=repo, capture_output=True,
-                             text=True, timeout=5)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=repo, capture_output=True, text=True, timeout=5
+        )
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=repo,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout.strip()
         return out.stdout.strip() + (" (uncommitted changes)" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"

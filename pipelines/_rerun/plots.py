@@ -36,8 +36,9 @@ def figure(frame: pd.DataFrame, path: Path, title: str) -> None:
     for ax, (names, label, scale) in zip(axes, _PANELS):
         for i, name in enumerate(names):
             for method, style in zip(METHODS, ("-", "--")):
-                ax.plot(frame.t, frame[f"{name}_{method}"] * scale, style, color=f"C{i}", lw=1,
-                        label=f"{name} {method}")
+                ax.plot(
+                    frame.t, frame[f"{name}_{method}"] * scale, style, color=f"C{i}", lw=1, label=f"{name} {method}"
+                )
         ax.set_ylabel(label, fontsize=8)
         ax.legend(fontsize=7, ncol=2)
     axes[-1].set_xlabel("t (s)")

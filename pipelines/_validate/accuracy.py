@@ -73,7 +73,9 @@ def histories(case, n_times, rtol):
     w0 = jnp.array([case["wx0"], case["wy0"], case["wz0"]])
     _, abg, a_truth = integrate_dcm(inertia, torque, w0, jnp.asarray(t), rtol=rtol)
     ana = h["analytic"]
-    a_ana = jnp.swapaxes(jax.vmap(dcm_312)(*(jnp.asarray(ana[k].to_numpy()) for k in ("phi_x", "phi_y", "phi_z"))), 1, 2)
+    a_ana = jnp.swapaxes(
+        jax.vmap(dcm_312)(*(jnp.asarray(ana[k].to_numpy()) for k in ("phi_x", "phi_y", "phi_z"))), 1, 2
+    )
     a_exp_u = jax.vmap(bw.exp_u)(abg)
     h["att_exp_u"] = np.asarray(jax.vmap(bw.rotation_angle)(a_exp_u, a_truth))  # full DCM error
     h["att_analytic"] = np.asarray(jax.vmap(bw.rotation_angle)(a_ana, a_truth))
@@ -156,65 +158,102 @@ def accuracy_table(h, case):
     split = {c: (rel(mod_exact, mod, c), rel(num, mod_exact, c)) for c in ("phi_x", "phi_y", "phi_z")}
 
     def note(q, value, impl):
-        eq4 = (f"The closed form reproduces its own model to {impl:.0e}, so the error is the model's: eq. (4) "
-               f"drops the (Iy - Ix) wx wy / Iz term of eq. (3), a spin-rate error up to {np.abs(dwz).max():.1e} rad/s "
-               f"and a nutation phase error up to {phase_eq4:.1e} rad.")
+        eq4 = (
+            f"The closed form reproduces its own model to {impl:.0e}, so the error is the model's: eq. (4) "
+            f"drops the (Iy - Ix) wx wy / Iz term of eq. (3), a spin-rate error up to {np.abs(dwz).max():.1e} rad/s "
+            f"and a nutation phase error up to {phase_eq4:.1e} rad."
+        )
         if q in ("wx_eq5", "wy_eq5"):
             return f"{_verdict(value, PAPER[q][1])} {eq4}"
         if q in ("wx_bodewadt", "wy_bodewadt"):
-            return (f"{_verdict(value, PAPER[q][1])} Bodewadt's formula is exact for its symmetric body ({impl:.0e}); "
-                    f"the error is I_T = sqrt(Ix Iy): the nutation frequency per unit spin becomes "
-                    f"(Iz - I_T)/I_T = {lam_b:.5f} instead of sqrt(lambda1 lambda2) = {sigma:.5f} ({lam_b / sigma - 1:+.2%}), "
-                    f"a phase drift of {drift:.2f} rad over the {spin_angle:.0f} rad of spin (2 sin(drift/2) = "
-                    f"{2 * np.sin(abs(drift) / 2):.0%} of the nutation amplitude); the amplitude ratio k = sqrt(lambda1/lambda2) = "
-                    f"{k:.4f} becomes 1, and the quasi-steady forced rates wy = Mx/((Iz - Iy) wz), wx = -My/((Iz - Ix) wz) "
-                    f"change by {(iz - iy) / (iz - i_t) - 1:+.1%} and {(iz - ix) / (iz - i_t) - 1:+.1%} when Iy, Ix "
-                    f"become I_T. "
-                    + (f"The wx error passes 3 % already at t = {t_3pct:.1f} s." if q == "wx_bodewadt" and np.isfinite(t_3pct) else ""))
+            return (
+                f"{_verdict(value, PAPER[q][1])} Bodewadt's formula is exact for its symmetric body ({impl:.0e}); "
+                f"the error is I_T = sqrt(Ix Iy): the nutation frequency per unit spin becomes "
+                f"(Iz - I_T)/I_T = {lam_b:.5f} instead of sqrt(lambda1 lambda2) = {sigma:.5f} "
+                f"({lam_b / sigma - 1:+.2%}), "
+                f"a phase drift of {drift:.2f} rad over the {spin_angle:.0f} rad of spin (2 sin(drift/2) = "
+                f"{2 * np.sin(abs(drift) / 2):.0%} of the nutation amplitude); "
+                f"the amplitude ratio k = sqrt(lambda1/lambda2) = "
+                f"{k:.4f} becomes 1, and the quasi-steady forced rates wy = Mx/((Iz - Iy) wz), wx = -My/((Iz - Ix) wz) "
+                f"change by {(iz - iy) / (iz - i_t) - 1:+.1%} and {(iz - ix) / (iz - i_t) - 1:+.1%} when Iy, Ix "
+                f"become I_T. "
+                + (
+                    f"The wx error passes 3 % already at t = {t_3pct:.1f} s."
+                    if q == "wx_bodewadt" and np.isfinite(t_3pct)
+                    else ""
+                )
+            )
         if q == "phi_z":
             s67, s4 = split[q]
-            return (f"{_verdict(value, PAPER[q][1])} Eq. (70) is the exact integral of eq. (4) ({impl:.0e} against "
-                    f"its model), so nothing in it is evaluated approximately; the error splits into the small-angle "
-                    f"terms of phi_z' (67) ({s67:.1e}) and eq. (4) ({s4:.1e}), which partly cancel. The paper's "
-                    f"figure is an order-of-magnitude remark on a plot not shown.")
+            return (
+                f"{_verdict(value, PAPER[q][1])} Eq. (70) is the exact integral of eq. (4) ({impl:.0e} against "
+                f"its model), so nothing in it is evaluated approximately; the error splits into the small-angle "
+                f"terms of phi_z' (67) ({s67:.1e}) and eq. (4) ({s4:.1e}), which partly cancel. The paper's "
+                f"figure is an order-of-magnitude remark on a plot not shown."
+            )
         if q in split:
             s67, s4 = split[q]
-            return (f"{_verdict(value, PAPER[q][1])} The closed form reproduces its small-angle model to {impl:.0e}; "
-                    f"the model error splits into the small-angle kinematics (67) ({s67:.1e}) and eq. (4) ({s4:.1e}), "
-                    f"which partly cancel."
-                    + (" The paper's evaluation of the W integrals (ref. [2]) and its ACSL truth are not available, "
-                       "so its larger figure cannot be traced further." if value < PAPER[q][1] / 3 else ""))
+            return (
+                f"{_verdict(value, PAPER[q][1])} The closed form reproduces its small-angle model to {impl:.0e}; "
+                f"the model error splits into the small-angle kinematics (67) ({s67:.1e}) and eq. (4) ({s4:.1e}), "
+                f"which partly cancel."
+                + (
+                    " The paper's evaluation of the W integrals (ref. [2]) and its ACSL truth are not available, "
+                    "so its larger figure cannot be traced further."
+                    if value < PAPER[q][1] / 3
+                    else ""
+                )
+            )
         if q == "h_direction":
-            return (f"{_verdict(value, PAPER[q][1])} Angle between the analytic and true H_N over the largest angle "
-                    f"of H_N from H_N(0) ({h_scale:.2e} rad); the closed form reproduces its model's H to {impl:.0e}.")
+            return (
+                f"{_verdict(value, PAPER[q][1])} Angle between the analytic and true H_N over the largest angle "
+                f"of H_N from H_N(0) ({h_scale:.2e} rad); the closed form reproduces its model's H to {impl:.0e}."
+            )
         if q == "h_direction_bodewadt":
             return f"{_verdict(value, PAPER[q][1])} Bodewadt's rates and the small-angle angles of its symmetric body."
         tilt = f"the largest tilt of the body z axis ({h['tilt'].max():.2e} rad)"
         if q == "spin_axis_eq68_70":
-            return (f"{_verdict(value, PAPER[q][1])} Angle between the spin axis A e3 of eqs. (68)-(70) and the "
-                    f"truth over {tilt}. The full DCM error, {h['att_analytic'].max():.1e} rad, is mostly the phi_z "
-                    f"error about the spin axis.")
+            return (
+                f"{_verdict(value, PAPER[q][1])} Angle between the spin axis A e3 of eqs. (68)-(70) and the "
+                f"truth over {tilt}. The full DCM error, {h['att_analytic'].max():.1e} rad, is mostly the phi_z "
+                f"error about the spin axis."
+            )
         verdict = "Agrees with the paper" if value > 0.01 else "Differs from the paper"
-        return (f"{verdict}: even with the exact rates in U, the spin axis of exp(U) (eqs. 18, 65) is off by up to "
-                f"{h['axis_exp_u'].max():.1e} rad, {value:.0%} of {tilt}, because w(t) changes direction "
-                f"(eq. 27 fails); full DCM error {h['att_exp_u'].max():.1e} rad.")
+        return (
+            f"{verdict}: even with the exact rates in U, the spin axis of exp(U) (eqs. 18, 65) is off by up to "
+            f"{h['axis_exp_u'].max():.1e} rad, {value:.0%} of {tilt}, because w(t) changes direction "
+            f"(eq. 27 fails); full DCM error {h['att_exp_u'].max():.1e} rad."
+        )
 
     records = []
     for q, (value, impl) in rows.items():
         statement, paper = PAPER[q]
-        records.append(dict(quantity=q, max_rel_error=value, paper_statement=statement, paper_value=paper,
-                            closed_form_vs_own_model=impl, note=note(q, value, impl)))
+        records.append(
+            dict(
+                quantity=q,
+                max_rel_error=value,
+                paper_statement=statement,
+                paper_value=paper,
+                closed_form_vs_own_model=impl,
+                note=note(q, value, impl),
+            )
+        )
     return pd.DataFrame.from_records(records)
 
 
 def markdown(table):
     """The table as Markdown (percentages), without a dependency on ``tabulate``."""
+
     def pct(x):
         return "" if not np.isfinite(x) else f"{100 * x:.3g} %"
 
-    lines = ["| quantity | max_rel_error | paper_statement | closed form vs own model | note |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "| quantity | max_rel_error | paper_statement | closed form vs own model | note |",
+        "|---|---|---|---|---|",
+    ]
     for r in table.itertuples():
-        lines.append(f"| `{r.quantity}` | {pct(r.max_rel_error)} | {r.paper_statement} | "
-                     f"{'' if not np.isfinite(r.closed_form_vs_own_model) else f'{r.closed_form_vs_own_model:.1e}'} | {r.note} |")
+        lines.append(
+            f"| `{r.quantity}` | {pct(r.max_rel_error)} | {r.paper_statement} | "
+            f"{'' if not np.isfinite(r.closed_form_vs_own_model) else f'{r.closed_form_vs_own_model:.1e}'} | {r.note} |"
+        )
     return "\n".join(lines) + "\n"

@@ -16,12 +16,17 @@ def section(table, maps, figures, error_level):
     pct = lambda q: f"{100 * val[q]:.2g} %"  # noqa: E731
     share = {p: valid_fraction(maps, p, error_level) for p in ("exp_u_sphere", "exp_u_body", "longuski")}
     on_line = np.abs(maps["thetas"]) < 1e-9
-    line_err = (f" On theta = 0 itself exp(U) is exact: its error there, {maps['exp_u_body'][on_line].max():.0e} rad, "
-                "is the truth's tolerance." if on_line.any() else "")
+    line_err = (
+        f" On theta = 0 itself exp(U) is exact: its error there, {maps['exp_u_body'][on_line].max():.0e} rad, "
+        "is the truth's tolerance."
+        if on_line.any()
+        else ""
+    )
     differ = "\n".join(
-        f"- `{r.quantity}`: {100 * r.max_rel_error:.2g} % against \"{r.paper_statement}\". "
+        f'- `{r.quantity}`: {100 * r.max_rel_error:.2g} % against "{r.paper_statement}". '
         + (r.note if r.note.startswith("Differs") else r.note.split(". ")[0] + ".")
-        for r in table.itertuples() if np.isfinite(r.paper_value)
+        for r in table.itertuples()
+        if np.isfinite(r.paper_value)
     )
     images = "\n".join(f"![{name[:-4]}]({FIGURE_LINKS}/{name})" for name in figures)
     return f"""Regenerate everything below (figures, `accuracy.csv`, `accuracy.md`, this text) with
@@ -32,7 +37,7 @@ python pipelines/validate.py resolution=low out_dir=/tmp/paper   # quick smoke r
 ```
 
 The configuration is `conf/validate.yaml` (its own primary Hydra config). The case is Table 1
-(`spinup_mc.galileo.GALILEO`, t_f = {maps['t_f']:.1f} s). Time histories come from the numerical truth
+(`spinup_mc.galileo.GALILEO`, t_f = {maps["t_f"]:.1f} s). Time histories come from the numerical truth
 (diffrax, rtol 1e-10), eq. (5), Bodewadt's symmetric solution with I_T = sqrt(Ix Iy) (eq. 15) and
 eqs. (68)-(70).
 
@@ -57,14 +62,13 @@ solutions and integrals of Bodewadt's Cases 1-4 (eqs. 29-37, 42-46, 51 with eq. 
 conditions (38), (47)-(48), (52)-(53), (61)-(63) and the commutation residual |w x int w| (eq. 25);
 `spinup_mc.model.dcm_truth` integrates A' = A W with Euler's equations as its reference. exp(U) is exact
 only where w keeps its direction. Over the plane of Fig. 7 (pure spin w0 = wz0 z, torque tilted by
-theta from it), the attitude error is below {error_level:g} rad on {share['exp_u_sphere']:.0%} of the
-grid for the Case 4 sphere, {share['exp_u_body']:.0%} for exp(U) on the Galileo body even with the
-exact rates, and {share['longuski']:.0%} for Longuski's eqs. (5), (68)-(70).{line_err} For the Galileo
-case itself the spin axis of exp(U) is off by {pct('spin_axis_exp_u')} of the tilt, that of eqs.
-(68)-(70) by {pct('spin_axis_eq68_70')}.
+theta from it), the attitude error is below {error_level:g} rad on {share["exp_u_sphere"]:.0%} of the
+grid for the Case 4 sphere, {share["exp_u_body"]:.0%} for exp(U) on the Galileo body even with the
+exact rates, and {share["longuski"]:.0%} for Longuski's eqs. (5), (68)-(70).{line_err} For the Galileo
+case itself the spin axis of exp(U) is off by {pct("spin_axis_exp_u")} of the tilt, that of eqs.
+(68)-(70) by {pct("spin_axis_eq68_70")}.
 
 ## Figures
 
 {images}
 """
-

@@ -80,8 +80,10 @@ def compute(case, grid, tilt_deg, sphere_tilt_deg, torque_range, rtol):
         "tilt_max": numerical["phi_xy_max"].to_numpy().reshape(shape),
         "t_f": float(case["t_f"]),
         "wz0": float(case["wz0"]),
-        "galileo": (np.degrees(np.arctan2(np.hypot(case["Mx"], case["My"]), case["Mz"])),
-                    float(np.linalg.norm([case["Mx"], case["My"], case["Mz"]]))),
+        "galileo": (
+            np.degrees(np.arctan2(np.hypot(case["Mx"], case["My"]), case["Mz"])),
+            float(np.linalg.norm([case["Mx"], case["My"], case["Mz"]])),
+        ),
     }
 
 
@@ -120,8 +122,11 @@ def figure(maps, path, dpi, small_angle, error_level):
     uniq = dict(zip(labels, handles))
     axes[1].legend(uniq.values(), uniq.keys(), loc="lower left", fontsize=8)
     fig.colorbar(mesh, ax=axes, label="attitude (DCM rotation) error at t_f vs truth (rad)")
-    fig.suptitle(f"Regions of validity: error of the attitude solutions at the end of a {maps['t_f']:.0f} s "
-                 f"maneuver (w0 = {maps['wz0']:g} rad/s along z)", fontsize=11)
+    fig.suptitle(
+        f"Regions of validity: error of the attitude solutions at the end of a {maps['t_f']:.0f} s "
+        f"maneuver (w0 = {maps['wz0']:g} rad/s along z)",
+        fontsize=11,
+    )
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
 
@@ -133,8 +138,9 @@ def to_frame(maps):
     frames = []
     for panel, x_key in (("exp_u_sphere", "sphere_thetas"), ("exp_u_body", "thetas"), ("longuski", "thetas")):
         th, mag = np.meshgrid(maps[x_key], maps["torques"], indexing="ij")
-        frames.append(pd.DataFrame(dict(panel=panel, theta_deg=th.ravel(), torque_Nm=mag.ravel(),
-                                        error_rad=maps[panel].ravel())))
+        frames.append(
+            pd.DataFrame(dict(panel=panel, theta_deg=th.ravel(), torque_Nm=mag.ravel(), error_rad=maps[panel].ravel()))
+        )
     return pd.concat(frames, ignore_index=True)
 
 

@@ -26,8 +26,15 @@ def linear_budget(jac: pd.DataFrame, sources) -> pd.DataFrame:
             parts[s.name] = float(j @ s.covariance @ j)
         total = sum(parts.values())
         for name, var in parts.items():
-            rows.append({"variable": out, "source": name, "std_contribution": np.sqrt(max(var, 0.0)),
-                         "variance_fraction": var / total if total > 0 else np.nan, "method": "linear"})
+            rows.append(
+                {
+                    "variable": out,
+                    "source": name,
+                    "std_contribution": np.sqrt(max(var, 0.0)),
+                    "variance_fraction": var / total if total > 0 else np.nan,
+                    "method": "linear",
+                }
+            )
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
@@ -38,11 +45,25 @@ def sobol_budget(sobol: pd.DataFrame, mc_variance: pd.Series) -> pd.DataFrame:
     for out, table in sobol.groupby("variable", sort=False):
         var = float(mc_variance[out])
         for src, s1 in zip(table["source"], table["S1"]):
-            rows.append({"variable": out, "source": src, "std_contribution": np.sqrt(max(s1, 0.0) * var),
-                         "variance_fraction": float(s1), "method": "sobol"})
+            rows.append(
+                {
+                    "variable": out,
+                    "source": src,
+                    "std_contribution": np.sqrt(max(s1, 0.0) * var),
+                    "variance_fraction": float(s1),
+                    "method": "sobol",
+                }
+            )
         rest = 1.0 - float(table["S1"].sum())
-        rows.append({"variable": out, "source": INTERACTIONS, "std_contribution": np.sqrt(max(rest, 0.0) * var),
-                     "variance_fraction": rest, "method": "sobol"})
+        rows.append(
+            {
+                "variable": out,
+                "source": INTERACTIONS,
+                "std_contribution": np.sqrt(max(rest, 0.0) * var),
+                "variance_fraction": rest,
+                "method": "sobol",
+            }
+        )
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
@@ -68,6 +89,7 @@ def one_at_a_time(plan, model, n_cases: int, seed: int, sources) -> pd.DataFrame
     the variance with every source dispersed. Each variable draws from its own stream, so a source's
     values are the same in its run as in the full one. The fractions add up to 1 only for an additive
     model: their sum shows how much the sources act together."""
+
     def variances(p):
         draws = sample(p, seed, np.arange(n_cases))
         return {k: float(np.var(v, ddof=1)) for k, v in model(draws).items()}
@@ -75,10 +97,21 @@ def one_at_a_time(plan, model, n_cases: int, seed: int, sources) -> pd.DataFrame
     full = variances(plan)
     rows = []
     for s in sources:
-        alone = Plan(plan.nominal, tuple(d for d in plan.dispersions if d.name == s.name),
-                     tuple(g for g in plan.groups if ",".join(g.names) == s.name), plan.torque_model, plan.wz_final)
+        alone = Plan(
+            plan.nominal,
+            tuple(d for d in plan.dispersions if d.name == s.name),
+            tuple(g for g in plan.groups if ",".join(g.names) == s.name),
+            plan.torque_model,
+            plan.wz_final,
+        )
         for out, var in variances(alone).items():
-            rows.append({"variable": out, "source": s.name, "std_contribution": np.sqrt(var),
-                         "variance_fraction": var / full[out] if full[out] > 0 else np.nan,
-                         "method": "one_at_a_time"})
+            rows.append(
+                {
+                    "variable": out,
+                    "source": s.name,
+                    "std_contribution": np.sqrt(var),
+                    "variance_fraction": var / full[out] if full[out] > 0 else np.nan,
+                    "method": "one_at_a_time",
+                }
+            )
     return pd.DataFrame(rows, columns=list(COLUMNS))

@@ -46,8 +46,11 @@ def sources(plan: Plan) -> list[Source]:
     """The plan's independent sources with their exact covariances (truncated normal, uniform and
     lognormal variances; a correlated group's covariance L L^T)."""
     nominal = plan.nominal_dict
-    out = [Source(d.name, (d.name,), np.array([[variance(d, nominal[d.name])]]))
-           for d in plan.dispersions if d.dist != "fixed"]
+    out = [
+        Source(d.name, (d.name,), np.array([[variance(d, nominal[d.name])]]))
+        for d in plan.dispersions
+        if d.dist != "fixed"
+    ]
     for g in plan.groups:
         factor = np.asarray(g.factor)
         out.append(Source(",".join(g.names), g.names, factor @ factor.T))
@@ -62,7 +65,7 @@ def input_covariance(plan: Plan) -> tuple[list[str], np.ndarray]:
     i = 0
     for s in blocks:
         m = len(s.variables)
-        cov[i:i + m, i:i + m] = s.covariance
+        cov[i : i + m, i : i + m] = s.covariance
         i += m
     return names, cov
 
@@ -84,8 +87,9 @@ def _kernel_jacobian(x, general, series):
     ``x``): one compiled program per layout, whatever is dispersed."""
 
     def f(v):
-        out = kernels.propagate({k: v[i][None] for i, k in enumerate(INPUTS)}, checkpoints=1,
-                                general=general, series=series)
+        out = kernels.propagate(
+            {k: v[i][None] for i, k in enumerate(INPUTS)}, checkpoints=1, general=general, series=series
+        )
         return jnp.stack([out[k][0] for k in OUTPUTS])
 
     return f(x), jax.jacfwd(f)(x)
@@ -117,8 +121,9 @@ def jacobian(nominal, names, *, torque_model="components", wz_final=None, output
     return mean, pd.DataFrame(j[rows], index=list(outputs), columns=names)
 
 
-def linear_covariance(nominal, input_cov, names, *, torque_model="components", wz_final=None,
-                      outputs=OUTPUTS) -> LinearCovariance:
+def linear_covariance(
+    nominal, input_cov, names, *, torque_model="components", wz_final=None, outputs=OUTPUTS
+) -> LinearCovariance:
     """Output covariance ``J Sigma J^T`` at the nominal. ``input_cov``: the covariance of the
     variables ``names`` (absolute units); ``nominal``: a mapping of the variables' nominal values."""
     if not isinstance(nominal, Mapping):
@@ -138,8 +143,9 @@ def linear_covariance(nominal, input_cov, names, *, torque_model="components", w
 def plan_linear_covariance(plan: Plan, outputs=OUTPUTS) -> LinearCovariance:
     """``linear_covariance`` of a sampling plan's dispersions at its nominal."""
     names, sigma = input_covariance(plan)
-    return linear_covariance(plan.nominal_dict, sigma, names, torque_model=plan.torque_model,
-                             wz_final=plan.wz_final, outputs=outputs)
+    return linear_covariance(
+        plan.nominal_dict, sigma, names, torque_model=plan.torque_model, wz_final=plan.wz_final, outputs=outputs
+    )
 
 
 def covariance_long(cov: pd.DataFrame) -> pd.DataFrame:
@@ -150,5 +156,10 @@ def covariance_long(cov: pd.DataFrame) -> pd.DataFrame:
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = c / np.outer(std, std)
     names = list(cov.index)
-    return pd.DataFrame([{"variable_1": a, "variable_2": b, "covariance": c[i, j], "correlation": corr[i, j]}
-                         for i, a in enumerate(names) for j, b in enumerate(names)])
+    return pd.DataFrame(
+        [
+            {"variable_1": a, "variable_2": b, "covariance": c[i, j], "correlation": corr[i, j]}
+            for i, a in enumerate(names)
+            for j, b in enumerate(names)
+        ]
+    )

@@ -59,13 +59,21 @@ def summary(moments: Moments, column) -> pd.DataFrame:
     rows = []
     for i, name in enumerate(moments.names):
         pct = np.percentile(column(name), PERCENTILES)
-        rows.append({
-            "variable": name, "n": n, "mean": moments.mean[i], "std": std[i], "var": var[i],
-            "min": moments.low[i], "max": moments.high[i],
-            **{f"p{p:g}": v for p, v in zip(PERCENTILES, pct)},
-            "three_sigma": moments.mean[i] + 3 * std[i],
-            "se_mean": std[i] / np.sqrt(n), "se_std": std[i] / np.sqrt(2 * max(n - 1, 1)),
-        })
+        rows.append(
+            {
+                "variable": name,
+                "n": n,
+                "mean": moments.mean[i],
+                "std": std[i],
+                "var": var[i],
+                "min": moments.low[i],
+                "max": moments.high[i],
+                **{f"p{p:g}": v for p, v in zip(PERCENTILES, pct)},
+                "three_sigma": moments.mean[i] + 3 * std[i],
+                "se_mean": std[i] / np.sqrt(n),
+                "se_std": std[i] / np.sqrt(2 * max(n - 1, 1)),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -76,8 +84,11 @@ def covariance_table(moments: Moments, names) -> pd.DataFrame:
     std = np.sqrt(np.diag(cov))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(std, std)
-    rows = [{"variable_1": a, "variable_2": b, "covariance": cov[i, j], "correlation": corr[i, j]}
-            for i, a in enumerate(names) for j, b in enumerate(names)]
+    rows = [
+        {"variable_1": a, "variable_2": b, "covariance": cov[i, j], "correlation": corr[i, j]}
+        for i, a in enumerate(names)
+        for j, b in enumerate(names)
+    ]
     return pd.DataFrame(rows)
 
 
@@ -96,10 +107,13 @@ def sensitivity_table(moments: Moments, inputs, outputs) -> pd.DataFrame:
         r2 = float(sxy @ beta / syy) if syy > 0 else np.nan
         for k, name in enumerate(inputs):
             ok = syy > 0 and sx[k] > 0
-            rows.append({
-                "output": out, "input": name,
-                "correlation": sxy[k] / (sx[k] * np.sqrt(syy)) if ok else np.nan,
-                "src": beta[k] * sx[k] / np.sqrt(syy) if ok else np.nan,
-                "r2": r2,
-            })
+            rows.append(
+                {
+                    "output": out,
+                    "input": name,
+                    "correlation": sxy[k] / (sx[k] * np.sqrt(syy)) if ok else np.nan,
+                    "src": beta[k] * sx[k] / np.sqrt(syy) if ok else np.nan,
+                    "r2": r2,
+                }
+            )
     return pd.DataFrame(rows)

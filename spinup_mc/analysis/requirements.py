@@ -13,8 +13,22 @@ import numpy as np
 import pandas as pd
 import scipy.stats
 
-COLUMNS = ("name", "variable", "bound", "threshold", "probability", "confidence", "n", "n_violations",
-           "p_hat", "p_lower", "p_upper", "verdict", "n_needed", "tolerance_bound")
+COLUMNS = (
+    "name",
+    "variable",
+    "bound",
+    "threshold",
+    "probability",
+    "confidence",
+    "n",
+    "n_violations",
+    "p_hat",
+    "p_lower",
+    "p_upper",
+    "verdict",
+    "n_needed",
+    "tolerance_bound",
+)
 _KEYS = ("name", "variable", "max", "min", "probability", "confidence")
 
 
@@ -32,8 +46,13 @@ class Requirement:
         """From a ``Requirement`` or a mapping ``{name, variable, max or min, probability, confidence}``;
         a bad entry raises ``ValueError`` naming ``field`` and the rule."""
         if isinstance(entry, Requirement):
-            entry = {"name": entry.name, "variable": entry.variable, entry.bound: entry.threshold,
-                     "probability": entry.probability, "confidence": entry.confidence}
+            entry = {
+                "name": entry.name,
+                "variable": entry.variable,
+                entry.bound: entry.threshold,
+                "probability": entry.probability,
+                "confidence": entry.confidence,
+            }
         if not isinstance(entry, Mapping):
             raise ValueError(f"{field}: must be a mapping with keys {_KEYS}, got {entry!r}")
         unknown = sorted(set(entry) - set(_KEYS))
@@ -46,16 +65,23 @@ class Requirement:
         if len(given) != 1:
             raise ValueError(f"{field}: needs exactly one of 'max' or 'min', got {given or 'neither'}")
         if variables is not None and entry["variable"] not in variables:
-            raise ValueError(f"{field}.variable: unknown variable {entry['variable']!r}; "
-                             f"expected one of {tuple(variables)}")
+            raise ValueError(
+                f"{field}.variable: unknown variable {entry['variable']!r}; expected one of {tuple(variables)}"
+            )
         threshold = float(entry[given[0]])
         if not np.isfinite(threshold):
             raise ValueError(f"{field}.{given[0]}: must be finite, got {threshold}")
         for key in ("probability", "confidence"):
             if not 0.0 < float(entry[key]) < 1.0:
                 raise ValueError(f"{field}.{key}: must be in (0, 1), got {entry[key]}")
-        return cls(str(entry["name"]), str(entry["variable"]), given[0], threshold,
-                   float(entry["probability"]), float(entry["confidence"]))
+        return cls(
+            str(entry["name"]),
+            str(entry["variable"]),
+            given[0],
+            threshold,
+            float(entry["probability"]),
+            float(entry["confidence"]),
+        )
 
 
 def parse_requirements(entries, field="requirements.entries", variables=None) -> tuple[Requirement, ...]:
@@ -140,9 +166,17 @@ def verify(values, requirement) -> dict:
     lower, upper = clopper_pearson(successes, n, req.confidence)
     needed = cases_needed(n - successes, n, req.probability, req.confidence)
     return {
-        "name": req.name, "variable": req.variable, "bound": req.bound, "threshold": req.threshold,
-        "probability": req.probability, "confidence": req.confidence, "n": n,
-        "n_violations": n - successes, "p_hat": successes / n, "p_lower": lower, "p_upper": upper,
+        "name": req.name,
+        "variable": req.variable,
+        "bound": req.bound,
+        "threshold": req.threshold,
+        "probability": req.probability,
+        "confidence": req.confidence,
+        "n": n,
+        "n_violations": n - successes,
+        "p_hat": successes / n,
+        "p_lower": lower,
+        "p_upper": upper,
         "verdict": _verdict(lower, upper, req.probability),
         "n_needed": pd.NA if needed is None else needed,
         "tolerance_bound": tolerance_bound(x, req.probability, req.confidence, req.bound),

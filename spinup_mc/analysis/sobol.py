@@ -50,7 +50,7 @@ def unit_to_values(plan: Plan, u: np.ndarray) -> dict[str, np.ndarray]:
             col += 1
     for g in plan.groups:
         m = len(g.names)
-        z = np.asarray(ndtri(u[:, col:col + m]))
+        z = np.asarray(ndtri(u[:, col : col + m]))
         delta = z @ np.asarray(g.factor).T
         for j, name in enumerate(g.names):
             values[name] = nominal[name] + delta[:, j]
@@ -68,8 +68,10 @@ def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=163
         cols = {k: np.asarray(cols[k], dtype=np.float64) for k in INPUTS}
         for rule, (field, mask) in physics_violations(cols).items():
             if mask.any():
-                raise ValueError(f"analysis.sobol: {int(mask.sum())} samples break the model's rule "
-                                 f"'{rule}' ({field}); narrow the dispersions")
+                raise ValueError(
+                    f"analysis.sobol: {int(mask.sum())} samples break the model's rule "
+                    f"'{rule}' ({field}); narrow the dispersions"
+                )
         n = len(cols["Ix"])
         pad = max(chunk_size - n, 0)
         cols = {k: np.concatenate([v, np.repeat(v[-1:], pad)]) for k, v in cols.items()}
@@ -101,14 +103,24 @@ def sobol_indices(plan: Plan, model, n_base: int, seed: int, *, num_resamples=10
         if not np.all(np.isfinite(y)):
             raise ValueError(f"analysis.sobol: output {name!r} is not finite in {int((~np.isfinite(y)).sum())} samples")
         if np.ptp(y) == 0:  # no variance to share out
-            rows += [{"variable": name, "source": src, "S1": np.nan, "S1_conf": np.nan, "ST": np.nan,
-                      "ST_conf": np.nan} for src in dict.fromkeys(prob["groups"])]
+            rows += [
+                {"variable": name, "source": src, "S1": np.nan, "S1_conf": np.nan, "ST": np.nan, "ST_conf": np.nan}
+                for src in dict.fromkeys(prob["groups"])
+            ]
             continue
-        si = analyze.analyze(prob, y, calc_second_order=False, num_resamples=num_resamples,
-                             conf_level=conf_level, seed=boot_seed)
+        si = analyze.analyze(
+            prob, y, calc_second_order=False, num_resamples=num_resamples, conf_level=conf_level, seed=boot_seed
+        )
         total, first = si.to_df()
         for src in first.index:
-            rows.append({"variable": name, "source": src, "S1": first.loc[src, "S1"],
-                         "S1_conf": first.loc[src, "S1_conf"], "ST": total.loc[src, "ST"],
-                         "ST_conf": total.loc[src, "ST_conf"]})
+            rows.append(
+                {
+                    "variable": name,
+                    "source": src,
+                    "S1": first.loc[src, "S1"],
+                    "S1_conf": first.loc[src, "S1_conf"],
+                    "ST": total.loc[src, "ST"],
+                    "ST_conf": total.loc[src, "ST_conf"],
+                }
+            )
     return pd.DataFrame(rows, columns=list(COLUMNS)), info

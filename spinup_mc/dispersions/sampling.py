@@ -30,8 +30,23 @@ from jax.scipy.special import ndtr, ndtri
 from ..model.columns import INPUTS
 from ..model.validation import check_physics
 
-VARIABLES = ("Ix", "Iy", "Iz", "Mx", "My", "Mz", "Mt", "theta",
-             "wx0", "wy0", "wz0", "phi_x0", "phi_y0", "phi_z0", "t_f")  # order = stream index
+VARIABLES = (
+    "Ix",
+    "Iy",
+    "Iz",
+    "Mx",
+    "My",
+    "Mz",
+    "Mt",
+    "theta",
+    "wx0",
+    "wy0",
+    "wz0",
+    "phi_x0",
+    "phi_y0",
+    "phi_z0",
+    "t_f",
+)  # order = stream index
 DISTRIBUTIONS = ("fixed", "normal", "truncnormal", "uniform", "lognormal")
 TORQUE_MODELS = {"components": ("Mx", "My"), "misalignment": ("Mt", "theta")}
 _GROUP_STREAM = 1000  # correlated groups use streams 1000, 1001, ...
@@ -85,8 +100,11 @@ def nominal_inputs(spacecraft, maneuver):
     elif kind == "final_spin":
         wz_f = float(maneuver["wz_final"])
         if values["Mz"] == 0 or (wz_f - values["wz0"]) * values["Mz"] <= 0:
-            _fail("maneuver.wz_final", f"{wz_f} rad/s cannot be reached from wz0 = {values['wz0']} "
-                  f"rad/s with Mz = {values['Mz']} N m (sign of Mz)")
+            _fail(
+                "maneuver.wz_final",
+                f"{wz_f} rad/s cannot be reached from wz0 = {values['wz0']} "
+                f"rad/s with Mz = {values['Mz']} N m (sign of Mz)",
+            )
         t_f = (wz_f - values["wz0"]) * spacecraft["Iz"] / values["Mz"]
     else:
         _fail("maneuver.kind", f"must be 'final_spin' or 'duration', got {kind!r}")

@@ -13,11 +13,13 @@ def dcm_312(phi_x, phi_y, phi_z):
     cx, sx = jnp.cos(phi_x), jnp.sin(phi_x)
     cy, sy = jnp.cos(phi_y), jnp.sin(phi_y)
     cz, sz = jnp.cos(phi_z), jnp.sin(phi_z)
-    return jnp.stack([
-        jnp.stack([cy * cz - sy * sx * sz, cy * sz + sy * sx * cz, -sy * cx]),
-        jnp.stack([-cx * sz, cx * cz, sx]),
-        jnp.stack([sy * cz + cy * sx * sz, sy * sz - cy * sx * cz, cy * cx]),
-    ])
+    return jnp.stack(
+        [
+            jnp.stack([cy * cz - sy * sx * sz, cy * sz + sy * sx * cz, -sy * cx]),
+            jnp.stack([-cx * sz, cx * cz, sx]),
+            jnp.stack([sy * cz + cy * sx * sz, sy * sz - cy * sx * cz, cy * cx]),
+        ]
+    )
 
 
 def kinematics_312(phi, w):

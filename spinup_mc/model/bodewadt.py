@@ -25,11 +25,13 @@ def skew(v):
     """``[v x]``: ``skew(v) @ u == cross(v, u)``. ``W = skew(w)`` (17), ``U = skew(alpha, beta, gamma)`` (19)."""
     x, y, z = v[0], v[1], v[2]
     zero = jnp.zeros_like(x)
-    return jnp.stack([
-        jnp.stack([zero, -z, y]),
-        jnp.stack([z, zero, -x]),
-        jnp.stack([-y, x, zero]),
-    ])
+    return jnp.stack(
+        [
+            jnp.stack([zero, -z, y]),
+            jnp.stack([z, zero, -x]),
+            jnp.stack([-y, x, zero]),
+        ]
+    )
 
 
 def exp_u(abg):

@@ -21,7 +21,7 @@ def _coefficients(n: int):
     theta = np.pi * np.arange(-m, m) / m
     with np.errstate(over="ignore", invalid="ignore"):
         t = scale * np.tan(theta / 2)
-        f = np.where(np.abs(theta) < np.pi, np.exp(-t**2) * (scale**2 + t**2), 0.0)
+        f = np.where(np.abs(theta) < np.pi, np.exp(-(t**2)) * (scale**2 + t**2), 0.0)
     j = np.arange(1, n + 1)
     c = (f[None, :] * np.exp(-1j * j[:, None] * theta[None, :])).sum(axis=1).real / (2 * m)
     return scale, c[::-1].copy()  # highest power first, for Horner

@@ -22,7 +22,8 @@ nutation ``exp(i sigma Gamma) K`` and a slow forced part ``-F G_sigma``, and the
 Fresnel terms and ``int exp(i Gamma) G_(+-sigma)`` (see ``fresnel``). The maneuver is cut into at
 most three segments, chained by their end states: spin magnitude falling, a "core" around zero
 spin (|wz| < sqrt(2 R0 |Mz/Iz|), where the phase is slow and the linear equations are integrated
-spectrally on Chebyshev points, exact to rounding), spin magnitude rising. Outside the core the cost does not depend on the revolutions.
+spectrally on Chebyshev points, exact to rounding), spin magnitude rising. Outside the core the cost
+does not depend on the revolutions.
 """
 
 from typing import NamedTuple
@@ -96,6 +97,7 @@ def series_convolutions(x, body, terms=SERIES_TERMS):
     and ``i beta_n = alpha_n + 2 n a beta_(n-1)`` (a = wz_dot), from ``a dS/dx + i x S = G``.
     The terms fall like (2n + 1) / (2 |w| R), R = x^2 / (2 |a|): 14 terms give ~1e-14 for
     ``|sigma| R >= 60``, and 2 terms (the tilt checkpoints) ~1e-2 for R >= 12."""
+
     def series(w):
         inv = 1.0 / x**2
         alpha, beta, power, total = 1.0 / (1j * w), 0.0, inv, 0.0
@@ -113,6 +115,7 @@ def series_convolutions(x, body, terms=SERIES_TERMS):
 def _far_convolutions(x_s, x_e, turn, body, approximate=False, series=(False, False)):
     """``int exp(i Gamma) G_(+-sigma) dt`` at both ends of the segment, by steepest descent or,
     where the spin is fast (``series``), by the large-spin series."""
+
     def at(x, use_series):
         if use_series:
             return series_convolutions(x, body)
@@ -206,8 +209,9 @@ def _far_segment(state, duration, body, approximate=False, series=(False, False)
     z_e = nutation_turn * kick - body.force * g_e
 
     p_plus = _fresnel_integral(1 + sigma, spin_turn * nutation_turn, x_s, x_e, wz_dot, branch, duration, terms)
-    p_minus = _fresnel_integral(1 - sigma, spin_turn * jnp.conj(nutation_turn), x_s, x_e, wz_dot, branch,
-                                duration, terms)
+    p_minus = _fresnel_integral(
+        1 - sigma, spin_turn * jnp.conj(nutation_turn), x_s, x_e, wz_dot, branch, duration, terms
+    )
     r_plus, r_minus = _far_convolutions(x_s, x_e, spin_turn, body, approximate, series)
     psi_rot = (
         psi_s
@@ -289,8 +293,7 @@ def case_layouts(c):
         t_a, t_b = (np.asarray(v) for v in segment_times(wz0, wz_dot, t_f, np))
     fall = general & (t_a > 0)
     rise = general & (t_b < t_f)
-    codes = (general * 1 + (ends[0] & (fall | ~general)) * 2 + (ends[1] & (rise | ~general)) * 4 + fall * 8
-             + rise * 16)
+    codes = general * 1 + (ends[0] & (fall | ~general)) * 2 + (ends[1] & (rise | ~general)) * 4 + fall * 8 + rise * 16
     keys = np.flatnonzero(np.bincount(codes, minlength=32))
     index = np.empty(32, dtype=np.int64)
     index[keys] = np.arange(len(keys))
@@ -312,8 +315,18 @@ def _general_chain(body, state, t_a, t_b, t_end, fall, rise, series):
     return state, core_state, end
 
 
-def rates_and_angles(body, wz0, z0, psi0, t, general: bool = True, approximate: bool = False,
-                     series=(False, False), fall: bool = True, rise: bool = True):
+def rates_and_angles(
+    body,
+    wz0,
+    z0,
+    psi0,
+    t,
+    general: bool = True,
+    approximate: bool = False,
+    series=(False, False),
+    fall: bool = True,
+    rise: bool = True,
+):
     """``(z, psi, wz)`` at time ``t`` for one case. ``general=False`` assumes the maneuver stays
     out of the core (see ``needs_core``): one far segment; with it, ``approximate=True`` replaces the
     special functions at ``t`` by two-term series (a few 1e-2 relative: for diagnostics only), and

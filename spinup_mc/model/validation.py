@@ -73,8 +73,7 @@ def physics_violations(c: Mapping[str, np.ndarray]) -> dict[str, tuple[str, np.n
         for name in ("Ix", "Iy", "Iz"):
             rules[f"{name}: inertia must be > 0"] = (name, ~(c[name] > 0))
         for a, b, other in (("Ix", "Iy", "Iz"), ("Iy", "Iz", "Ix"), ("Iz", "Ix", "Iy")):
-            rules[f"{other}: triangle inequality {a} + {b} >= {other} violated"] = (
-                other, ~(c[a] + c[b] >= c[other]))
+            rules[f"{other}: triangle inequality {a} + {b} >= {other} violated"] = (other, ~(c[a] + c[b] >= c[other]))
         rules["t_f: must be > 0"] = ("t_f", ~(c["t_f"] > 0))
         lam = (c["Iz"] - c["Iy"]) / c["Ix"] * (c["Iz"] - c["Ix"]) / c["Iy"]
         rules[

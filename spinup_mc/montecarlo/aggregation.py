@@ -57,8 +57,14 @@ def _moments(run_dir: Path):
             rejected[rule] = rejected.get(rule, 0) + count
     info = part_info(files[0])
     config = yaml.safe_load(info[f"{META_PREFIX}config"])
-    counts = {"drawn": drawn, "accepted": moments.n, "valid": valid, "rejected": rejected, "truth": truth,
-              "method": config.get("method") if isinstance(config, dict) else None}
+    counts = {
+        "drawn": drawn,
+        "accepted": moments.n,
+        "valid": valid,
+        "rejected": rejected,
+        "truth": truth,
+        "method": config.get("method") if isinstance(config, dict) else None,
+    }
     if f"{META_PREFIX}cases_file" in info:
         counts["cases_file"] = json.loads(info[f"{META_PREFIX}cases_file"])
     return moments, inputs, counts
@@ -72,7 +78,8 @@ def truth_check(run_dir: Path, n_cases: int, seed: int, rtol: float, checkpoints
     rng = np.random.default_rng([seed, 0x7275])  # its own stream, independent of the case draws
     chosen = np.sort(rng.choice(ids, size=min(n_cases, len(ids)), replace=False))
     table = ds.dataset([str(p) for p in parts(run_dir)], format="parquet").to_table(
-        filter=ds.field("case_id").isin(chosen))
+        filter=ds.field("case_id").isin(chosen)
+    )
     rows = table.to_pandas().sort_values("case_id").reset_index(drop=True)
     cols = {k: rows[k].to_numpy(dtype=np.float64) for k in INPUTS}
     truth = propagate_columns(cols, method="numerical", checkpoints=checkpoints, rtol=rtol)

@@ -56,10 +56,12 @@ def analyse_run(run_dir: Path, settings: Settings, table: pd.DataFrame, column) 
         linear_rows = linear_budget(res.linear.jacobian, sources(plan))
     if s.sobol_n_base > 0 and plan.dispersed:
         method = "analytic" if run.method == "auto" else run.method  # Sobol samples stay near the nominal
-        model = kernel_model(plan, method=method, checkpoints=run.checkpoints, chunk_size=run.chunk_size,
-                             rtol=run.truth_rtol)
-        res.sobol, res.sobol_info = sobol_indices(plan, model, s.sobol_n_base, run.seed,
-                                                  num_resamples=s.sobol_resamples, conf_level=s.sobol_conf_level)
+        model = kernel_model(
+            plan, method=method, checkpoints=run.checkpoints, chunk_size=run.chunk_size, rtol=run.truth_rtol
+        )
+        res.sobol, res.sobol_info = sobol_indices(
+            plan, model, s.sobol_n_base, run.seed, num_resamples=s.sobol_resamples, conf_level=s.sobol_conf_level
+        )
         res.sobol.to_parquet(run_dir / "sobol.parquet", index=False)
     sobol_rows = sobol_budget(res.sobol, stats["var"]) if res.sobol is not None else None
     if linear_rows is not None:

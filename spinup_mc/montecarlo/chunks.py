@@ -39,8 +39,9 @@ META_PREFIX = "spinup_mc."
 
 def _git_commit():
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
-                             cwd=Path(__file__).resolve().parent)
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, cwd=Path(__file__).resolve().parent
+        )
         return out.stdout.strip() if out.returncode == 0 else "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -82,8 +83,13 @@ class FileCases:
         self.cases, self.size, self._tables, self._next = cases, chunk_size, None, 0
 
     def metadata(self) -> dict[str, str]:
-        info = {"path": self.cases.path, "sha256": self.cases.sha256, "rows": self.cases.n_rows,
-                "filled": dict(self.cases.filled), "t_f_from_wz_final": self.cases.wz_final is not None}
+        info = {
+            "path": self.cases.path,
+            "sha256": self.cases.sha256,
+            "rows": self.cases.n_rows,
+            "filled": dict(self.cases.filled),
+            "t_f_from_wz_final": self.cases.wz_final is not None,
+        }
         return {f"{META_PREFIX}cases_file": json.dumps(info), f"{META_PREFIX}cases_sha256": self.cases.sha256}
 
     def chunk(self, c: int):
@@ -96,8 +102,11 @@ class FileCases:
         self._next = c + 1
         pad = self.size - len(ids)
         real = np.arange(self.size) < len(ids)
-        return (np.concatenate([ids, np.repeat(ids[-1:], pad)]),
-                {k: np.concatenate([v, np.repeat(v[-1:], pad)]) for k, v in cols.items()}, real)
+        return (
+            np.concatenate([ids, np.repeat(ids[-1:], pad)]),
+            {k: np.concatenate([v, np.repeat(v[-1:], pad)]) for k, v in cols.items()},
+            real,
+        )
 
 
 def case_source(plan: Plan, s: RunSettings):
@@ -120,8 +129,7 @@ def _closed_form_chunk(source, plan: Plan, s: RunSettings, chunk: int):
     nominal = plan.nominal_dict
     safe = {k: np.where(bad, nominal[k], cols[k]) for k in INPUTS}
     method = "analytic" if s.method == "auto" else s.method
-    out = propagate_columns(safe, chunk_size=len(ids), method=method, checkpoints=s.checkpoints,
-                            rtol=s.truth_rtol)
+    out = propagate_columns(safe, chunk_size=len(ids), method=method, checkpoints=s.checkpoints, rtol=s.truth_rtol)
     return ids, cols, real, real & ~bad, safe, out, counts
 
 
@@ -133,9 +141,17 @@ def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), co
     if s.method != "auto":
         out = {**out, METHOD_USED: np.full(len(keep), s.method, dtype=object)}
     else:
-        out = auto.refine(safe, out, rows=keep, checkpoints=s.checkpoints, rtol=s.truth_rtol,
-                          limits=ValidityLimits(), max_truth_fraction=s.max_truth_fraction,
-                          n_cases=done[0] + int(keep.sum()), n_truth_before=done[1])
+        out = auto.refine(
+            safe,
+            out,
+            rows=keep,
+            checkpoints=s.checkpoints,
+            rtol=s.truth_rtol,
+            limits=ValidityLimits(),
+            max_truth_fraction=s.max_truth_fraction,
+            n_cases=done[0] + int(keep.sum()),
+            n_truth_before=done[1],
+        )
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
     for name in OUTPUTS + VALIDITY + (METHOD_USED,):
         frame[name] = out[name][keep]
@@ -169,13 +185,16 @@ def run_config(run_dir: Path) -> dict:
 
 def _check_same_run(info: dict, meta: dict, path: Path):
     if info.get(f"{META_PREFIX}config") != meta[f"{META_PREFIX}config"]:
-        raise ValueError(f"{path.parent.parent}: holds a run with a different configuration; "
-                         "choose another hydra.run.dir")
+        raise ValueError(
+            f"{path.parent.parent}: holds a run with a different configuration; choose another hydra.run.dir"
+        )
     sha = f"{META_PREFIX}cases_sha256"
     if info.get(sha) != meta.get(sha):
-        raise ValueError(f"{path.parent.parent}: holds a run of a different cases file (sha256 "
-                         f"{info.get(sha)}, now {meta.get(sha)}): a changed file is a different run; "
-                         "choose another hydra.run.dir")
+        raise ValueError(
+            f"{path.parent.parent}: holds a run of a different cases file (sha256 "
+            f"{info.get(sha)}, now {meta.get(sha)}): a changed file is a different run; "
+            "choose another hydra.run.dir"
+        )
 
 
 def _prefetched(fn, items, depth=1):
@@ -211,8 +230,10 @@ class _Writer:
 
 def _progress_postfix(bar, computed, seconds, compile_s):
     if computed and seconds > compile_s:
-        bar.set_postfix_str(f"{computed / (seconds - compile_s):,.0f} cases/s after compilation, "
-                            f"compile {compile_s:.1f} s", refresh=False)
+        bar.set_postfix_str(
+            f"{computed / (seconds - compile_s):,.0f} cases/s after compilation, compile {compile_s:.1f} s",
+            refresh=False,
+        )
 
 
 def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progress=True, chunks=None) -> dict:
@@ -244,10 +265,12 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
                     _check_same_run(info, meta, path)
                     stats = json.loads(info[f"{META_PREFIX}chunk"])
                 else:
-                    frame, counts, n_real = _chunk_frame(source, plan, s, chunk, (drawn - rejected, truth),
-                                                         next(ahead))
-                    stats = {"drawn": n_real, "rejected": counts,
-                             "truth": int((frame[METHOD_USED] == "numerical").sum()) if s.method == "auto" else 0}
+                    frame, counts, n_real = _chunk_frame(source, plan, s, chunk, (drawn - rejected, truth), next(ahead))
+                    stats = {
+                        "drawn": n_real,
+                        "rejected": counts,
+                        "truth": int((frame[METHOD_USED] == "numerical").sum()) if s.method == "auto" else 0,
+                    }
                     writer.submit(path, frame, {**meta, f"{META_PREFIX}chunk": json.dumps(stats)})
                     computed += n_real
                 drawn += stats["drawn"]
@@ -259,11 +282,19 @@ def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progr
                     raise RuntimeError(
                         f"max_rejected_fraction: {rejected} of {drawn} samples ({rejected / drawn:.1%}) break "
                         f"the model's rules, more than the limit {s.max_rejected_fraction:.1%}; see "
-                        f"{path} metadata or narrow the dispersions")
+                        f"{path} metadata or narrow the dispersions"
+                    )
         finally:
             ahead.close()
             writer.close()
     bar.close()
     elapsed = time.perf_counter() - start
-    return {"chunks": s.n_chunks, "drawn": drawn, "rejected": rejected, "computed": computed,
-            "truth": truth, "seconds": elapsed, "compile_seconds": compiling.seconds}
+    return {
+        "chunks": s.n_chunks,
+        "drawn": drawn,
+        "rejected": rejected,
+        "computed": computed,
+        "truth": truth,
+        "seconds": elapsed,
+        "compile_seconds": compiling.seconds,
+    }

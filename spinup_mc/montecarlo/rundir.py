@@ -75,8 +75,10 @@ def recreate_cases(run_dir, case_ids) -> pd.DataFrame:
     plan, s = settings.plan, settings.run
     sha = info.get(f"{META_PREFIX}cases_sha256")
     if sha is not None and s.cases.sha256 != sha:
-        raise ValueError(f"{s.cases.path}: changed since the run (sha256 {s.cases.sha256}, the run used {sha}); "
-                         "its cases cannot be re-created")
+        raise ValueError(
+            f"{s.cases.path}: changed since the run (sha256 {s.cases.sha256}, the run used {sha}); "
+            "its cases cannot be re-created"
+        )
     s = replace(s, max_truth_fraction=1.0)  # the run passed its stop rule already
     stored = _stored_rows(files, case_ids)
     missing = sorted(set(int(i) for i in case_ids) - set(stored.index))
@@ -89,8 +91,10 @@ def recreate_cases(run_dir, case_ids) -> pd.DataFrame:
         for case_id, row in group.iterrows():
             for name in frame.columns:
                 if not _same_bits(frame.loc[case_id, name], row[name]):
-                    raise RuntimeError(f"case {case_id}: {name} recomputed as {frame.loc[case_id, name]!r}, "
-                                       f"stored {row[name]!r}: not reproduced bit for bit")
+                    raise RuntimeError(
+                        f"case {case_id}: {name} recomputed as {frame.loc[case_id, name]!r}, "
+                        f"stored {row[name]!r}: not reproduced bit for bit"
+                    )
     return stored.loc[[int(i) for i in case_ids]].drop(columns="chunk")
 
 

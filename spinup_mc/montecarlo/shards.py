@@ -45,8 +45,10 @@ def claim(run_dir: Path, config_yaml: str, n_chunks: int, count: int, overrides:
             tmp.unlink()
         held = manifest(run_dir)
     if held is None or held["config"] != config_yaml or held["shard_count"] != count:
-        raise ValueError(f"run_dir: {run_dir} holds a run with a different configuration (see its {MANIFEST} "
-                         "or its parts' metadata); choose another run_dir (or hydra.run.dir / hydra.sweep.dir)")
+        raise ValueError(
+            f"run_dir: {run_dir} holds a run with a different configuration (see its {MANIFEST} "
+            "or its parts' metadata); choose another run_dir (or hydra.run.dir / hydra.sweep.dir)"
+        )
     return held
 
 
@@ -100,6 +102,8 @@ def require_complete(run_dir: Path) -> None:
     count = manifest(run_dir)["shard_count"]
     lines = [f"shard {i} of {count}: chunks {_ids(chunks)}" for i, chunks in sorted(gaps.items())]
     raise IncompleteRunError(
-        f"{run_dir}: incomplete run, no summary written; missing parts:\n  " + "\n  ".join(lines)
+        f"{run_dir}: incomplete run, no summary written; missing parts:\n  "
+        + "\n  ".join(lines)
         + "\ncomplete it with (add hydra/launcher=... to run the shards in parallel):\n  "
-        + completion_command(run_dir, gaps))
+        + completion_command(run_dir, gaps)
+    )

@@ -37,8 +37,9 @@ def device_batch(cols: dict[str, np.ndarray], min_per_device: int = 256) -> dict
     return {k: jax.device_put(np.concatenate([v, np.repeat(v[-1:], pad)]), sharding) for k, v in cols.items()}
 
 
-def final_state(cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, limits=ValidityLimits(),
-                max_truth_fraction=1.0):
+def final_state(
+    cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, limits=ValidityLimits(), max_truth_fraction=1.0
+):
     """Final state of every case: one row per case, columns ``OUTPUTS + VALIDITY + (method_used,)``.
 
     ``cases``: a DataFrame or a mapping of equal-length 1-D arrays with the columns
@@ -57,8 +58,9 @@ def final_state(cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, l
     kernel_method = "analytic" if method == "auto" else method
     out = propagate_columns(cols, method=kernel_method, checkpoints=checkpoints, rtol=rtol, limits=limits)
     if method == "auto":
-        out = auto.refine(cols, out, checkpoints=checkpoints, rtol=rtol, limits=limits,
-                          max_truth_fraction=max_truth_fraction)
+        out = auto.refine(
+            cols, out, checkpoints=checkpoints, rtol=rtol, limits=limits, max_truth_fraction=max_truth_fraction
+        )
     else:
         out[METHOD_USED] = np.full(len(cols["Ix"]), method, dtype=object)
     index = cases.index if isinstance(cases, pd.DataFrame) else None

@@ -17,7 +17,8 @@ def check_truth_fraction(n_truth: int, n_cases: int, max_truth_fraction: float) 
             f"max_truth_fraction: {n_truth} of {n_cases} cases ({n_truth / n_cases:.1%}) are outside the "
             f"closed form's validity limits, more than the limit {max_truth_fraction:.1%}: the dispersions "
             "are far outside the model; use method=numerical, narrow the dispersions or raise "
-            "max_truth_fraction")
+            "max_truth_fraction"
+        )
 
 
 def truth_rows(cols: dict, rows: np.ndarray, *, checkpoints: int, rtol: float, limits) -> dict:
@@ -25,13 +26,29 @@ def truth_rows(cols: dict, rows: np.ndarray, *, checkpoints: int, rtol: float, l
     n = len(rows)
     size = min(max(_TRUTH_BATCH_MIN, 1 << (n - 1).bit_length()), _TRUTH_BATCH_MAX)
     idx = np.concatenate([rows, np.repeat(rows[-1:], -n % size)])
-    out = propagate_columns({k: v[idx] for k, v in cols.items()}, chunk_size=size, method="numerical",
-                                checkpoints=checkpoints, rtol=rtol, limits=limits)
+    out = propagate_columns(
+        {k: v[idx] for k, v in cols.items()},
+        chunk_size=size,
+        method="numerical",
+        checkpoints=checkpoints,
+        rtol=rtol,
+        limits=limits,
+    )
     return {k: v[:n] for k, v in out.items()}
 
 
-def refine(cols: dict, out: dict, *, rows=None, checkpoints: int, rtol: float, limits,
-           max_truth_fraction: float = 1.0, n_cases: int | None = None, n_truth_before: int = 0) -> dict:
+def refine(
+    cols: dict,
+    out: dict,
+    *,
+    rows=None,
+    checkpoints: int,
+    rtol: float,
+    limits,
+    max_truth_fraction: float = 1.0,
+    n_cases: int | None = None,
+    n_truth_before: int = 0,
+) -> dict:
     """Replace the closed-form rows of ``out`` outside the limits by the numerical truth.
 
     ``rows``: mask of the cases to consider (default all). The stop rule counts

@@ -44,8 +44,9 @@ def _closed_form_history(p, ts, layout, symmetric, approximate=False):
     """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at times ``ts`` from eqs. (5), (68)-(70)."""
     body, z0, psi0 = _setup(p, symmetric)
     general, series, fall, rise = layout
-    state = jax.vmap(lambda t: rates_and_angles(
-        body, p["wz0"], z0, psi0, t, general, approximate, series, fall, rise))(ts)
+    state = jax.vmap(lambda t: rates_and_angles(body, p["wz0"], z0, psi0, t, general, approximate, series, fall, rise))(
+        ts
+    )
     return _rows(p, body, state, ts)
 
 

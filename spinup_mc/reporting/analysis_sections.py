@@ -26,38 +26,65 @@ def requirement_section(res) -> list[str]:
     if res is None or res.requirements is None:
         return []
     req = res.requirements
-    lines = ["## Requirements", "",
-             "`pass`: the one-sided Clopper-Pearson lower bound on the probability of meeting the "
-             "requirement, at the stated confidence, reaches the required probability; `fail`: the upper "
-             "bound is below it; otherwise `undecided`. `n_needed`: cases that would decide it at the "
-             "observed rate; `tolerance_bound`: the order statistic that bounds the variable in "
-             "`probability` of cases with `confidence` (NaN: too few cases).", "",
-             markdown_table(req.astype({"n_needed": object}).fillna({"n_needed": "never"})), ""]
+    lines = [
+        "## Requirements",
+        "",
+        "`pass`: the one-sided Clopper-Pearson lower bound on the probability of meeting the "
+        "requirement, at the stated confidence, reaches the required probability; `fail`: the upper "
+        "bound is below it; otherwise `undecided`. `n_needed`: cases that would decide it at the "
+        "observed rate; `tolerance_bound`: the order statistic that bounds the variable in "
+        "`probability` of cases with `confidence` (NaN: too few cases).",
+        "",
+        markdown_table(req.astype({"n_needed": object}).fillna({"n_needed": "never"})),
+        "",
+    ]
     for row in req.itertuples():
         sign = "<=" if row.bound == "max" else ">="
-        lines.append(f"- **{row.name}**: {row.variable} {sign} {row.threshold:.4g} in {row.probability:.4%} of "
-                     f"cases with {row.confidence:.0%} confidence: **{row.verdict}** "
-                     f"({row.n_violations} of {row.n} cases violate it; p in [{row.p_lower:.5f}, {row.p_upper:.5f}])")
+        lines.append(
+            f"- **{row.name}**: {row.variable} {sign} {row.threshold:.4g} in {row.probability:.4%} of "
+            f"cases with {row.confidence:.0%} confidence: **{row.verdict}** "
+            f"({row.n_violations} of {row.n} cases violate it; p in [{row.p_lower:.5f}, {row.p_upper:.5f}])"
+        )
     return lines + [""]
 
 
 def _linear_section(res, table) -> list[str]:
     stats = table.set_index("variable")
-    frame = pd.DataFrame({"variable": list(res.ratio.index), "std": stats.loc[res.ratio.index, "std"].to_numpy(),
-                          "std_linear": res.linear.std[res.ratio.index].to_numpy(), "ratio": res.ratio.to_numpy()})
+    frame = pd.DataFrame(
+        {
+            "variable": list(res.ratio.index),
+            "std": stats.loc[res.ratio.index, "std"].to_numpy(),
+            "std_linear": res.linear.std[res.ratio.index].to_numpy(),
+            "ratio": res.ratio.to_numpy(),
+        }
+    )
     frame["linear holds"] = np.where(res.holds.to_numpy(), "yes", "**no**")
     bad = [v for v, ok in res.holds.items() if not ok]
     tol = res.settings.tolerance
-    verdict = (f"The linearisation does **not** hold for {', '.join(bad)}: their linear std is outside "
-               f"[{1 - tol:g}, {1 + tol:g}] times the Monte Carlo std, so their linear covariance is not to be "
-               "used" + ("; their budget rows come from the Sobol indices." if res.sobol is not None else
-                         ", nor their (linear) budget rows.") if bad else
-               f"The linearisation holds for every output (linear std within [{1 - tol:g}, {1 + tol:g}] "
-               "times the Monte Carlo std).")
-    return ["## Linear covariance against Monte Carlo", "",
-            "One `jax.jacfwd` of the closed form at the nominal, `J Sigma J^T` with the exact input "
-            "covariance (`linear_covariance.parquet`); `ratio` = `std_linear / std`.", "",
-            markdown_table(frame), "", verdict, ""]
+    verdict = (
+        f"The linearisation does **not** hold for {', '.join(bad)}: their linear std is outside "
+        f"[{1 - tol:g}, {1 + tol:g}] times the Monte Carlo std, so their linear covariance is not to be "
+        "used"
+        + (
+            "; their budget rows come from the Sobol indices."
+            if res.sobol is not None
+            else ", nor their (linear) budget rows."
+        )
+        if bad
+        else f"The linearisation holds for every output (linear std within [{1 - tol:g}, {1 + tol:g}] "
+        "times the Monte Carlo std)."
+    )
+    return [
+        "## Linear covariance against Monte Carlo",
+        "",
+        "One `jax.jacfwd` of the closed form at the nominal, `J Sigma J^T` with the exact input "
+        "covariance (`linear_covariance.parquet`); `ratio` = `std_linear / std`.",
+        "",
+        markdown_table(frame),
+        "",
+        verdict,
+        "",
+    ]
 
 
 def _budget_figure(path: Path, budget: pd.DataFrame) -> bool:
@@ -80,15 +107,21 @@ def _budget_figure(path: Path, budget: pd.DataFrame) -> bool:
 def _budget_section(run_dir: Path, res) -> list[str]:
     budget = res.budget
     shown = budget[budget["variable"].isin(BUDGET_PLOT_OUTPUTS)]
-    lines = ["## Error budget", "",
-             "`budget.parquet`: each source's share of an output's variance. `linear`: the source's block "
-             "of `J Sigma J^T` (independent sources add in variance; the fractions sum to 1). `sobol`: the "
-             "first-order Sobol index S1 times the Monte Carlo variance, used where the linearisation does not "
-             "hold; `interactions` is 1 - sum(S1)."]
+    lines = [
+        "## Error budget",
+        "",
+        "`budget.parquet`: each source's share of an output's variance. `linear`: the source's block "
+        "of `J Sigma J^T` (independent sources add in variance; the fractions sum to 1). `sobol`: the "
+        "first-order Sobol index S1 times the Monte Carlo variance, used where the linearisation does not "
+        "hold; `interactions` is 1 - sum(S1).",
+    ]
     if res.holds is not None and res.sobol is None and not res.holds.all():
-        lines += ["", "Sobol indices are off (`analysis.sobol.n_base: 0`), so the outputs where the "
-                  "linearisation does not hold keep their linear rows: **do not use them**; set "
-                  "`analysis.sobol.n_base` (a power of 2) for a variance-based budget."]
+        lines += [
+            "",
+            "Sobol indices are off (`analysis.sobol.n_base: 0`), so the outputs where the "
+            "linearisation does not hold keep their linear rows: **do not use them**; set "
+            "`analysis.sobol.n_base` (a power of 2) for a variance-based budget.",
+        ]
     lines += ["", markdown_table(shown), ""]
     if _budget_figure(run_dir / "budget.png", budget):
         lines += ["![budget](budget.png)", ""]
@@ -97,11 +130,16 @@ def _budget_section(run_dir: Path, res) -> list[str]:
 
 def _sobol_section(res) -> list[str]:
     info = res.sobol_info
-    return ["## Sobol indices", "",
-            f"SALib Sobol sampling and estimator, {info['cases']} cases ({res.settings.sobol_n_base} base points) "
-            f"propagated in {info['seconds']:.1f} s; S1 first-order, ST total; `_conf`: half width of the "
-            f"{res.settings.sobol_conf_level:.0%} bootstrap interval (`sobol.parquet`).", "",
-            markdown_table(res.sobol), ""]
+    return [
+        "## Sobol indices",
+        "",
+        f"SALib Sobol sampling and estimator, {info['cases']} cases ({res.settings.sobol_n_base} base points) "
+        f"propagated in {info['seconds']:.1f} s; S1 first-order, ST total; `_conf`: half width of the "
+        f"{res.settings.sobol_conf_level:.0%} bootstrap interval (`sobol.parquet`).",
+        "",
+        markdown_table(res.sobol),
+        "",
+    ]
 
 
 def analysis_sections(run_dir: Path, res, table: pd.DataFrame) -> list[str]:

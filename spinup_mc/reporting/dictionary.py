@@ -83,7 +83,11 @@ def describe(table: pa.Table, entries: dict = COLUMNS) -> pa.Table:
     fields = []
     for f in table.schema:
         entry = _entry(f.name, entries)
-        meta = {**(f.metadata or {}), b"unit": entry[0].encode(), b"description": entry[1].encode()} if entry else f.metadata
+        meta = (
+            {**(f.metadata or {}), b"unit": entry[0].encode(), b"description": entry[1].encode()}
+            if entry
+            else f.metadata
+        )
         fields.append(f.with_metadata(meta))
     return table.cast(pa.schema(fields, metadata=table.schema.metadata))
 
@@ -112,5 +116,14 @@ def markdown() -> str:
     def rows(entries):
         return [f"| `{name}` | {u} | {text.replace('|', chr(92) + '|')} |" for name, (u, text) in entries.items()]
 
-    return "\n".join(["| column | unit | description |", "|---|---|---|", *rows(COLUMNS), "",
-                      "| summary column | unit | description |", "|---|---|---|", *rows(SUMMARY)])
+    return "\n".join(
+        [
+            "| column | unit | description |",
+            "|---|---|---|",
+            *rows(COLUMNS),
+            "",
+            "| summary column | unit | description |",
+            "|---|---|---|",
+            *rows(SUMMARY),
+        ]
+    )

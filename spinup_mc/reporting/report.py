@@ -33,8 +33,11 @@ def _h_direction(path, hx, hy, linear=None):
     if linear is not None:  # (mean, cov) of the linear covariance analysis
         e = _ellipse(*linear, 3) * 1e3
         ax.plot(e[0], e[1], ":", color="k", label="3-sigma ellipse, linear covariance")
-    ax.set(xlabel="hx (mrad, inertial)", ylabel="hy (mrad, inertial)",
-           title="Final H direction (inertial transverse components)")
+    ax.set(
+        xlabel="hx (mrad, inertial)",
+        ylabel="hy (mrad, inertial)",
+        title="Final H direction (inertial transverse components)",
+    )
     ax.axis("equal")
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -57,8 +60,11 @@ def _convergence(path, values):
     var = np.maximum(np.cumsum(values**2) / n - mean**2, 0) * n / np.maximum(n - 1, 1)
     fig, ax = plt.subplots(figsize=(5.5, 3.5))
     ax.semilogx(n[1:], np.sqrt(var[1:]) * 1e3)
-    ax.set(xlabel="number of cases n (in case-id order)", ylabel="std of h_angle (mrad)",
-           title="Convergence: running std of h_angle")
+    ax.set(
+        xlabel="number of cases n (in case-id order)",
+        ylabel="std of h_angle (mrad)",
+        title="Convergence: running std of h_angle",
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -71,14 +77,25 @@ def _truth_section(truth: pd.DataFrame | None) -> list[str]:
     rows = []
     for c in cols:
         err = np.abs(truth[c].to_numpy())
-        rows.append({"quantity": c, "median |error|": np.median(err),
-                     "p99 |error|": np.percentile(err, 99), "max |error|": err.max()})
+        rows.append(
+            {
+                "quantity": c,
+                "median |error|": np.median(err),
+                "p99 |error|": np.percentile(err, 99),
+                "max |error|": err.max(),
+            }
+        )
     scale = np.median(np.abs(truth["h_angle_numerical"]))
-    return ["## Truth check", "",
-            f"{len(truth)} random cases propagated again with the numerical truth (diffrax); "
-            f"analytic minus numerical (rad, rad/s). Median h_angle is {scale:.4g} rad, so the "
-            f"largest H-direction error is {truth['h_direction_error'].max() / scale:.3%} of it.", "",
-            markdown_table(pd.DataFrame(rows)), ""]
+    return [
+        "## Truth check",
+        "",
+        f"{len(truth)} random cases propagated again with the numerical truth (diffrax); "
+        f"analytic minus numerical (rad, rad/s). Median h_angle is {scale:.4g} rad, so the "
+        f"largest H-direction error is {truth['h_direction_error'].max() / scale:.3%} of it.",
+        "",
+        markdown_table(pd.DataFrame(rows)),
+        "",
+    ]
 
 
 def _cases_lines(counts: dict) -> list[str]:
@@ -87,12 +104,16 @@ def _cases_lines(counts: dict) -> list[str]:
         f = counts["cases_file"]
         filled = ", ".join(f"{k} = {v:.6g}" for k, v in f["filled"].items()) or "none"
         per_row = "; t_f per row from the target spin rate" if f["t_f_from_wz_final"] else ""
-        lines += [f"- cases from the file `{f['path']}` ({f['rows']} rows, sha256 `{f['sha256']}`); "
-                  f"columns taken from the nominal: {filled}{per_row}"]
+        lines += [
+            f"- cases from the file `{f['path']}` ({f['rows']} rows, sha256 `{f['sha256']}`); "
+            f"columns taken from the nominal: {filled}{per_row}"
+        ]
     if counts.get("method") == "auto":
-        lines += [f"- method=auto: {counts['truth']} of {counts['accepted']} cases "
-                  f"({counts['truth'] / max(counts['accepted'], 1):.2%}) were outside the validity limits and "
-                  "were propagated with the numerical truth (`method_used`)"]
+        lines += [
+            f"- method=auto: {counts['truth']} of {counts['accepted']} cases "
+            f"({counts['truth'] / max(counts['accepted'], 1):.2%}) were outside the validity limits and "
+            "were propagated with the numerical truth (`method_used`)"
+        ]
     return lines
 
 
@@ -104,10 +125,15 @@ def _worst_section(run_dir: Path, column, n=10, by="h_angle") -> list[str]:
         case = f"case-{int(ids[i]):06d}"
         link = f"[{case}](rerun/{case}/trajectory.png)" if (run_dir / "rerun" / case).is_dir() else "not rerun yet"
         rows.append({"case_id": int(ids[i]), by: values[i], "trajectory": link})
-    return ["## Worst cases", "",
-            f"The {len(rows)} cases with the largest {by}; `python pipelines/rerun.py dir={run_dir} worst={n} "
-            f"by={by}` re-creates them bit for bit and writes their trajectories (closed form and truth).", "",
-            markdown_table(pd.DataFrame(rows)), ""]
+    return [
+        "## Worst cases",
+        "",
+        f"The {len(rows)} cases with the largest {by}; `python pipelines/rerun.py dir={run_dir} worst={n} "
+        f"by={by}` re-creates them bit for bit and writes their trajectories (closed form and truth).",
+        "",
+        markdown_table(pd.DataFrame(rows)),
+        "",
+    ]
 
 
 def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column, analysis=None) -> Path:
@@ -115,25 +141,38 @@ def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column
     hx, hy = column("hx"), column("hy")
     h_angle, nutation = column("h_angle"), column("nutation")
     _h_direction(run_dir / "h_direction.png", hx, hy, linear_h_direction(analysis))
-    _histogram(run_dir / "h_angle_hist.png", h_angle * 1e3, "h_angle (mrad)",
-               "Angle between final and initial H")
-    _histogram(run_dir / "nutation_hist.png", nutation * 1e3, "nutation (mrad)",
-               "Final nutation angle (spin axis to H)")
+    _histogram(run_dir / "h_angle_hist.png", h_angle * 1e3, "h_angle (mrad)", "Angle between final and initial H")
+    _histogram(
+        run_dir / "nutation_hist.png", nutation * 1e3, "nutation (mrad)", "Final nutation angle (spin axis to H)"
+    )
     _convergence(run_dir / "convergence.png", h_angle)
     rejected = "; ".join(f"{k}: {v}" for k, v in counts["rejected"].items()) or "none"
     lines = [
-        "# spinup_mc Monte Carlo report", "",
+        "# spinup_mc Monte Carlo report",
+        "",
         f"- cases drawn: {counts['drawn']}, accepted: {counts['accepted']}, rejected: {rejected}",
         f"- accepted cases inside the validity limits (`valid`): {counts['valid']} "
-        f"({counts['valid'] / max(counts['accepted'], 1):.2%})", *_cases_lines(counts), "",
+        f"({counts['valid'] / max(counts['accepted'], 1):.2%})",
+        *_cases_lines(counts),
+        "",
         *requirement_section(analysis),
-        "## Summary (SI units: rad, rad/s)", "",
+        "## Summary (SI units: rad, rad/s)",
+        "",
         markdown_table(table[["variable", "mean", "std", "p0.135", "p50", "p99.865", "three_sigma", "se_std"]]),
-        "", "## Final angular momentum direction", "",
+        "",
+        "## Final angular momentum direction",
+        "",
         "Ellipses at Mahalanobis distance 1 and 3 of the (hx, hy) covariance "
-        "(they hold 39 % and 99 % of a normal sample).", "",
-        "![H direction](h_direction.png)", "", "![h_angle](h_angle_hist.png)", "",
-        "![nutation](nutation_hist.png)", "", "![convergence](convergence.png)", "",
+        "(they hold 39 % and 99 % of a normal sample).",
+        "",
+        "![H direction](h_direction.png)",
+        "",
+        "![h_angle](h_angle_hist.png)",
+        "",
+        "![nutation](nutation_hist.png)",
+        "",
+        "![convergence](convergence.png)",
+        "",
         *_truth_section(truth),
         *analysis_sections(run_dir, analysis, table),
         *_worst_section(run_dir, column),

@@ -8,5 +8,12 @@ nothing above it.
 
 from .config import AnalysisSettings, CacheSettings, RunSettings, Settings, Shard, analysis_settings, load_settings
 
-__all__ = ["Settings", "RunSettings", "AnalysisSettings", "CacheSettings", "Shard", "load_settings",
-           "analysis_settings"]
+__all__ = [
+    "Settings",
+    "RunSettings",
+    "AnalysisSettings",
+    "CacheSettings",
+    "Shard",
+    "load_settings",
+    "analysis_settings",
+]

@@ -123,8 +123,9 @@ class Settings:
 
 def analysis_settings(cfg: dict) -> AnalysisSettings:
     """The ``requirements`` and ``analysis`` config groups; errors name the field."""
-    reqs = parse_requirements((cfg.get("requirements") or {}).get("entries"), "requirements.entries",
-                              REQUIREMENT_VARIABLES)
+    reqs = parse_requirements(
+        (cfg.get("requirements") or {}).get("entries"), "requirements.entries", REQUIREMENT_VARIABLES
+    )
     a = cfg.get("analysis") or {}
     sob = a.get("sobol") or {}
     tol = float(a.get("linear_tolerance", 0.1))
@@ -145,9 +146,14 @@ def analysis_settings(cfg: dict) -> AnalysisSettings:
 def _run_settings(cfg: dict) -> RunSettings:
     truth = cfg.get("truth_check") or {}
     return RunSettings(
-        n_samples=cfg["n_samples"], seed=cfg["seed"], chunk_size=cfg["chunk_size"], method=cfg["method"],
-        checkpoints=cfg.get("checkpoints", 8), max_rejected_fraction=cfg.get("max_rejected_fraction", 0.05),
-        truth_cases=truth.get("n_cases", 200), truth_rtol=truth.get("rtol", 1e-10),
+        n_samples=cfg["n_samples"],
+        seed=cfg["seed"],
+        chunk_size=cfg["chunk_size"],
+        method=cfg["method"],
+        checkpoints=cfg.get("checkpoints", 8),
+        max_rejected_fraction=cfg.get("max_rejected_fraction", 0.05),
+        truth_cases=truth.get("n_cases", 200),
+        truth_rtol=truth.get("rtol", 1e-10),
         max_truth_fraction=cfg.get("max_truth_fraction", 0.05),
     )
 
@@ -178,6 +184,13 @@ def load_settings(cfg: dict | DictConfig) -> Settings:
     if "shard" in identity:
         identity["shard"] = {"count": shard.count}  # every shard of a run has the same identity
     identity["n_samples"] = run.n_samples  # the number of rows, for cases from a file
-    return Settings(plan=plan, run=run, analysis=analysis, shard=shard,
-                    cache=CacheSettings(bool(cache.get("enabled", True)), cache.get("dir")),
-                    progress=bool(plain.get("progress", True)), run_dir=plain.get("run_dir"), identity=identity)
+    return Settings(
+        plan=plan,
+        run=run,
+        analysis=analysis,
+        shard=shard,
+        cache=CacheSettings(bool(cache.get("enabled", True)), cache.get("dir")),
+        progress=bool(plain.get("progress", True)),
+        run_dir=plain.get("run_dir"),
+        identity=identity,
+    )
