@@ -11,6 +11,11 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from spinup_mc.galileo import GALILEO  # noqa: E402
+from spinup_mc.propagation.compilation import enable_compilation_cache  # noqa: E402
+
+# One persistent compilation cache for the session: the test processes (pytest-xdist workers) and the
+# pipelines they start (whose default it is) compile each kernel once between them.
+SESSION_CACHE = enable_compilation_cache()
 
 
 @pytest.fixture

@@ -3,6 +3,7 @@
 Speed is measured, never asserted: only that every table exists with sane, positive values.
 """
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -10,6 +11,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
+from conftest import SESSION_CACHE
 
 from spinup_mc.galileo import GALILEO
 from spinup_mc.model.truth import rigid_body_rhs
@@ -57,7 +59,14 @@ def test_bench_tiny(tmp_path):
         sections,
         f"hydra.run.dir={tmp_path / 'hydra'}",
     ]
-    done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=900)
+    # the session's compilation cache (bench.py measures compiles, so it never turns one on itself)
+    env = {
+        **os.environ,
+        "JAX_COMPILATION_CACHE_DIR": str(SESSION_CACHE),
+        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+        "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0",
+    }
+    done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=900, env=env)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "cases_per_s" in done.stdout  # the table is printed
 

@@ -29,30 +29,34 @@ def test_vmap_equals_python_loop():
             np.testing.assert_allclose(one[col][0], batch[col][i], rtol=1e-12, atol=1e-16)  # XLA may reassociate
 
 
+def _weighted_sum(p, weights):
+    """sum_c weights[c] * sum(outputs[c]): every output takes part (a zero weight is a zero cotangent, not
+    a pruned one), so the two gradient tests share one compiled backward pass."""
+    o = sm.propagate(p)
+    return sum(weights[c] * jnp.sum(o[c]) for c in sm.OUTPUTS)
+
+
 def test_no_nan_in_values_or_gradients():
     params = _params(_mixed_batch())
     out = sm.propagate(params)
     for col in sm.OUTPUTS + ("phi_xy_max",):
         assert np.all(np.isfinite(out[col])), col
 
-    def loss(p):
-        o = sm.propagate(p)
-        return sum(jnp.sum(o[c]) for c in sm.OUTPUTS)
-
-    grads = jax.grad(loss)(params)
+    grads = jax.grad(_weighted_sum)(params, {c: 1.0 for c in sm.OUTPUTS})
     for name, g in grads.items():
         assert np.all(np.isfinite(g)), name
     assert np.any(np.abs(grads["Mx"]) > 0)
 
 
 def test_gradient_matches_finite_difference():
-    params = _params(random_cases(3, seed=23))
-    f = lambda mx: jnp.sum(sm.propagate({**params, "Mx": mx})["h_angle"])  # noqa: E731
-    g = jax.grad(f)(params["Mx"])
+    params = _params(_mixed_batch())
+    weights = {c: float(c == "h_angle") for c in sm.OUTPUTS}
+    g = jax.grad(_weighted_sum)(params, weights)["Mx"]
     h = 1e-6
-    for i in range(3):
-        e = jnp.zeros(3).at[i].set(h)
-        fd = (f(params["Mx"] + e) - f(params["Mx"] - e)) / (2 * h)
+    for i in (1, 2, 3):  # spin-ups far from zero spin
+        e = jnp.zeros(len(params["Mx"])).at[i].set(h)
+        up, down = {**params, "Mx": params["Mx"] + e}, {**params, "Mx": params["Mx"] - e}
+        fd = (_weighted_sum(up, weights) - _weighted_sum(down, weights)) / (2 * h)
         np.testing.assert_allclose(g[i], fd, rtol=1e-5)
 
 

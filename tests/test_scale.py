@@ -221,6 +221,7 @@ def test_trade_sweep_on_ray_ends_in_sweep_summary(tmp_path, ray_address):
         "analysis.sobol.n_base=0",
         "progress=false",
         "uncertainty.dispersions.Mt.scale=0.1,0.6",
+        "requirements.entries=[{name:pointing,variable:h_angle,max:6.0e-3,probability:0.9,confidence:0.9}]",
         "hydra/launcher=ray_cluster",
         f"hydra.launcher.ray.init.address={ray_address}",
         f"hydra.sweep.dir={sweep}",
@@ -237,6 +238,17 @@ def test_trade_sweep_on_ray_ends_in_sweep_summary(tmp_path, ray_address):
         assert table.loc[scale, "h_angle_std"] == summary.loc["h_angle", "std"]
     # six times the misalignment torque spread: a wider spread of the H direction
     assert table.loc[0.6, "h_angle_std"] > 2 * table.loc[0.1, "h_angle_std"]
+    # the sweep ends in verdicts: each point's columns are its job's requirements.parquet
+    jobs = pd.read_parquet(sweep / "sweep_summary.parquet").set_index("job")
+    for job in ("0", "1"):
+        req = pd.read_parquet(sweep / job / "requirements.parquet").set_index("name").loc["pointing"]
+        row = jobs.loc[job]
+        assert row["pointing_verdict"] == req.verdict and row["pointing_p_lower"] == req.p_lower
+        assert row["pointing_tolerance_bound"] == req.tolerance_bound
+        assert row["pointing_margin"] == pytest.approx(6.0e-3 - req.tolerance_bound, abs=0)
+    assert np.isfinite(jobs["pointing_margin"]).all()
+    report = (sweep / "sweep_report.md").read_text()
+    assert "![pointing](sweep_pointing.png)" in report and (sweep / "sweep_pointing.png").stat().st_size > 0
 
 
 def test_killed_and_duplicated_shard_jobs_leave_complete_parts(tmp_path):

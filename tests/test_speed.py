@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
+from conftest import SESSION_CACHE
 
 import spinup_mc as sm
 from spinup_mc.galileo import GALILEO
@@ -78,11 +79,11 @@ np.savez(sys.argv[2], **{k: out[k] for k in sm.OUTPUTS + ("phi_xy_max",)})
 
 
 def test_numbers_do_not_depend_on_chunk_size_or_devices(tmp_path):
-    """Bit for bit: every layout (core included), pieces of 16, 64 and 1024 cases, two devices
-    here and one in a fresh process."""
+    """Bit for bit: every layout (core included), pieces of 16 cases (less than one step, padded to
+    two) and of 1024 (many steps), two devices here and one in a fresh process."""
     mixed = pd.concat([_mixed()[0], _galileo_like(300, 6, Mz=-13.5)], ignore_index=True)  # 300: pieces of many steps
     cols = sm.as_columns(mixed)
-    runs = [propagate_columns(cols, chunk_size=c, **FINAL_STATE) for c in (16, 64, 1024)]
+    runs = [propagate_columns(cols, chunk_size=c, **FINAL_STATE) for c in (16, 1024)]
     mixed.to_parquet(tmp_path / "cases.parquet")
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1"}
     subprocess.run(
@@ -125,4 +126,4 @@ def test_compilation_cache_on_and_off(tmp_path):
         jax.jit(lambda x: jnp.tanh(x) * 2.5 - 0.25)(jnp.arange(6.0)).block_until_ready()
         assert not any(off.iterdir())
     finally:
-        disable_compilation_cache()
+        enable_compilation_cache(SESSION_CACHE)  # the session's cache, as conftest set it

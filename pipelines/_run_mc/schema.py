@@ -8,21 +8,33 @@ from omegaconf import MISSING
 
 
 @dataclass
+class ThrusterConf:
+    name: str = MISSING
+    position: list[float] = MISSING  # m, body frame
+    direction: list[float] = MISSING  # body frame, normalised on input
+    thrust: float = MISSING  # N
+
+
+@dataclass
 class SpacecraftConf:
     name: str = MISSING
     Ix: float = MISSING  # kg m^2, principal axes; z is the spin axis
     Iy: float = MISSING
     Iz: float = MISSING
-    Mx: float = MISSING  # N m, body-fixed
-    My: float = MISSING
-    Mz: float = MISSING
+    Mx: float | None = None  # N m, body-fixed (required unless torque_model=thrusters)
+    My: float | None = None
+    Mz: float | None = None
     wx0: float = 0.0  # rad/s
     wy0: float = 0.0
     wz0: float = MISSING
     phi_x0: float = 0.0  # rad, 3-1-2
     phi_y0: float = 0.0
     phi_z0: float = 0.0
-    torque_model: str = "components"  # or "misalignment": disperse Mt (magnitude) and theta
+    # "components": disperse Mx, My; "misalignment": Mt (magnitude) and theta; "thrusters": the thrusters'
+    # thrust_<name>, tilt_<name>, azimuth_<name> and the centre of mass cg_x, cg_y, cg_z
+    torque_model: str = "components"
+    thrusters: list[ThrusterConf] = field(default_factory=list)
+    cg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # m, body frame (torque_model=thrusters)
 
 
 @dataclass
@@ -106,6 +118,16 @@ class CompilationCacheConf:
 
 
 @dataclass
+class AllocateConf:
+    # groups of dispersed inputs (the name `all`: every dispersion); pipelines/allocate.py finds, for each,
+    # the largest factor on their scales with every requirement `pass`
+    groups: list[list[str]] = field(default_factory=list)
+    rtol: float = 0.01  # relative tolerance of the factor
+    scale_low: float = 0.01  # the factors searched
+    scale_high: float = 100.0
+
+
+@dataclass
 class ShardConf:
     index: int = 0  # this job computes the chunks c with c % count == index
     count: int = 1
@@ -130,6 +152,7 @@ class MonteCarloConf:
     run_dir: str | None = None  # where the parts go; default: the job's dir, the sweep dir for shards
     progress: bool = True
     compilation_cache: CompilationCacheConf = field(default_factory=CompilationCacheConf)
+    allocate: AllocateConf = field(default_factory=AllocateConf)
     extras: dict[str, Any] = field(default_factory=dict)  # free-form notes carried into the metadata
 
 

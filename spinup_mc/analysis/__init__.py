@@ -1,5 +1,6 @@
 """Statistics and analysis, from a distribution to a verdict: streaming moments and summaries
-(``moments``), requirement verification, linear covariance, error budgets and Sobol indices.
+(``moments``), requirement verification, linear covariance, error budgets, Sobol indices and the
+allocation of tolerances (``allocation``).
 
 Owns every statistic of a run; writes no file. May import ``dispersions``, ``propagation`` and ``model``.
 
@@ -9,6 +10,7 @@ Owns every statistic of a run; writes no file. May import ``dispersions``, ``pro
 >>> lin = sm.analysis.linear_covariance(GALILEO, sigma, ["Mx", "My"])   # lin.covariance, lin.jacobian
 """
 
+from .allocation import Allocation, OutsideModel, allocate
 from .budget import combined_budget, linear_budget, linear_holds, one_at_a_time, sobol_budget
 from .linear import (
     LinearCovariance,
@@ -32,6 +34,9 @@ from .requirements import (
 from .sobol import kernel_model, problem, sobol_indices, unit_to_values
 
 __all__ = [
+    "allocate",
+    "Allocation",
+    "OutsideModel",
     "verify",
     "verify_all",
     "Requirement",

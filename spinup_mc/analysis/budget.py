@@ -7,12 +7,15 @@ An output whose linear std is outside ``[1 - tolerance, 1 + tolerance]`` of the 
 its budget from the Sobol indices when there are some.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 
-from ..dispersions.sampling import Plan, sample
+from ..dispersions.sampling import sample
 
-COLUMNS = ("variable", "source", "std_contribution", "variance_fraction", "method")
+# significant: false for a Sobol row whose bootstrap interval contains zero (its share is not resolved)
+COLUMNS = ("variable", "source", "std_contribution", "variance_fraction", "method", "significant")
 INTERACTIONS = "interactions"
 
 
@@ -33,6 +36,7 @@ def linear_budget(jac: pd.DataFrame, sources) -> pd.DataFrame:
                     "std_contribution": np.sqrt(max(var, 0.0)),
                     "variance_fraction": var / total if total > 0 else np.nan,
                     "method": "linear",
+                    "significant": True,
                 }
             )
     return pd.DataFrame(rows, columns=list(COLUMNS))
@@ -40,31 +44,30 @@ def linear_budget(jac: pd.DataFrame, sources) -> pd.DataFrame:
 
 def sobol_budget(sobol: pd.DataFrame, mc_variance: pd.Series) -> pd.DataFrame:
     """Rows ``COLUMNS`` with ``method = sobol`` from ``sobol.parquet``'s S1 and the Monte Carlo
-    variance of each output; one extra row per output for the interactions."""
+    variance of each output; one extra row per output for the interactions. A share is
+    ``max(S1, 0)`` (an estimate below zero is a zero share, never a negative one), and ``significant``
+    says whether the bootstrap interval ``S1 +- S1_conf`` excludes zero."""
     rows = []
     for out, table in sobol.groupby("variable", sort=False):
         var = float(mc_variance[out])
-        for src, s1 in zip(table["source"], table["S1"]):
-            rows.append(
-                {
-                    "variable": out,
-                    "source": src,
-                    "std_contribution": np.sqrt(max(s1, 0.0) * var),
-                    "variance_fraction": float(s1),
-                    "method": "sobol",
-                }
-            )
-        rest = 1.0 - float(table["S1"].sum())
-        rows.append(
-            {
-                "variable": out,
-                "source": INTERACTIONS,
-                "std_contribution": np.sqrt(max(rest, 0.0) * var),
-                "variance_fraction": rest,
-                "method": "sobol",
-            }
-        )
+        shares = table["S1"].clip(lower=0.0).to_numpy(dtype=float)
+        conf = table["S1_conf"].to_numpy(dtype=float)
+        for src, share, s1, c in zip(table["source"], shares, table["S1"], conf):
+            rows.append(_sobol_row(out, src, share, var, bool(s1 - c > 0)))
+        rest = max(1.0 - float(shares.sum()), 0.0)
+        rows.append(_sobol_row(out, INTERACTIONS, rest, var, bool(rest > np.sqrt(np.sum(conf**2)))))
     return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def _sobol_row(out, source, share, var, significant):
+    return {
+        "variable": out,
+        "source": source,
+        "std_contribution": np.sqrt(share * var),
+        "variance_fraction": share,
+        "method": "sobol",
+        "significant": significant,
+    }
 
 
 def linear_holds(ratio: pd.Series, tolerance=0.1) -> pd.Series:
@@ -97,12 +100,10 @@ def one_at_a_time(plan, model, n_cases: int, seed: int, sources) -> pd.DataFrame
     full = variances(plan)
     rows = []
     for s in sources:
-        alone = Plan(
-            plan.nominal,
-            tuple(d for d in plan.dispersions if d.name == s.name),
-            tuple(g for g in plan.groups if ",".join(g.names) == s.name),
-            plan.torque_model,
-            plan.wz_final,
+        alone = replace(
+            plan,
+            dispersions=tuple(d for d in plan.dispersions if d.name == s.name),
+            groups=tuple(g for g in plan.groups if ",".join(g.names) == s.name),
         )
         for out, var in variances(alone).items():
             rows.append(
@@ -112,6 +113,7 @@ def one_at_a_time(plan, model, n_cases: int, seed: int, sources) -> pd.DataFrame
                     "std_contribution": np.sqrt(var),
                     "variance_fraction": var / full[out] if full[out] > 0 else np.nan,
                     "method": "one_at_a_time",
+                    "significant": True,
                 }
             )
     return pd.DataFrame(rows, columns=list(COLUMNS))

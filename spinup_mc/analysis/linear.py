@@ -2,8 +2,9 @@
 closed form (eqs. 5, 68-70) at the nominal, and the input covariance of a sampling plan.
 
 The map from the dispersed variables to the kernel inputs is ``sampling.kernel_inputs``, the one
-the sampler uses, so a misalignment torque (``Mt``, ``theta``) and a burn that ends at the target
-spin rate (``t_f`` following ``wz0``, ``Iz``, ``Mz``) are differentiated exactly as they are drawn.
+the sampler uses, so a misalignment torque (``Mt``, ``theta``), the thrusters' torque and a burn
+that ends at the target spin rate (``t_f`` following ``wz0``, ``Iz``, ``Mz``) are differentiated
+exactly as they are drawn.
 """
 
 from collections.abc import Mapping
@@ -70,14 +71,14 @@ def input_covariance(plan: Plan) -> tuple[list[str], np.ndarray]:
     return names, cov
 
 
-def _nominal_inputs(nominal, torque_model, wz_final):
+def _nominal_inputs(nominal, torque_model, wz_final, thrusters):
     values = {k: float(v) for k, v in nominal.items()}
     if torque_model == "misalignment":
         values.setdefault("Mt", float(np.hypot(values["Mx"], values["My"])))
         values.setdefault("theta", float(np.arctan2(values["My"], values["Mx"])))
     if wz_final is not None:
         values.setdefault("t_f", 0.0)  # replaced by kernel_inputs
-    cols = kernel_inputs({k: np.array([v]) for k, v in values.items()}, torque_model, wz_final)
+    cols = kernel_inputs({k: np.array([v]) for k, v in values.items()}, torque_model, wz_final, thrusters)
     return values, as_columns({k: np.asarray(cols[k]) for k in INPUTS if k in cols})
 
 
@@ -95,12 +96,12 @@ def _kernel_jacobian(x, general, series):
     return f(x), jax.jacfwd(f)(x)
 
 
-def jacobian(nominal, names, *, torque_model="components", wz_final=None, outputs=OUTPUTS):
+def jacobian(nominal, names, *, torque_model="components", wz_final=None, thrusters=(), outputs=OUTPUTS):
     """``(mean, J)``: the outputs at the nominal and their derivatives with respect to ``names``
     (forward mode through the closed form, chained with the sampler's map ``kernel_inputs``).
     ``nominal``: the variables' nominal values (the kernel inputs, plus ``Mt``, ``theta`` for a
-    misalignment torque)."""
-    values, cols = _nominal_inputs(nominal, torque_model, wz_final)
+    misalignment torque; the thrusters' inputs and the cg for ``thrusters``)."""
+    values, cols = _nominal_inputs(nominal, torque_model, wz_final, thrusters)
     names = list(names)
     unknown = [n for n in names if n not in values and n not in INPUTS]
     if unknown:
@@ -109,7 +110,7 @@ def jacobian(nominal, names, *, torque_model="components", wz_final=None, output
 
     def to_inputs(x):
         p = {**base, **{name: x[i] for i, name in enumerate(names)}}
-        p = kernel_inputs(p, torque_model, wz_final)
+        p = kernel_inputs(p, torque_model, wz_final, thrusters)
         return jnp.stack([jnp.asarray(p[k], dtype=jnp.float64) for k in INPUTS])
 
     x0 = jnp.asarray([base[n] for n in names])
@@ -122,7 +123,7 @@ def jacobian(nominal, names, *, torque_model="components", wz_final=None, output
 
 
 def linear_covariance(
-    nominal, input_cov, names, *, torque_model="components", wz_final=None, outputs=OUTPUTS
+    nominal, input_cov, names, *, torque_model="components", wz_final=None, thrusters=(), outputs=OUTPUTS
 ) -> LinearCovariance:
     """Output covariance ``J Sigma J^T`` at the nominal. ``input_cov``: the covariance of the
     variables ``names`` (absolute units); ``nominal``: a mapping of the variables' nominal values."""
@@ -134,7 +135,9 @@ def linear_covariance(
         raise ValueError(f"input_cov: must be {len(names)}x{len(names)} for names {names}, got {sigma.shape}")
     if not np.allclose(sigma, sigma.T) or np.linalg.eigvalsh(sigma).min() < -1e-12 * max(np.abs(sigma).max(), 1):
         raise ValueError("input_cov: must be symmetric positive semi-definite")
-    mean, jac = jacobian(nominal, names, torque_model=torque_model, wz_final=wz_final, outputs=outputs)
+    mean, jac = jacobian(
+        nominal, names, torque_model=torque_model, wz_final=wz_final, thrusters=thrusters, outputs=outputs
+    )
     j = jac.to_numpy()
     cov = pd.DataFrame(j @ sigma @ j.T, index=list(outputs), columns=list(outputs))
     return LinearCovariance(mean, jac, cov)
@@ -144,7 +147,13 @@ def plan_linear_covariance(plan: Plan, outputs=OUTPUTS) -> LinearCovariance:
     """``linear_covariance`` of a sampling plan's dispersions at its nominal."""
     names, sigma = input_covariance(plan)
     return linear_covariance(
-        plan.nominal_dict, sigma, names, torque_model=plan.torque_model, wz_final=plan.wz_final, outputs=outputs
+        plan.nominal_dict,
+        sigma,
+        names,
+        torque_model=plan.torque_model,
+        wz_final=plan.wz_final,
+        thrusters=plan.thrusters,
+        outputs=outputs,
     )
 
 

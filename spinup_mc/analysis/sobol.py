@@ -64,7 +64,7 @@ def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=163
     passes them, so its compiled kernel is reused)."""
 
     def model(values):
-        cols = kernel_inputs(values, plan.torque_model, plan.wz_final)
+        cols = kernel_inputs(values, plan.torque_model, plan.wz_final, plan.thrusters)
         cols = {k: np.asarray(cols[k], dtype=np.float64) for k in INPUTS}
         for rule, (field, mask) in physics_violations(cols).items():
             if mask.any():

@@ -18,6 +18,7 @@ correlation matrix. The transverse torque can be parametrised as components (Mx,
 thrust misalignment: magnitude ``Mt`` and direction ``theta`` (rad, from body x towards y).
 """
 
+import zlib
 from dataclasses import dataclass
 from functools import partial
 
@@ -27,6 +28,7 @@ import numpy as np
 import scipy.stats
 from jax.scipy.special import ndtr, ndtri
 
+from ..model import thrusters as thr
 from ..model.columns import INPUTS
 from ..model.validation import check_physics
 
@@ -48,8 +50,14 @@ VARIABLES = (
     "t_f",
 )  # order = stream index
 DISTRIBUTIONS = ("fixed", "normal", "truncnormal", "uniform", "lognormal")
-TORQUE_MODELS = {"components": ("Mx", "My"), "misalignment": ("Mt", "theta")}
+TORQUE_MODELS = ("components", "misalignment", "thrusters")
 _GROUP_STREAM = 1000  # correlated groups use streams 1000, 1001, ...
+_NAMED_STREAM = 1 << 20  # a thruster's variables: streams from their names, above every other
+
+
+def _stream(name: str) -> int:
+    """The random stream of a variable: its place in VARIABLES, or a hash of its name (thrusters)."""
+    return VARIABLES.index(name) if name in VARIABLES else _NAMED_STREAM + zlib.crc32(name.encode()) % (1 << 30)
 
 
 @dataclass(frozen=True)
@@ -76,6 +84,7 @@ class Plan:
     groups: tuple[CorrelatedGroup, ...]
     torque_model: str
     wz_final: float | None  # set when t_f follows each case's spin rate (cutoff: spin_rate)
+    thrusters: tuple[thr.Thruster, ...] = ()  # torque_model: thrusters
 
     @property
     def nominal_dict(self):
@@ -175,21 +184,93 @@ def _group(i, spec, nominal):
     return CorrelatedGroup(names, tuple(map(tuple, factor)))
 
 
+_THRUSTER_KEYS = ("name", "position", "direction", "thrust")
+
+
+def _number(value, field, what):
+    if value is None or value == "???" or isinstance(value, bool):
+        _fail(field, f"missing ({what})")
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        _fail(field, f"must be a number ({what}), got {value!r}")
+    if not np.isfinite(out):
+        _fail(field, f"must be finite, got {out}")
+    return out
+
+
+def _vector(value, field, what):
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        _fail(field, f"must be three numbers [x, y, z] ({what}), got {value!r}")
+    return tuple(_number(v, f"{field}[{k}]", what) for k, v in enumerate(value))
+
+
+def _thrusters(spacecraft) -> tuple[tuple[thr.Thruster, ...], dict[str, float]]:
+    """The validated thrusters of ``spacecraft.thrusters`` and the nominals of their inputs and the cg."""
+    entries = spacecraft.get("thrusters") or []
+    if not entries:
+        _fail("spacecraft.thrusters", "torque_model=thrusters needs at least one thruster")
+    out, values = [], {}
+    for i, e in enumerate(entries):
+        field = f"spacecraft.thrusters[{i}]"
+        if not isinstance(e, dict):
+            _fail(field, f"must be a mapping with keys {_THRUSTER_KEYS}, got {e!r}")
+        unknown = sorted(set(e) - set(_THRUSTER_KEYS))
+        if unknown:
+            _fail(field, f"unknown keys {unknown}; allowed {_THRUSTER_KEYS}")
+        name = e.get("name")
+        if not isinstance(name, str) or not name.isidentifier():
+            _fail(f"{field}.name", f"must be a name of letters, digits and _, got {name!r}")
+        if name in {t.name for t in out}:
+            _fail(f"{field}.name", f"{name!r} is used twice")
+        position = _vector(e.get("position"), f"{field}.position", "m, body frame")
+        d = np.asarray(_vector(e.get("direction"), f"{field}.direction", "body frame"))
+        if not np.linalg.norm(d) > 0:
+            _fail(f"{field}.direction", "must not be zero")
+        out.append(thr.Thruster(name, position, tuple(float(x) for x in d / np.linalg.norm(d))))
+        thrust, tilt, azimuth = thr.variables(name)
+        values.update({thrust: _number(e.get("thrust"), f"{field}.thrust", "N"), tilt: 0.0, azimuth: 0.0})
+    values.update(zip(thr.CG, _vector(spacecraft.get("cg") or [0.0, 0.0, 0.0], "spacecraft.cg", "m")))
+    return tuple(out), values
+
+
+def _torque(spacecraft, model):
+    """``(spacecraft with its nominal Mx, My, Mz, thrusters, their inputs' nominals)``."""
+    if model != "thrusters":
+        for k in ("Mx", "My", "Mz"):
+            if spacecraft.get(k) is None:
+                _fail(f"spacecraft.{k}", f"missing (N m; torque_model={model})")
+        return spacecraft, (), {}
+    given = [k for k in ("Mx", "My", "Mz") if spacecraft.get(k) is not None]
+    if given:
+        _fail(f"spacecraft.{given[0]}", "torque_model=thrusters derives Mx, My, Mz from the thrusters; leave them out")
+    thrusters, values = _thrusters(spacecraft)
+    torque = dict(zip(("Mx", "My", "Mz"), (float(m) for m in thr.torque(values, thrusters))))
+    return {**spacecraft, **torque}, thrusters, values
+
+
 def make_plan(spacecraft, maneuver, uncertainty) -> Plan:
     """Validate the three config groups (plain dicts) and build the sampling plan."""
-    nominal = nominal_inputs(spacecraft, maneuver)
     model = spacecraft.get("torque_model", "components")
     if model not in TORQUE_MODELS:
-        _fail("spacecraft.torque_model", f"must be one of {tuple(TORQUE_MODELS)}, got {model!r}")
+        _fail("spacecraft.torque_model", f"must be one of {TORQUE_MODELS}, got {model!r}")
+    spacecraft, thrusters, thruster_nominal = _torque(spacecraft, model)
+    nominal = nominal_inputs(spacecraft, maneuver)
+    nominal.update(thruster_nominal)
     nominal["Mt"] = float(np.hypot(nominal["Mx"], nominal["My"]))
     nominal["theta"] = float(np.arctan2(nominal["My"], nominal["Mx"]))
     cutoff = maneuver.get("cutoff", "timer")
     if cutoff not in ("timer", "spin_rate") or (cutoff == "spin_rate" and maneuver.get("kind") == "duration"):
         _fail("maneuver.cutoff", "must be 'timer', or 'spin_rate' with kind 'final_spin'")
-    unused = TORQUE_MODELS["misalignment" if model == "components" else "components"]
+    # the torque's other parametrisations are derived, never dispersed
+    unused = {
+        "components": ("Mt", "theta"),
+        "misalignment": ("Mx", "My"),
+        "thrusters": ("Mx", "My", "Mz", "Mt", "theta"),
+    }[model]
     if cutoff == "spin_rate":
         unused = unused + ("t_f",)
-    allowed = [v for v in VARIABLES if v not in unused]
+    allowed = [v for v in VARIABLES if v not in unused] + list(thruster_nominal)
     disp_specs = dict(uncertainty.get("dispersions") or {})
     group_specs = list(uncertainty.get("correlated") or [])
     seen = []
@@ -203,7 +284,7 @@ def make_plan(spacecraft, maneuver, uncertainty) -> Plan:
     dispersions = tuple(_dispersion(k, v, nominal[k]) for k, v in disp_specs.items())
     groups = tuple(_group(i, g, nominal) for i, g in enumerate(group_specs))
     wz_final = float(maneuver["wz_final"]) if cutoff == "spin_rate" else None
-    return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final)
+    return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final, thrusters)
 
 
 def _draw_one(d: Dispersion, key, nominal):
@@ -247,24 +328,26 @@ def _draw_case(plan: Plan, base_key, case_id):
     values = {k: jnp.asarray(v) for k, v in plan.nominal}
     for d in plan.dispersions:
         if d.dist != "fixed":
-            stream = jax.random.fold_in(key, VARIABLES.index(d.name))
+            stream = jax.random.fold_in(key, _stream(d.name))
             values[d.name] = _draw_one(d, stream, values[d.name])
     for i, g in enumerate(plan.groups):
         z = jax.random.normal(jax.random.fold_in(key, _GROUP_STREAM + i), (len(g.names),))
         delta = jnp.asarray(g.factor) @ z
         for j, name in enumerate(g.names):
             values[name] = values[name] + delta[j]
-    return kernel_inputs(values, plan.torque_model, plan.wz_final)
+    return kernel_inputs(values, plan.torque_model, plan.wz_final, plan.thrusters)
 
 
-def kernel_inputs(values, torque_model="components", wz_final=None):
+def kernel_inputs(values, torque_model="components", wz_final=None, thrusters=()):
     """The kernel's inputs from the sampled variables (shared by the sampler, the linearisation and
-    the Sobol samples): the torque components of a misalignment, and t_f when the burn ends at the
-    target spin rate instead of at the nominal time."""
+    the Sobol samples): the torque components of a misalignment or of the thrusters, and t_f when
+    the burn ends at the target spin rate instead of at the nominal time."""
     values = dict(values)
     if torque_model == "misalignment":
         values["Mx"] = values["Mt"] * jnp.cos(values["theta"])
         values["My"] = values["Mt"] * jnp.sin(values["theta"])
+    if torque_model == "thrusters":
+        values["Mx"], values["My"], values["Mz"] = thr.torque(values, thrusters)
     if wz_final is not None:  # burn until the spin rate reaches wz_final
         values["t_f"] = (wz_final - values["wz0"]) * values["Iz"] / values["Mz"]
     return values
@@ -276,9 +359,18 @@ def _draw(plan: Plan, seed, case_ids):
     return jax.vmap(lambda i: _draw_case(plan, base, i))(case_ids)
 
 
+def physical_inputs(plan: Plan) -> tuple[str, ...]:
+    """The sampled variables the kernel inputs are derived from (kept in the parts beside them)."""
+    if plan.torque_model == "misalignment":
+        return ("Mt", "theta")
+    if plan.torque_model == "thrusters":
+        return tuple(v for t in plan.thrusters for v in thr.variables(t.name)) + thr.CG
+    return ()
+
+
 def sample(plan: Plan, seed: int, case_ids) -> dict[str, np.ndarray]:
-    """Inputs (``INPUTS`` plus ``Mt``, ``theta``) for the given case ids, as NumPy columns."""
+    """Inputs (``INPUTS`` and the ``physical_inputs``) for the given case ids, as NumPy columns."""
     ids = jnp.asarray(np.asarray(case_ids, dtype=np.uint32))
     out = _draw(plan, jnp.uint32(seed), ids)
-    names = INPUTS + (("Mt", "theta") if plan.torque_model == "misalignment" else ())
+    names = INPUTS + physical_inputs(plan)
     return {k: np.asarray(out[k]) for k in names}

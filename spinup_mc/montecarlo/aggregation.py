@@ -13,10 +13,11 @@ import pyarrow.dataset as ds
 import yaml
 
 from ..analysis.moments import Moments, covariance_table, sensitivity_table, summary
-from ..model.columns import INPUTS, OUTPUTS
+from ..model.columns import INPUTS, METHOD_USED, OUTPUTS, VALIDITY
 from ..propagation.buckets import propagate_columns
 from ..reporting.dictionary import SUMMARY, unit, write_table
 from ..reporting.report import write_report
+from ..reporting.sweep import write_sweep_report
 from ..settings import Settings, load_settings
 from .analyse import analyse_run
 from .chunks import META_PREFIX, part_info, parts, run_config
@@ -37,7 +38,9 @@ def _column(run_dir: Path, name: str) -> np.ndarray:
 
 
 def dispersed_inputs(first_part: pd.DataFrame) -> list[str]:
-    names = [c for c in INPUTS + ("Mt", "theta") if c in first_part]
+    """The inputs that vary: the kernel's and the physical ones they derive from (Mt, theta; the thrusters')."""
+    results = set(OUTPUTS + VALIDITY + ("case_id", METHOD_USED))
+    names = [c for c in first_part.columns if c not in results]
     return [c for c in names if first_part[c].nunique() > 1]
 
 
@@ -145,8 +148,30 @@ def _overrides(job_dir: Path) -> dict:
     return out
 
 
+def _verdict_columns(job_dir: Path) -> dict:
+    """``<name>_verdict``, ``_p_lower``, ``_tolerance_bound`` and ``_margin`` of each requirement of a job
+    (margin: threshold - tolerance bound for a ``max`` requirement, the reverse for ``min``: > 0 is met
+    with room)."""
+    path = job_dir / "requirements.parquet"
+    if not path.exists():
+        return {}
+    out = {}
+    for r in pd.read_parquet(path).itertuples():
+        margin = r.threshold - r.tolerance_bound if r.bound == "max" else r.tolerance_bound - r.threshold
+        out.update(
+            {
+                f"{r.name}_verdict": r.verdict,
+                f"{r.name}_p_lower": r.p_lower,
+                f"{r.name}_tolerance_bound": r.tolerance_bound,
+                f"{r.name}_margin": margin,
+            }
+        )
+    return out
+
+
 def aggregate_sweep(sweep_dir: Path) -> pd.DataFrame:
-    """``sweep_summary.parquet``: one row per job of a multirun, its overrides and key statistics."""
+    """``sweep_summary.parquet``/``.csv``: one row per job of a multirun, its overrides, key statistics and
+    the verdict columns of every requirement; ``sweep_report.md`` with a figure per requirement."""
     sweep_dir = Path(sweep_dir)
     jobs = sorted(p for p in sweep_dir.iterdir() if (p / ".hydra" / "overrides.yaml").exists())
     if not jobs:
@@ -161,8 +186,19 @@ def aggregate_sweep(sweep_dir: Path) -> pd.DataFrame:
             for col in ("mean", "std", "p99.865"):
                 row[f"{name}_{col}"] = stats.loc[name, col]
         row["n"] = int(stats["n"].iloc[0])
-        rows.append(row)
+        rows.append({**row, **_verdict_columns(job)})
     frame = pd.DataFrame(rows)
     frame.to_parquet(sweep_dir / "sweep_summary.parquet", index=False)
     frame.to_csv(sweep_dir / "sweep_summary.csv", index=False)
+    overrides = list(dict.fromkeys(k for job in jobs for k in _overrides(job)))
+    write_sweep_report(sweep_dir, frame, overrides, _thresholds(jobs))
     return frame
+
+
+def _thresholds(jobs) -> dict:
+    found = {}
+    for job in jobs:
+        path = job / "requirements.parquet"
+        if path.exists():
+            found.update(pd.read_parquet(path, columns=["name", "threshold"]).set_index("name")["threshold"])
+    return found

@@ -25,11 +25,9 @@ from tqdm import tqdm
 
 from ..dispersions.casefile import CaseFile
 from ..dispersions.sampling import Plan, sample
-from ..model.columns import INPUTS, METHOD_USED, OUTPUTS, VALIDITY
-from ..model.validation import ValidityLimits, physics_violations
-from ..propagation import auto
-from ..propagation.buckets import propagate_columns
+from ..model.columns import METHOD_USED, OUTPUTS, VALIDITY
 from ..propagation.compilation import CompileTimer
+from ..propagation.screening import closed_form, refined
 from ..reporting.dictionary import write_table
 from ..settings import RunSettings
 
@@ -115,22 +113,12 @@ def case_source(plan: Plan, s: RunSettings):
 
 def _closed_form_chunk(source, plan: Plan, s: RunSettings, chunk: int):
     """Draw or read, reject and propagate one chunk with the kernel (for ``method=auto`` the
-    analytic pass); needs nothing of the chunks before, so it may run ahead in a thread. Each case
-    is propagated in its own layout (``longuski.case_layouts``): a chunk is reproducible from its
-    cases alone."""
+    analytic pass); needs nothing of the chunks before, so it may run ahead in a thread."""
     ids, cols, real = source.chunk(chunk)
-    bad = np.zeros(len(ids), dtype=bool)
-    counts = {}
-    for rule, (_, mask) in physics_violations(cols).items():
-        new = mask & ~bad & real
-        if new.any():
-            counts[rule] = int(new.sum())
-        bad |= mask
-    nominal = plan.nominal_dict
-    safe = {k: np.where(bad, nominal[k], cols[k]) for k in INPUTS}
-    method = "analytic" if s.method == "auto" else s.method
-    out = propagate_columns(safe, chunk_size=len(ids), method=method, checkpoints=s.checkpoints, rtol=s.truth_rtol)
-    return ids, cols, real, real & ~bad, safe, out, counts
+    keep, safe, out, counts = closed_form(
+        cols, real, plan.nominal_dict, method=s.method, checkpoints=s.checkpoints, rtol=s.truth_rtol
+    )
+    return ids, cols, real, keep, safe, out, counts
 
 
 def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), computed=None):
@@ -138,20 +126,17 @@ def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), co
     computed here), refined by the truth for ``method=auto``. ``done``: (cases, truth cases) of the
     chunks before, for the ``max_truth_fraction`` stop."""
     ids, cols, real, keep, safe, out, counts = computed or _closed_form_chunk(source, plan, s, chunk)
-    if s.method != "auto":
-        out = {**out, METHOD_USED: np.full(len(keep), s.method, dtype=object)}
-    else:
-        out = auto.refine(
-            safe,
-            out,
-            rows=keep,
-            checkpoints=s.checkpoints,
-            rtol=s.truth_rtol,
-            limits=ValidityLimits(),
-            max_truth_fraction=s.max_truth_fraction,
-            n_cases=done[0] + int(keep.sum()),
-            n_truth_before=done[1],
-        )
+    out = refined(
+        safe,
+        out,
+        keep,
+        method=s.method,
+        checkpoints=s.checkpoints,
+        rtol=s.truth_rtol,
+        max_truth_fraction=s.max_truth_fraction,
+        n_cases=done[0] + int(keep.sum()),
+        n_truth_before=done[1],
+    )
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
     for name in OUTPUTS + VALIDITY + (METHOD_USED,):
         frame[name] = out[name][keep]

@@ -64,13 +64,26 @@ SUMMARY = {
 }
 
 
+# the inputs of torque_model=thrusters, one set per thruster name
+PATTERNS = {
+    "thrust_": ("N", "thrust of thruster {}"),
+    "tilt_": ("rad", "tilt of thruster {} from its nominal direction"),
+    "azimuth_": ("rad", "direction of thruster {}'s tilt, from u = unit(e_z x d0) towards v = d0 x u"),
+}
+COLUMNS.update({f"cg_{k}": ("m", f"centre of mass, body {k} (torque_model=thrusters)") for k in "xyz"})
+
+
 def unit(name: str) -> str:
-    return COLUMNS.get(name, ("", ""))[0]
+    entry = _entry(name, COLUMNS)
+    return entry[0] if entry else ""
 
 
 def _entry(name: str, entries: dict):
     if name in entries:
         return entries[name]
+    for prefix, (u, text) in PATTERNS.items():
+        if entries is COLUMNS and name.startswith(prefix) and len(name) > len(prefix):
+            return u, text.format(name[len(prefix) :])
     base, _, method = name.rpartition("_")  # trajectory columns: <output>_<method>
     if base in COLUMNS and method in ("analytic", "numerical"):
         u, text = COLUMNS[base]
@@ -121,6 +134,7 @@ def markdown() -> str:
             "| column | unit | description |",
             "|---|---|---|",
             *rows(COLUMNS),
+            *rows({f"{prefix}<name>": (u, text.format("<name>")) for prefix, (u, text) in PATTERNS.items()}),
             "",
             "| summary column | unit | description |",
             "|---|---|---|",

@@ -9,6 +9,7 @@ from typing import NamedTuple
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from ..analysis.allocation import group_inputs
 from ..analysis.requirements import Requirement, parse_requirements
 from ..dispersions.casefile import CaseFile, open_cases
 from ..dispersions.sampling import Plan, make_plan
@@ -16,7 +17,7 @@ from ..model.columns import METHODS, OUTPUTS
 
 REQUIREMENT_VARIABLES = OUTPUTS + ("phi_xy_max",)
 # keys that do not change a run's numbers: left out of the configuration stored in its parts
-_NOT_IDENTITY = ("progress", "run_dir", "compilation_cache")
+_NOT_IDENTITY = ("progress", "run_dir", "compilation_cache", "allocate")
 
 
 def _is_int(value) -> bool:
@@ -105,6 +106,16 @@ class CacheSettings:
 
 
 @dataclass(frozen=True)
+class AllocateSettings:
+    """``pipelines/allocate.py``: the groups of dispersed inputs whose scale factor is searched."""
+
+    groups: tuple[tuple[str, ...], ...] = ()
+    rtol: float = 0.01
+    scale_low: float = 0.01
+    scale_high: float = 100.0
+
+
+@dataclass(frozen=True)
 class Settings:
     plan: Plan
     run: RunSettings
@@ -113,6 +124,7 @@ class Settings:
     cache: CacheSettings = CacheSettings()
     progress: bool = True
     run_dir: str | None = None
+    allocate: AllocateSettings = AllocateSettings()
     identity: dict = field(default_factory=dict, compare=False)  # the config stored in the run's parts
 
     @property
@@ -141,6 +153,26 @@ def analysis_settings(cfg: dict) -> AnalysisSettings:
     if not 0 < conf < 1:
         raise ValueError(f"analysis.sobol.conf_level: must be in (0, 1), got {conf}")
     return AnalysisSettings(reqs, bool(a.get("linear", True)), tol, n_base, resamples, conf)
+
+
+def allocate_settings(cfg: dict, plan: Plan, analysis: AnalysisSettings) -> AllocateSettings:
+    """The ``allocate`` group: every group names dispersed inputs of the plan (or ``all``)."""
+    a = cfg.get("allocate") or {}
+    groups = tuple(tuple(str(n) for n in g) for g in a.get("groups") or ())
+    for i, g in enumerate(groups):
+        group_inputs(plan, g, f"allocate.groups[{i}]")
+    out = AllocateSettings(
+        groups, float(a.get("rtol", 0.01)), float(a.get("scale_low", 0.01)), float(a.get("scale_high", 100.0))
+    )
+    if not 0 < out.rtol < 1:
+        raise ValueError(f"allocate.rtol: must be in (0, 1), got {out.rtol}")
+    if not 0 < out.scale_low < out.scale_high:
+        raise ValueError(
+            f"allocate.scale_low: must be > 0 and below allocate.scale_high ({out.scale_high}), got {out.scale_low}"
+        )
+    if groups and not analysis.requirements:
+        raise ValueError("requirements.entries: an allocation needs at least one requirement")
+    return out
 
 
 def _run_settings(cfg: dict) -> RunSettings:
@@ -192,5 +224,6 @@ def load_settings(cfg: dict | DictConfig) -> Settings:
         cache=CacheSettings(bool(cache.get("enabled", True)), cache.get("dir")),
         progress=bool(plain.get("progress", True)),
         run_dir=plain.get("run_dir"),
+        allocate=allocate_settings(plain, plan, analysis),
         identity=identity,
     )

@@ -1,0 +1,1 @@
+"""Helpers of ``pipelines/allocate.py``: the allocation report and its figure."""

@@ -1,0 +1,85 @@
+"""allocation.md and allocation.png: the allocation table, each input's allowed scale, and for each group
+the lower confidence bound of its limiting requirement against the factor."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from spinup_mc.reporting.dictionary import unit  # noqa: E402
+from spinup_mc.reporting.markdown import markdown_table  # noqa: E402
+
+
+def figure(result, path) -> bool:
+    table, evals = result.table, result.evaluations
+    if table.empty:
+        return False
+    fig, axes = plt.subplots(1, len(table), figsize=(3.6 * len(table), 3.4), squeeze=False)
+    for ax, row in zip(axes[0], table.itertuples()):
+        rows = evals[(evals.group == row.group) & (evals.requirement == row.limiting_requirement)]
+        rows = rows.sort_values("factor")
+        for passed, marker in ((True, "o"), (False, "x")):
+            pick = rows[rows.passed == passed]
+            ax.semilogx(pick.factor, pick.p_lower, marker, ls="", label="pass" if passed else "not pass")
+        if len(rows):
+            ax.axhline(rows.probability.iloc[0], color="k", lw=0.8, label="required probability")
+        if np.isfinite(row.scale_max):
+            ax.axvline(row.scale_max, color="C3", lw=0.8, ls="--", label="scale_max")
+        ax.set(
+            title=f"{row.group}", xlabel="factor on the group's scales", ylabel=f"p_lower ({row.limiting_requirement})"
+        )
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def markdown(result, command, n_samples, seed, requirements, figure_name) -> str:
+    table = result.table.assign(linear_over_answer=result.table.linear_prediction / result.table.scale_max)
+    shown = table[
+        [
+            "group",
+            "scale_max",
+            "status",
+            "limiting_requirement",
+            "p_lower_at_max",
+            "linear_prediction",
+            "linear_over_answer",
+            "evaluations",
+            "seconds",
+        ]
+    ]
+    inputs = result.inputs.assign(unit=[unit(n) for n in result.inputs.input])
+    reqs = "\n".join(
+        f"- `{r.name}`: {r.variable} {'<=' if r.bound == 'max' else '>='} {r.threshold:g} in "
+        f"{r.probability:.4%} of cases with {r.confidence:.0%} confidence"
+        for r in requirements
+    )
+    lines = [
+        "# Allocation of tolerances",
+        "",
+        f"`{command}`: {n_samples} cases per evaluation (seed {seed}), the "
+        "same cases at every factor (common random numbers); every other dispersion as configured.",
+        "",
+        "Requirements, all of which must `pass` (the one-sided Clopper-Pearson lower bound at the confidence "
+        "reaches the probability):",
+        "",
+        reqs,
+        "",
+        "`scale_max`: the largest factor on the group's 1-sigma scales with every requirement `pass` (to "
+        "`allocate.rtol`); `limiting_requirement`: the one with the least margin just above it; "
+        "`linear_prediction`: the factor at which the linear covariance's normal tolerance bound meets the "
+        "threshold (where the search started).",
+        "",
+        markdown_table(shown),
+        "",
+        "Each input's 1-sigma scale, configured and allowed (absolute units):",
+        "",
+        markdown_table(inputs[["group", "input", "unit", "scale_nominal", "scale_max"]]),
+        "",
+    ]
+    if figure_name:
+        lines += [f"![allocation]({figure_name})", ""]
+    return "\n".join(lines)

@@ -1,0 +1,47 @@
+"""A batch of drawn cases as the Monte Carlo propagates it: the cases that break the model's rules
+are counted per rule, propagated as the nominal (so the batch keeps its shape and compiled kernel)
+and dropped; for ``method="auto"`` the others are then refined by the numerical truth under the
+``max_truth_fraction`` stop rule. Each case takes its own layout, so a batch is reproducible from
+its cases alone."""
+
+import numpy as np
+
+from ..model.columns import INPUTS, METHOD_USED
+from ..model.validation import ValidityLimits, physics_violations
+from . import auto
+from .buckets import propagate_columns
+
+
+def closed_form(cols, real, nominal, *, method, checkpoints, rtol):
+    """``(keep, safe, out, counts)``: the accepted real cases, the columns the kernel saw, its outputs
+    (for ``auto``, the analytic pass) and ``{rule: cases}`` of the real cases that broke a rule."""
+    bad = np.zeros(len(real), dtype=bool)
+    counts = {}
+    for rule, (_, mask) in physics_violations(cols).items():
+        new = mask & ~bad & real
+        if new.any():
+            counts[rule] = int(new.sum())
+        bad |= mask
+    safe = {k: np.where(bad, nominal[k], cols[k]) for k in INPUTS}
+    kernel_method = "analytic" if method == "auto" else method
+    out = propagate_columns(safe, chunk_size=len(real), method=kernel_method, checkpoints=checkpoints, rtol=rtol)
+    return real & ~bad, safe, out, counts
+
+
+def refined(safe, out, keep, *, method, checkpoints, rtol, max_truth_fraction, n_cases, n_truth_before):
+    """``out`` with ``method_used``; for ``auto`` the kept cases outside the validity limits replaced
+    by the truth. ``n_cases``, ``n_truth_before``: the stop rule's counts (this batch included, and
+    the truth cases of the batches before); raises ``RuntimeError`` past ``max_truth_fraction``."""
+    if method != "auto":
+        return {**out, METHOD_USED: np.full(len(keep), method, dtype=object)}
+    return auto.refine(
+        safe,
+        out,
+        rows=keep,
+        checkpoints=checkpoints,
+        rtol=rtol,
+        limits=ValidityLimits(),
+        max_truth_fraction=max_truth_fraction,
+        n_cases=n_cases,
+        n_truth_before=n_truth_before,
+    )
