@@ -10,6 +10,17 @@ import numpy as np  # noqa: E402
 from spinup_mc.reporting.dictionary import unit  # noqa: E402
 from spinup_mc.reporting.markdown import markdown_table  # noqa: E402
 
+ENGINEERING = {"rad": ("deg", 180.0 / np.pi), "m": ("mm", 1e3)}  # what a tolerance is quoted in
+
+
+def _engineering(inputs):
+    """The scales again in degrees and millimetres where the unit is rad or m."""
+    conv = [ENGINEERING.get(u, (u, 1.0)) for u in inputs.unit]
+    factor = np.array([f for _, f in conv])
+    return inputs.assign(
+        **{"in": [u for u, _ in conv], "nominal_in": inputs.scale_nominal * factor, "max_in": inputs.scale_max * factor}
+    )
+
 
 def figure(result, path) -> bool:
     table, evals = result.table, result.evaluations
@@ -51,7 +62,7 @@ def markdown(result, command, n_samples, seed, requirements, figure_name) -> str
             "seconds",
         ]
     ]
-    inputs = result.inputs.assign(unit=[unit(n) for n in result.inputs.input])
+    inputs = _engineering(result.inputs.assign(unit=[unit(n) for n in result.inputs.input]))
     reqs = "\n".join(
         f"- `{r.name}`: {r.variable} {'<=' if r.bound == 'max' else '>='} {r.threshold:g} in "
         f"{r.probability:.4%} of cases with {r.confidence:.0%} confidence"
