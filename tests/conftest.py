@@ -11,11 +11,11 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from spinup_mc.galileo import GALILEO  # noqa: E402
-from spinup_mc.propagation.compilation import enable_compilation_cache  # noqa: E402
+from spinup_mc.propagation.compilation import default_cache_dir  # noqa: E402
 
-# One persistent compilation cache for the session: the test processes (pytest-xdist workers) and the
-# pipelines they start (whose default it is) compile each kernel once between them.
-SESSION_CACHE = enable_compilation_cache()
+# The pipelines' persistent compilation cache: the pipelines the tests start (and the benchmark smoke
+# run) share their kernels through it; the test processes themselves compile in memory.
+PIPELINE_CACHE = default_cache_dir()
 
 
 @pytest.fixture

@@ -11,7 +11,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
-from conftest import SESSION_CACHE
+from conftest import PIPELINE_CACHE
 
 from spinup_mc.galileo import GALILEO
 from spinup_mc.model.truth import rigid_body_rhs
@@ -62,7 +62,7 @@ def test_bench_tiny(tmp_path):
     # the session's compilation cache (bench.py measures compiles, so it never turns one on itself)
     env = {
         **os.environ,
-        "JAX_COMPILATION_CACHE_DIR": str(SESSION_CACHE),
+        "JAX_COMPILATION_CACHE_DIR": str(PIPELINE_CACHE),
         "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
         "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0",
     }

@@ -29,6 +29,7 @@ def test_vmap_equals_python_loop():
             np.testing.assert_allclose(one[col][0], batch[col][i], rtol=1e-12, atol=1e-16)  # XLA may reassociate
 
 
+@jax.jit
 def _weighted_sum(p, weights):
     """sum_c weights[c] * sum(outputs[c]): every output takes part (a zero weight is a zero cotangent, not
     a pruned one), so the two gradient tests share one compiled backward pass."""

@@ -9,7 +9,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
-from conftest import SESSION_CACHE
 
 import spinup_mc as sm
 from spinup_mc.galileo import GALILEO
@@ -126,4 +125,4 @@ def test_compilation_cache_on_and_off(tmp_path):
         jax.jit(lambda x: jnp.tanh(x) * 2.5 - 0.25)(jnp.arange(6.0)).block_until_ready()
         assert not any(off.iterdir())
     finally:
-        enable_compilation_cache(SESSION_CACHE)  # the session's cache, as conftest set it
+        disable_compilation_cache()

@@ -15,7 +15,6 @@ from jax.experimental.compilation_cache import compilation_cache
 
 logging.getLogger("jax._src.compilation_cache").setLevel(logging.WARNING)  # no INFO line per reset
 _COMPILE_EVENTS = "/jax/core/compile/"  # tracing, lowering and backend compile (or cache retrieval)
-CACHE_MAX_BYTES = 8 << 30  # least recently used kernels beyond it are evicted
 
 
 def default_cache_dir() -> Path:
@@ -32,10 +31,6 @@ def enable_compilation_cache(directory: str | os.PathLike | None = None) -> Path
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    # A size limit turns on JAX's LRU eviction, and with it the file lock around every read and write:
-    # without it a process can read an entry another one is still writing (the shards of a run on one
-    # machine, pytest workers) and abort loading a truncated kernel.
-    jax.config.update("jax_compilation_cache_max_size", CACHE_MAX_BYTES)
     compilation_cache.reset_cache()  # JAX decides once per process; a compile before this latched "no cache"
     return path
 
