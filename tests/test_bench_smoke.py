@@ -59,7 +59,7 @@ def test_bench_tiny(tmp_path):
         sections,
         f"hydra.run.dir={tmp_path / 'hydra'}",
     ]
-    # the session's compilation cache (bench.py measures compiles, so it never turns one on itself)
+    # the pipelines' compilation cache (bench.py measures compiles, so it never turns one on itself)
     env = {
         **os.environ,
         "JAX_COMPILATION_CACHE_DIR": str(PIPELINE_CACHE),
