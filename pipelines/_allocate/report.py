@@ -86,9 +86,10 @@ def markdown(result, command, n_samples, seed, requirements, figure_name) -> str
         "",
         markdown_table(shown),
         "",
-        "Each input's 1-sigma scale, configured and allowed (absolute units):",
+        "Each input's 1-sigma scale, configured and allowed (SI units, and again in the unit `in`: degrees for "
+        "angles, millimetres for lengths):",
         "",
-        markdown_table(inputs[["group", "input", "unit", "scale_nominal", "scale_max"]]),
+        markdown_table(inputs[["group", "input", "unit", "scale_nominal", "scale_max", "in", "nominal_in", "max_in"]]),
         "",
     ]
     if figure_name:

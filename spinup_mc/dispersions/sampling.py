@@ -128,13 +128,17 @@ def nominal_inputs(spacecraft, maneuver):
 _DISPERSION_KEYS = ("dist", "scale", "relative", "low", "high")
 
 
+def _mapping(spec, field, keys):
+    if not isinstance(spec, dict):
+        _fail(field, f"must be a mapping with keys {keys}, got {spec!r}")
+    unknown = sorted(set(spec) - set(keys))
+    if unknown:
+        _fail(field, f"unknown keys {unknown}; allowed {keys}")
+
+
 def _dispersion(name, spec, nominal):
     field = f"uncertainty.dispersions.{name}"
-    if not isinstance(spec, dict):
-        _fail(field, f"must be a mapping with keys {_DISPERSION_KEYS}, got {spec!r}")
-    unknown = sorted(set(spec) - set(_DISPERSION_KEYS))
-    if unknown:
-        _fail(field, f"unknown keys {unknown}; allowed {_DISPERSION_KEYS}")
+    _mapping(spec, field, _DISPERSION_KEYS)
     dist = spec.get("dist", "normal")
     if dist not in DISTRIBUTIONS:
         _fail(f"{field}.dist", f"unknown distribution {dist!r}; expected one of {DISTRIBUTIONS}")
@@ -213,11 +217,7 @@ def _thrusters(spacecraft) -> tuple[tuple[thr.Thruster, ...], dict[str, float]]:
     out, values = [], {}
     for i, e in enumerate(entries):
         field = f"spacecraft.thrusters[{i}]"
-        if not isinstance(e, dict):
-            _fail(field, f"must be a mapping with keys {_THRUSTER_KEYS}, got {e!r}")
-        unknown = sorted(set(e) - set(_THRUSTER_KEYS))
-        if unknown:
-            _fail(field, f"unknown keys {unknown}; allowed {_THRUSTER_KEYS}")
+        _mapping(e, field, _THRUSTER_KEYS)
         name = e.get("name")
         if not isinstance(name, str) or not name.isidentifier():
             _fail(f"{field}.name", f"must be a name of letters, digits and _, got {name!r}")
