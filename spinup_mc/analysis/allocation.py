@@ -251,6 +251,19 @@ def search_factor(search: _Search, start: float, low: float, high: float, rtol: 
     return lo, "ok"
 
 
+def check_options(plan: Plan, requirements, groups, rtol, scale_low, scale_high) -> list[tuple[str, ...]]:
+    """Each group's inputs, after checking the options; a bad one raises ``ValueError`` naming the field."""
+    if not requirements:
+        raise ValueError("requirements.entries: an allocation needs at least one requirement")
+    if not 0 < rtol < 1:
+        raise ValueError(f"allocate.rtol: must be in (0, 1), got {rtol}")
+    if not 0 < scale_low < scale_high:
+        raise ValueError(
+            f"allocate.scale_low, scale_high: must be 0 < scale_low < scale_high, got {scale_low}, {scale_high}"
+        )
+    return [group_inputs(plan, g, f"allocate.groups[{i}]") for i, g in enumerate(groups)]
+
+
 def allocate(
     plan: Plan, requirements, groups, run, *, model=None, rtol=0.01, scale_low=0.01, scale_high=100.0, progress=None
 ) -> Allocation:
@@ -262,15 +275,7 @@ def allocate(
     closed form (default ``screened_model``, the job's evaluation); it may raise ``OutsideModel``.
     """
     reqs = tuple(map(Requirement.of, requirements))
-    if not reqs:
-        raise ValueError("requirements.entries: an allocation needs at least one requirement")
-    if not 0 < rtol < 1:
-        raise ValueError(f"allocate.rtol: must be in (0, 1), got {rtol}")
-    if not 0 < scale_low < scale_high:
-        raise ValueError(
-            f"allocate.scale_low, scale_high: must be 0 < scale_low < scale_high, got {scale_low}, {scale_high}"
-        )
-    members = [group_inputs(plan, g, f"allocate.groups[{i}]") for i, g in enumerate(groups)]
+    members = check_options(plan, reqs, groups, rtol, scale_low, scale_high)
     variables = sorted({r.variable for r in reqs})
     own_model = model is None
     model = model or screened_model(plan, run, variables)

@@ -9,7 +9,7 @@ from typing import NamedTuple
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from ..analysis.allocation import group_inputs
+from ..analysis.allocation import check_options
 from ..analysis.requirements import Requirement, parse_requirements
 from ..dispersions.casefile import CaseFile, open_cases
 from ..dispersions.sampling import Plan, make_plan
@@ -159,19 +159,11 @@ def allocate_settings(cfg: dict, plan: Plan, analysis: AnalysisSettings) -> Allo
     """The ``allocate`` group: every group names dispersed inputs of the plan (or ``all``)."""
     a = cfg.get("allocate") or {}
     groups = tuple(tuple(str(n) for n in g) for g in a.get("groups") or ())
-    for i, g in enumerate(groups):
-        group_inputs(plan, g, f"allocate.groups[{i}]")
     out = AllocateSettings(
         groups, float(a.get("rtol", 0.01)), float(a.get("scale_low", 0.01)), float(a.get("scale_high", 100.0))
     )
-    if not 0 < out.rtol < 1:
-        raise ValueError(f"allocate.rtol: must be in (0, 1), got {out.rtol}")
-    if not 0 < out.scale_low < out.scale_high:
-        raise ValueError(
-            f"allocate.scale_low: must be > 0 and below allocate.scale_high ({out.scale_high}), got {out.scale_low}"
-        )
-    if groups and not analysis.requirements:
-        raise ValueError("requirements.entries: an allocation needs at least one requirement")
+    if groups:
+        check_options(plan, analysis.requirements, groups, out.rtol, out.scale_low, out.scale_high)
     return out
 
 
