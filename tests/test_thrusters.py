@@ -9,7 +9,7 @@ from test_pipeline import _plain
 
 import spinup_mc as sm
 from spinup_mc.analysis import linear
-from spinup_mc.dispersions.sampling import kernel_inputs, make_plan
+from spinup_mc.dispersions.sampling import kernel_inputs, make_plan, sample
 from spinup_mc.galileo import GALILEO
 from spinup_mc.model import thrusters as thr
 
@@ -137,3 +137,19 @@ def test_the_parts_keep_the_physical_inputs_and_the_budget_names_them(tmp_path):
     sources = set(pd.read_parquet(tmp_path / "run" / "budget.parquet").source)
     assert {"tilt_a", "azimuth_b", "cg_x", "thrust_a,thrust_b", "Ix,Iy,Iz"} <= sources
     assert not sources & {"Mx", "My", "Mz"}
+
+
+def test_cases_from_a_file_may_give_the_physical_columns(tmp_path):
+    """A file of thrust and tilt values is the same run as the cases they give as torques."""
+    sampled, _ = plan_and_run(_plain(*EXAMPLE))
+    draw = sample(sampled, 3, np.arange(40))
+    physical = ["thrust_a", "thrust_b", "tilt_a", "azimuth_a", "tilt_b", "azimuth_b", "cg_x", "cg_y", "cg_z"]
+    pd.DataFrame({k: draw[k] for k in physical + ["Ix", "Iy", "Iz"]}).to_parquet(tmp_path / "cases.parquet")
+    cfg = _plain(*EXAMPLE, "uncertainty=from_file", f"uncertainty.path={tmp_path / 'cases.parquet'}")
+    _, s = plan_and_run(cfg)
+    ids, cols = s.cases.inputs(next(s.cases.tables(64))[1], 0)
+    for k in sm.INPUTS:
+        np.testing.assert_allclose(cols[k], draw[k], rtol=1e-15, atol=1e-300, err_msg=k)
+    pd.DataFrame({**{k: draw[k] for k in physical}, "Mz": draw["Mz"]}).to_parquet(tmp_path / "bad.parquet")
+    with pytest.raises(ValueError, match="column Mz: derived from"):
+        plan_and_run({**cfg, "uncertainty": {**cfg["uncertainty"], "path": str(tmp_path / "bad.parquet")}})

@@ -1,7 +1,9 @@
 """Cases from a file (Parquet or CSV): one row per case, read in chunks, validated before any work.
 
-Columns: any of ``INPUTS`` and an optional integer ``case_id`` (default: the row number, from 0,
-header not counted). A column left out takes the nominal value; with ``cutoff: spin_rate`` and no
+Columns: any of the plan's inputs (``INPUTS``, or for a torque model of misalignment or thrusters its
+physical inputs, ``Mt, theta`` or ``thrust_<name>, tilt_<name>, azimuth_<name>, cg_x, cg_y, cg_z``,
+instead of the torques they give) and an optional integer ``case_id`` (default: the row number, from
+0, header not counted). A column left out takes the nominal value; with ``cutoff: spin_rate`` and no
 ``t_f`` column, each row's burn ends at ``wz_final``. ``CaseFile.tables`` yields rows
 ``[c * size, (c + 1) * size)`` as chunk ``c``, so chunking and resume work as for sampled cases.
 """
@@ -20,6 +22,7 @@ import pyarrow.parquet as pq
 
 from ..model.columns import INPUTS
 from ..model.validation import physics_violations
+from .sampling import Plan, derived_inputs, kernel_inputs, physical_inputs
 
 CASE_ID = "case_id"
 FORMATS = {".parquet": "parquet", ".pq": "parquet", ".csv": "csv"}
@@ -36,6 +39,7 @@ class CaseFile:
     columns: tuple[str, ...]  # input columns present in the file
     filled: tuple[tuple[str, float], ...]  # input columns taken from the nominal, and their values
     wz_final: float | None = None  # t_f per row from the spin rate (cutoff: spin_rate, no t_f column)
+    plan: Plan | None = None  # its torque model maps the physical columns to the torques
 
     def tables(self, size: int) -> Iterator[tuple[int, pa.Table]]:
         """``(first row, table)`` of the chunks of ``size`` rows, in order."""
@@ -46,10 +50,14 @@ class CaseFile:
         n = table.num_rows
         cols = {name: _floats(table, name, first, self.path) for name in self.columns}
         cols.update({name: np.full(n, value) for name, value in self.filled})
-        if self.wz_final is not None:
+        plan = self.plan
+        if plan is not None:
+            cols.update(kernel_inputs(cols, plan.torque_model, self.wz_final, plan.thrusters))
+        elif self.wz_final is not None:
             cols["t_f"] = (self.wz_final - cols["wz0"]) * cols["Iz"] / cols["Mz"]
         ids = _ids(table, first, self.path) if CASE_ID in table.column_names else np.arange(first, first + n)
-        return ids, {k: cols[k] for k in INPUTS}
+        names = INPUTS + (physical_inputs(plan) if plan is not None else ())
+        return ids, {k: np.asarray(cols[k], dtype=np.float64) for k in names}
 
 
 def sha256(path) -> str:
@@ -140,22 +148,27 @@ def _check_unique(ids: np.ndarray, path: str) -> None:
         raise _row_error(path, int(b), CASE_ID, f"duplicate id (also in row {a})", int(ids[b]))
 
 
-def open_cases(path, nominal: dict[str, float], wz_final: float | None = None) -> CaseFile:
+def open_cases(path, plan: Plan, wz_final: float | None = None) -> CaseFile:
     """Check the file in one streaming pass (columns, values, the model's rules, unique ids) and
-    return it as a ``CaseFile``; every error names the row, the column and the rule."""
+    return it as a ``CaseFile`` of ``plan``'s inputs (its nominals fill the columns left out); every
+    error names the row, the column and the rule."""
     path = str(Path(path).resolve())
     if not Path(path).is_file():
         raise ValueError(f"uncertainty.path: {path}: no such file")
     names = _names(path)
-    unknown = [n for n in names if n not in INPUTS + (CASE_ID,)]
+    derived = derived_inputs(plan)
+    allowed = [n for n in INPUTS + physical_inputs(plan) if n not in derived]
+    unknown = [n for n in names if n not in allowed + [CASE_ID]]
     if unknown:
-        raise ValueError(f"{path}: column {unknown[0]}: unknown column; allowed: {list(INPUTS) + [CASE_ID]}")
+        rule = f"derived from {physical_inputs(plan)}" if unknown[0] in derived else "unknown column"
+        raise ValueError(f"{path}: column {unknown[0]}: {rule}; allowed: {allowed + [CASE_ID]}")
     if len(set(names)) != len(names):
         raise ValueError(f"{path}: columns {names}: a column name appears twice")
-    present = tuple(n for n in INPUTS if n in names)
+    present = tuple(n for n in allowed if n in names)
     per_row_tf = wz_final if "t_f" not in present else None
-    filled = tuple((n, float(nominal[n])) for n in INPUTS if n not in present and not (n == "t_f" and per_row_tf))
-    case_file = CaseFile(path, "", 0, present, filled, per_row_tf)
+    nominal = plan.nominal_dict
+    filled = tuple((n, float(nominal[n])) for n in allowed if n not in present and not (n == "t_f" and per_row_tf))
+    case_file = CaseFile(path, "", 0, present, filled, per_row_tf, plan)
     ids, n = [], 0
     for first, table in _tables(path, _SCAN_ROWS):
         chunk_ids, cols = case_file.inputs(table, first)
@@ -165,4 +178,4 @@ def open_cases(path, nominal: dict[str, float], wz_final: float | None = None) -
     if n == 0:
         raise ValueError(f"{path}: holds no cases (one row per case)")
     _check_unique(np.concatenate(ids), path)
-    return CaseFile(path, sha256(path), n, present, filled, per_row_tf)
+    return CaseFile(path, sha256(path), n, present, filled, per_row_tf, plan)

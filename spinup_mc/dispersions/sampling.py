@@ -359,6 +359,11 @@ def _draw(plan: Plan, seed, case_ids):
     return jax.vmap(lambda i: _draw_case(plan, base, i))(case_ids)
 
 
+def derived_inputs(plan: Plan) -> tuple[str, ...]:
+    """The torques ``kernel_inputs`` computes from the physical inputs (never sampled or read)."""
+    return {"components": (), "misalignment": ("Mx", "My"), "thrusters": ("Mx", "My", "Mz")}[plan.torque_model]
+
+
 def physical_inputs(plan: Plan) -> tuple[str, ...]:
     """The sampled variables the kernel inputs are derived from (kept in the parts beside them)."""
     if plan.torque_model == "misalignment":

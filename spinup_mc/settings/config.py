@@ -190,7 +190,7 @@ def _plan(cfg: dict, run: RunSettings) -> tuple[Plan, RunSettings]:
         raise ValueError("uncertainty.path: cases from a file take no dispersions or correlated groups")
     plan = make_plan(cfg["spacecraft"], cfg["maneuver"], {})
     spin_cutoff = cfg["maneuver"].get("cutoff", "timer") == "spin_rate"
-    cases = open_cases(uncertainty["path"], plan.nominal_dict, plan.wz_final if spin_cutoff else None)
+    cases = open_cases(uncertainty["path"], plan, plan.wz_final if spin_cutoff else None)
     return plan, replace(run, n_samples=cases.n_rows, cases=cases)
 
 
