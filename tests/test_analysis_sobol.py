@@ -142,3 +142,21 @@ def test_galileo_first_order_indices_match_the_linear_fractions_where_it_holds()
     dominant = fractions[fractions.variance_fraction > 0.05].index
     assert len(dominant) >= 5  # hy: wy0; wz and phi_z: Mz and the inertias
     np.testing.assert_allclose(got.loc[dominant, "S1"], fractions.loc[dominant, "variance_fraction"], atol=0.05)
+
+
+def test_sobol_budget_shows_no_negative_share_and_marks_unresolved_ones():
+    sob = pd.DataFrame(
+        {
+            "variable": ["y", "y", "y"],
+            "source": ["a", "b", "c"],
+            "S1": [0.6, -0.02, 0.01],
+            "S1_conf": [0.03, 0.03, 0.02],
+            "ST": [0.7, 0.01, 0.02],
+            "ST_conf": [0.03, 0.03, 0.02],
+        }
+    )
+    rows = budget.sobol_budget(sob, pd.Series({"y": 4.0})).set_index("source")
+    assert rows.loc["b", "variance_fraction"] == 0.0 and rows.loc["b", "std_contribution"] == 0.0
+    assert rows.loc["a", "std_contribution"] == np.sqrt(0.6 * 4.0)
+    assert list(rows["significant"]) == [True, False, False, True]  # c: 0.01 +- 0.02 contains zero
+    assert rows.loc["interactions", "variance_fraction"] == pytest.approx(1.0 - 0.6 - 0.01)
