@@ -14,7 +14,7 @@ import yaml
 
 from ..model.columns import INPUTS
 from ..settings import load_settings
-from .chunks import META_PREFIX, _chunk_frame, case_source, part_info, parts
+from .chunks import META_PREFIX, _chunk_frame, case_source, part_info, parts, run_config
 
 _PART = re.compile(r"part-(\d+)\.parquet$")
 
@@ -31,8 +31,7 @@ def read_run(run_dir, as_pandas: bool = False) -> Run:
     cases = ds.dataset([str(p) for p in files], format="parquet")
     summary_path = Path(run_dir) / "summary.parquet"
     summary = pd.read_parquet(summary_path) if summary_path.exists() else pd.DataFrame()
-    config = yaml.safe_load(part_info(files[0])[f"{META_PREFIX}config"])
-    return Run(cases.to_table().to_pandas() if as_pandas else cases, summary, config)
+    return Run(cases.to_table().to_pandas() if as_pandas else cases, summary, run_config(run_dir))
 
 
 def worst_cases(run_dir, n: int, by: str) -> list[int]:
