@@ -1,4 +1,9 @@
 import os
+import sys
+from pathlib import Path
+
+# The pipelines' helper packages (_run_mc, _bench, ...) and commands, importable from any test module.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "pipelines"))
 
 # Two CPU devices, as the pipelines use, so that the sharded path is what the tests exercise.
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")

@@ -7,7 +7,7 @@ import pyarrow.parquet as pq
 import pytest
 from conftest import plan_and_run
 from omegaconf import OmegaConf
-from rerun import rerun  # noqa: E402  (pipelines/ is on the path via test_pipeline)
+from rerun import rerun  # pipelines/ is on the path (conftest)
 from test_casefile import _file_cases, _write
 from test_pipeline import ROOT, _plain
 
