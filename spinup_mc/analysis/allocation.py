@@ -99,21 +99,9 @@ def screened_model(plan: Plan, run, variables):
             ids = np.arange(start, start + size)
             take = np.minimum(ids, n - 1)
             chunk, real = {k: v[take] for k, v in cols.items()}, ids < n
-            keep, safe, out, counts = closed_form(
-                chunk, real, plan.nominal_dict, method=run.method, checkpoints=run.checkpoints, rtol=run.truth_rtol
-            )
+            keep, safe, out, counts = closed_form(chunk, real, plan.nominal_dict, run)
             try:
-                out = refined(
-                    safe,
-                    out,
-                    keep,
-                    method=run.method,
-                    checkpoints=run.checkpoints,
-                    rtol=run.truth_rtol,
-                    max_truth_fraction=run.max_truth_fraction,
-                    n_cases=cases + int(keep.sum()),
-                    n_truth_before=truth,
-                )
+                out = refined(safe, out, keep, run, n_cases=cases + int(keep.sum()), n_truth_before=truth)
             except RuntimeError as err:
                 raise OutsideModel("max_truth_fraction") from err
             drawn, rejected = drawn + int(real.sum()), rejected + sum(counts.values())

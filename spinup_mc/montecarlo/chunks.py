@@ -115,9 +115,7 @@ def _closed_form_chunk(source, plan: Plan, s: RunSettings, chunk: int):
     """Draw or read, reject and propagate one chunk with the kernel (for ``method=auto`` the
     analytic pass); needs nothing of the chunks before, so it may run ahead in a thread."""
     ids, cols, real = source.chunk(chunk)
-    keep, safe, out, counts = closed_form(
-        cols, real, plan.nominal_dict, method=s.method, checkpoints=s.checkpoints, rtol=s.truth_rtol
-    )
+    keep, safe, out, counts = closed_form(cols, real, plan.nominal_dict, s)
     return ids, cols, real, keep, safe, out, counts
 
 
@@ -126,17 +124,7 @@ def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), co
     computed here), refined by the truth for ``method=auto``. ``done``: (cases, truth cases) of the
     chunks before, for the ``max_truth_fraction`` stop."""
     ids, cols, real, keep, safe, out, counts = computed or _closed_form_chunk(source, plan, s, chunk)
-    out = refined(
-        safe,
-        out,
-        keep,
-        method=s.method,
-        checkpoints=s.checkpoints,
-        rtol=s.truth_rtol,
-        max_truth_fraction=s.max_truth_fraction,
-        n_cases=done[0] + int(keep.sum()),
-        n_truth_before=done[1],
-    )
+    out = refined(safe, out, keep, s, n_cases=done[0] + int(keep.sum()), n_truth_before=done[1])
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
     for name in OUTPUTS + VALIDITY + (METHOD_USED,):
         frame[name] = out[name][keep]

@@ -12,9 +12,10 @@ from . import auto
 from .buckets import propagate_columns
 
 
-def closed_form(cols, real, nominal, *, method, checkpoints, rtol):
+def closed_form(cols, real, nominal, run):
     """``(keep, safe, out, counts)``: the accepted real cases, the columns the kernel saw, its outputs
-    (for ``auto``, the analytic pass) and ``{rule: cases}`` of the real cases that broke a rule."""
+    (for ``auto``, the analytic pass) and ``{rule: cases}`` of the real cases that broke a rule.
+    ``run``: the run's settings (``method``, ``checkpoints``, ``truth_rtol``, ``max_truth_fraction``)."""
     bad = np.zeros(len(real), dtype=bool)
     counts = {}
     for rule, (_, mask) in physics_violations(cols).items():
@@ -23,25 +24,27 @@ def closed_form(cols, real, nominal, *, method, checkpoints, rtol):
             counts[rule] = int(new.sum())
         bad |= mask
     safe = {k: np.where(bad, nominal[k], cols[k]) for k in INPUTS}
-    kernel_method = "analytic" if method == "auto" else method
-    out = propagate_columns(safe, chunk_size=len(real), method=kernel_method, checkpoints=checkpoints, rtol=rtol)
+    kernel_method = "analytic" if run.method == "auto" else run.method
+    out = propagate_columns(
+        safe, chunk_size=len(real), method=kernel_method, checkpoints=run.checkpoints, rtol=run.truth_rtol
+    )
     return real & ~bad, safe, out, counts
 
 
-def refined(safe, out, keep, *, method, checkpoints, rtol, max_truth_fraction, n_cases, n_truth_before):
+def refined(safe, out, keep, run, *, n_cases, n_truth_before):
     """``out`` with ``method_used``; for ``auto`` the kept cases outside the validity limits replaced
     by the truth. ``n_cases``, ``n_truth_before``: the stop rule's counts (this batch included, and
     the truth cases of the batches before); raises ``RuntimeError`` past ``max_truth_fraction``."""
-    if method != "auto":
-        return {**out, METHOD_USED: np.full(len(keep), method, dtype=object)}
+    if run.method != "auto":
+        return {**out, METHOD_USED: np.full(len(keep), run.method, dtype=object)}
     return auto.refine(
         safe,
         out,
         rows=keep,
-        checkpoints=checkpoints,
-        rtol=rtol,
+        checkpoints=run.checkpoints,
+        rtol=run.truth_rtol,
         limits=ValidityLimits(),
-        max_truth_fraction=max_truth_fraction,
+        max_truth_fraction=run.max_truth_fraction,
         n_cases=n_cases,
         n_truth_before=n_truth_before,
     )
