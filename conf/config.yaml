@@ -23,6 +23,11 @@ analysis:
   linear_tolerance: 0.1  # the linearisation holds where std_linear / std is in [0.9, 1.1]
   sobol:
     n_base: 4096  # SALib Sobol indices from n_base * (sources + 2) cases (power of 2); 0 = off
+retention:    # what a run keeps of its rows; its statistics (and verdicts) are exact in every mode
+  rows: all           # all | sample | none (1e8+ cases: none keeps megabytes, see docs/monte-carlo.md)
+  sample_size: 10000  # rows=sample: the cases kept, chosen from the seed, for the plots and the truth check
+  worst: 100          # per output, the ids and values of the largest and smallest cases (rerun.py worst=)
+  quantile_accuracy: 1.0e-3  # rows=sample|none: percentiles within this relative distance of the exact ones
 shard:        # shard `index` of `count` computes chunks c with c % count == index (see README "Scaling out")
   index: 0
   count: 1

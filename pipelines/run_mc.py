@@ -48,7 +48,16 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     s, shard = settings.run, settings.shard
     claim(run_dir, settings.config_yaml, s.n_chunks, shard.count, list(overrides))
     chunks = shard.chunks(s.n_chunks)
-    info = run_cases(settings.plan, s, run_dir, settings.config_yaml, settings.progress, chunks=chunks)
+    info = run_cases(
+        settings.plan,
+        s,
+        run_dir,
+        settings.config_yaml,
+        settings.progress,
+        chunks=chunks,
+        requirements=settings.analysis.requirements,
+        shard=(shard.index, shard.count),
+    )
     busy = info["seconds"] - info["compile_seconds"]
     rate = info["computed"] / busy if info["computed"] and busy > 0 else float("nan")
     part = f"shard {shard.index} of {shard.count} ({len(chunks)} chunks): " if shard.count > 1 else ""

@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 
-from spinup_mc.analysis.moments import Moments, covariance_table, sensitivity_table, summary
+from spinup_mc.analysis.moments import Moments, covariance_table, exact_percentiles, sensitivity_table, summary
 
 
 def test_chunked_moments_equal_whole_sample():
@@ -16,7 +16,7 @@ def test_chunked_moments_equal_whole_sample():
         m.update(frame.iloc[lo:hi])
     np.testing.assert_allclose(m.mean, frame.mean(), rtol=1e-13)
     np.testing.assert_allclose(m.covariance(), frame.cov(), rtol=1e-12)
-    table = summary(m, lambda name: frame[name].to_numpy()).set_index("variable")
+    table = summary(m, lambda name: exact_percentiles(frame[name].to_numpy())).set_index("variable")
     np.testing.assert_allclose(table["std"], frame.std(), rtol=1e-12)
     np.testing.assert_allclose(table["p50"], frame.median(), rtol=1e-12)
     np.testing.assert_allclose(table["min"], frame.min())

@@ -128,6 +128,14 @@ class AllocateConf:
 
 
 @dataclass
+class RetentionConf:
+    rows: str = "all"  # all | sample | none: the rows a run keeps (its statistics are always kept)
+    sample_size: int = 10000  # rows=sample: cases kept, chosen from the seed (plots, truth check)
+    worst: int = 100  # per output, the ids and values of its largest and smallest cases (rerun worst=)
+    quantile_accuracy: float = 1.0e-3  # rows=sample|none: relative accuracy of the percentiles
+
+
+@dataclass
 class ShardConf:
     index: int = 0  # this job computes the chunks c with c % count == index
     count: int = 1
@@ -148,6 +156,7 @@ class MonteCarloConf:
     max_rejected_fraction: float = 0.05
     max_truth_fraction: float = 0.05  # method=auto: stop when more cases need the numerical truth
     truth_check: TruthCheckConf = field(default_factory=TruthCheckConf)
+    retention: RetentionConf = field(default_factory=RetentionConf)
     shard: ShardConf = field(default_factory=ShardConf)
     run_dir: str | None = None  # where the parts go; default: the job's dir, the sweep dir for shards
     progress: bool = True

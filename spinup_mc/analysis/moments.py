@@ -29,27 +29,44 @@ class Moments:
         self.low = np.full(k, np.inf)
         self.high = np.full(k, -np.inf)
 
-    def update(self, frame: pd.DataFrame) -> None:
-        x = frame[list(self.names)].to_numpy(dtype=np.float64)
-        m = len(x)
-        if m == 0:
+    @classmethod
+    def of(cls, names, x: np.ndarray) -> "Moments":
+        """The moments of the rows ``x`` (cases x ``names``)."""
+        out = cls(tuple(names))
+        if len(x):
+            out.n = len(x)
+            out.mean = x.mean(axis=0)
+            dev = x - out.mean
+            out.comoment = dev.T @ dev
+            out.low, out.high = x.min(axis=0), x.max(axis=0)
+        return out
+
+    def merge(self, other: "Moments") -> None:
+        """Add the cases of ``other`` (Chan et al.); merged in a fixed order, the bits are fixed too."""
+        if other.n == 0:
             return
-        mean_b = x.mean(axis=0)
-        dev = x - mean_b
-        delta = mean_b - self.mean
-        total = self.n + m
-        self.comoment += dev.T @ dev + np.outer(delta, delta) * (self.n * m / total)
-        self.mean += delta * (m / total)
+        m, total = other.n, self.n + other.n
+        delta = other.mean - self.mean
+        self.comoment = self.comoment + other.comoment + np.outer(delta, delta) * (self.n * m / total)
+        self.mean = self.mean + delta * (m / total)
         self.n = total
-        self.low = np.minimum(self.low, x.min(axis=0))
-        self.high = np.maximum(self.high, x.max(axis=0))
+        self.low = np.minimum(self.low, other.low)
+        self.high = np.maximum(self.high, other.high)
+
+    def update(self, frame: pd.DataFrame) -> None:
+        self.merge(Moments.of(self.names, frame[list(self.names)].to_numpy(dtype=np.float64)))
 
     def covariance(self) -> np.ndarray:
         return self.comoment / max(self.n - 1, 1)
 
 
-def summary(moments: Moments, column) -> pd.DataFrame:
-    """One row per variable; ``column(name)`` returns all values of one variable (for percentiles).
+def exact_percentiles(values) -> tuple[np.ndarray, str, float]:
+    return np.percentile(values, PERCENTILES), "exact", float("nan")
+
+
+def summary(moments: Moments, percentiles) -> pd.DataFrame:
+    """One row per variable; ``percentiles(name)`` gives ``(values at PERCENTILES, "exact" or
+    "sketch", relative accuracy)`` (``exact_percentiles`` of all the values, or a quantile sketch's).
 
     ``three_sigma`` is mean + 3 std; ``se_std`` assumes near-normal data: std / sqrt(2 (n - 1)).
     """
@@ -58,7 +75,7 @@ def summary(moments: Moments, column) -> pd.DataFrame:
     n = moments.n
     rows = []
     for i, name in enumerate(moments.names):
-        pct = np.percentile(column(name), PERCENTILES)
+        pct, kind, accuracy = percentiles(name)
         rows.append(
             {
                 "variable": name,
@@ -69,6 +86,8 @@ def summary(moments: Moments, column) -> pd.DataFrame:
                 "min": moments.low[i],
                 "max": moments.high[i],
                 **{f"p{p:g}": v for p, v in zip(PERCENTILES, pct)},
+                "quantiles": kind,
+                "quantile_accuracy": accuracy,
                 "three_sigma": moments.mean[i] + 3 * std[i],
                 "se_mean": std[i] / np.sqrt(n),
                 "se_std": std[i] / np.sqrt(2 * max(n - 1, 1)),

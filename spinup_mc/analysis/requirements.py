@@ -134,9 +134,12 @@ def order_statistic_index(n, probability, confidence) -> int | None:
     """The smallest k (1-based) such that the k-th smallest of n cases is at least the
     ``probability`` quantile with probability ``confidence``: P(Binomial(n, p) <= k - 1) >= c.
     ``None`` when even the largest case is not enough (n too small)."""
-    cdf = scipy.stats.binom.cdf(np.arange(n), n, probability)
-    hits = np.flatnonzero(cdf >= confidence)
-    return int(hits[0]) + 1 if hits.size else None
+    j = int(scipy.stats.binom.ppf(confidence, n, probability))  # the smallest j with cdf(j) >= c, up to rounding
+    while j > 0 and scipy.stats.binom.cdf(j - 1, n, probability) >= confidence:
+        j -= 1
+    while j < n and scipy.stats.binom.cdf(j, n, probability) < confidence:
+        j += 1
+    return j + 1 if j < n and scipy.stats.binom.cdf(j, n, probability) >= confidence else None
 
 
 def tolerance_bound(values, probability, confidence, bound="max") -> float:
@@ -154,17 +157,14 @@ def tolerance_bound(values, probability, confidence, bound="max") -> float:
     return float(ordered[k - 1] if bound == "max" else ordered[len(x) - k])
 
 
-def verify(values, requirement) -> dict:
-    """One row of ``requirements.parquet`` (columns ``COLUMNS``) for the values of its variable."""
+def verdict(requirement, n: int, n_violations: int, bound: float) -> dict:
+    """One row of ``requirements.parquet`` (columns ``COLUMNS``) from the counts and the tolerance bound."""
     req = Requirement.of(requirement)
-    x = np.asarray(values, dtype=np.float64)
-    n = len(x)
     if n == 0:
         raise ValueError(f"{req.name}: no values to verify")
-    met = x <= req.threshold if req.bound == "max" else x >= req.threshold  # NaN: not met
-    successes = int(met.sum())
+    successes = n - n_violations
     lower, upper = clopper_pearson(successes, n, req.confidence)
-    needed = cases_needed(n - successes, n, req.probability, req.confidence)
+    needed = cases_needed(n_violations, n, req.probability, req.confidence)
     return {
         "name": req.name,
         "variable": req.variable,
@@ -173,18 +173,30 @@ def verify(values, requirement) -> dict:
         "probability": req.probability,
         "confidence": req.confidence,
         "n": n,
-        "n_violations": n - successes,
+        "n_violations": n_violations,
         "p_hat": successes / n,
         "p_lower": lower,
         "p_upper": upper,
         "verdict": _verdict(lower, upper, req.probability),
         "n_needed": pd.NA if needed is None else needed,
-        "tolerance_bound": tolerance_bound(x, req.probability, req.confidence, req.bound),
+        "tolerance_bound": bound,
     }
+
+
+def verify(values, requirement) -> dict:
+    """One row of ``requirements.parquet`` for the values of its variable."""
+    req = Requirement.of(requirement)
+    x = np.asarray(values, dtype=np.float64)
+    met = x <= req.threshold if req.bound == "max" else x >= req.threshold  # NaN: not met
+    bound = tolerance_bound(x, req.probability, req.confidence, req.bound) if len(x) else float("nan")
+    return verdict(req, len(x), int(len(x) - met.sum()), bound)
+
+
+def requirements_table(rows) -> pd.DataFrame:
+    frame = pd.DataFrame(list(rows), columns=list(COLUMNS))
+    return frame.astype({"n": "int64", "n_violations": "int64", "n_needed": "Int64"})
 
 
 def verify_all(column, requirements) -> pd.DataFrame:
     """``requirements.parquet``: one row per requirement; ``column(name)`` gives a variable's values."""
-    rows = [verify(column(r.variable), r) for r in map(Requirement.of, requirements)]
-    frame = pd.DataFrame(rows, columns=list(COLUMNS))
-    return frame.astype({"n": "int64", "n_violations": "int64", "n_needed": "Int64"})
+    return requirements_table(verify(column(r.variable), r) for r in map(Requirement.of, requirements))

@@ -1,7 +1,10 @@
-"""Aggregate a run directory's Parquet parts: summary, covariance, sensitivity, truth check, sweeps.
+"""Aggregate a run directory: summary, covariance, sensitivity, truth check, analysis, report; sweeps.
 
-Everything here reads what ``chunks.run_cases`` wrote, part by part, so re-aggregating an
-existing run (or a resumed one) gives the same numbers without recomputing a case.
+Everything comes from the shards' merged statistics (``statistics``), in every retention mode; the
+rows are read only for the exact percentiles and tolerance bounds of ``retention.rows=all`` and for
+the plots. Every file is verified (page checksums) before anything is written, so a corrupt file
+is named and the run directory is left as it was. Re-aggregating a run, or a resumed one, gives the
+same files byte for byte.
 """
 
 import json
@@ -12,16 +15,19 @@ import pandas as pd
 import pyarrow.dataset as ds
 import yaml
 
-from ..analysis.moments import Moments, covariance_table, sensitivity_table, summary
-from ..model.columns import INPUTS, METHOD_USED, OUTPUTS, VALIDITY
+from ..analysis.moments import PERCENTILES, covariance_table, exact_percentiles, sensitivity_table, summary
+from ..analysis.requirements import Requirement, order_statistic_index, tolerance_bound, verdict
+from ..model.columns import INPUTS, OUTPUTS
 from ..propagation.buckets import propagate_columns
 from ..reporting.dictionary import SUMMARY, unit, write_table
 from ..reporting.report import write_report
 from ..reporting.sweep import write_sweep_report
 from ..settings import Settings, load_settings
 from .analyse import analyse_run
-from .chunks import META_PREFIX, part_info, parts, run_config
+from .chunks import META_PREFIX, parts, run_config
+from .retention import truth_positions
 from .shards import manifest, require_complete
+from .statfiles import load_run, read_parquet
 
 KEY_OUTPUTS = ("h_angle", "nutation", "hx", "hy", "wx", "wy", "wz")
 
@@ -32,58 +38,99 @@ def run_settings(run_dir: Path) -> Settings | None:
     return load_settings(cfg) if isinstance(cfg, dict) and "spacecraft" in cfg else None
 
 
-def _column(run_dir: Path, name: str) -> np.ndarray:
-    table = ds.dataset([str(p) for p in parts(run_dir)], format="parquet").to_table(columns=[name])
-    return table.column(name).to_numpy()
+class RunData:
+    """A complete run as the aggregation reads it: the merged statistics and the rows its retention
+    policy kept, every file verified on opening (``statfiles.CorruptFileError`` names a bad one)."""
 
+    def __init__(self, run_dir: Path):
+        self.run_dir = Path(run_dir)
+        loaded = load_run(self.run_dir)
+        if loaded is None:
+            raise FileNotFoundError(
+                f"{run_dir}: no stats/ (not a spinup_mc run directory, or one written by a spinup_mc "
+                "that kept no statistics: run it again)"
+            )
+        self.stats, self.meta = loaded
+        self.mode = self.stats.rows_mode
+        self.files = parts(self.run_dir) if self.mode == "all" else []
+        for path in self.files:
+            read_parquet(path)
+        self.kept = self.stats.kept_rows()
+        self._columns = {}
 
-def dispersed_inputs(first_part: pd.DataFrame) -> list[str]:
-    """The inputs that vary: the kernel's and the physical ones they derive from (Mt, theta; the thrusters')."""
-    results = set(OUTPUTS + VALIDITY + ("case_id", METHOD_USED))
-    names = [c for c in first_part.columns if c not in results]
-    return [c for c in names if first_part[c].nunique() > 1]
-
-
-def _moments(run_dir: Path):
-    files = parts(run_dir)
-    inputs = dispersed_inputs(pd.read_parquet(files[0]))
-    moments = Moments(tuple(inputs) + OUTPUTS)
-    drawn, rejected, valid, truth = 0, {}, 0, 0
-    for path in files:
-        frame = pd.read_parquet(path, columns=list(moments.names) + ["valid"])
-        moments.update(frame)
-        valid += int(frame["valid"].sum())
-        chunk = json.loads(part_info(path)[f"{META_PREFIX}chunk"])
-        drawn += chunk["drawn"]
-        truth += chunk.get("truth", 0)
-        for rule, count in chunk["rejected"].items():
-            rejected[rule] = rejected.get(rule, 0) + count
-    info = part_info(files[0])
-    config = yaml.safe_load(info[f"{META_PREFIX}config"])
-    counts = {
-        "drawn": drawn,
-        "accepted": moments.n,
-        "valid": valid,
-        "rejected": rejected,
-        "truth": truth,
-        "method": config.get("method") if isinstance(config, dict) else None,
-    }
-    if f"{META_PREFIX}cases_file" in info:
-        counts["cases_file"] = json.loads(info[f"{META_PREFIX}cases_file"])
-    return moments, inputs, counts
-
-
-def truth_check(run_dir: Path, n_cases: int, seed: int, rtol: float, checkpoints: int) -> pd.DataFrame | None:
-    """Re-propagate a random subsample with the numerical truth; one row per case and output."""
-    if n_cases == 0:
+    def column(self, name: str) -> np.ndarray | None:
+        """Every value of ``name`` (rows=all), the sample's (rows=sample), or None (rows=none)."""
+        if self.mode == "all":
+            if name not in self._columns:
+                fmt = ds.ParquetFileFormat(
+                    default_fragment_scan_options=ds.ParquetFragmentScanOptions(page_checksum_verification=True)
+                )
+                table = ds.dataset([str(p) for p in self.files], format=fmt).to_table(columns=[name])
+                self._columns = {name: table.column(name).to_numpy()}  # one column at a time in memory
+            return self._columns[name]
+        if self.mode == "sample" and self.kept is not None:
+            return self.kept[name].to_numpy()
         return None
-    ids = _column(run_dir, "case_id")
-    rng = np.random.default_rng([seed, 0x7275])  # its own stream, independent of the case draws
-    chosen = np.sort(rng.choice(ids, size=min(n_cases, len(ids)), replace=False))
-    table = ds.dataset([str(p) for p in parts(run_dir)], format="parquet").to_table(
-        filter=ds.field("case_id").isin(chosen)
-    )
-    rows = table.to_pandas().sort_values("case_id").reset_index(drop=True)
+
+    def percentiles(self, name: str):
+        if self.mode == "all":
+            return exact_percentiles(self.column(name))
+        sketch = self.stats.sketches[name]
+        return sketch.percentiles(PERCENTILES), "sketch", sketch.accuracy
+
+    def requirement(self, req: Requirement, n: int) -> dict:
+        """The row of ``requirements.parquet``: exact counts; the tolerance bound from the rows, or the
+        conservative end of its sketch bin."""
+        if self.mode == "all":
+            bound = tolerance_bound(self.column(req.variable), req.probability, req.confidence, req.bound)
+        else:
+            bound = sketch_bound(self.stats.sketches[req.variable], n, req)
+        return verdict(req, n, self.stats.violations[req.name], bound)
+
+    def worst(self, n: int, by: str) -> pd.DataFrame:
+        """``case_id``, ``chunk`` and ``|by|`` of the ``n`` cases with the largest ``|by|``."""
+        return self.stats.worst.largest_abs(by, n)
+
+    def retention(self) -> str:
+        """The report's line on what the run kept."""
+        accuracy = self.stats.sketches[self.stats.names[0]].accuracy
+        kept = 0 if self.kept is None else len(self.kept)
+        return {
+            "all": "every case as a row (`retention.rows=all`): exact percentiles and tolerance bounds",
+            "sample": f"a sample of {kept} cases as rows (`retention.rows=sample`); percentiles and tolerance "
+            f"bounds from quantile sketches of every case, within {accuracy:.3g} relative",
+            "none": f"no rows (`retention.rows=none`) but {kept} truth-check cases; percentiles and tolerance "
+            f"bounds from quantile sketches of every case, within {accuracy:.3g} relative",
+        }[self.mode]
+
+
+def sketch_bound(sketch, n: int, req: Requirement) -> float:
+    """The tolerance bound from a sketch: the conservative end of the bin of the order statistic
+    ``tolerance_bound`` takes; NaN counts against the bound, as there."""
+    k = order_statistic_index(n, req.probability, req.confidence)
+    if k is None:
+        return float("nan")
+    if req.bound == "max":
+        return sketch.bound(k - 1, "max")  # NaN sorts last: above every value
+    nan = sketch.n_nan
+    return float("-inf") if n - k < nan else sketch.bound(n - k - nan, "min")
+
+
+def _counts(data: RunData) -> dict:
+    counts = data.stats.counts()
+    config = yaml.safe_load(data.meta[f"{META_PREFIX}config"])
+    counts["method"] = config.get("method") if isinstance(config, dict) else None
+    if f"{META_PREFIX}cases_file" in data.meta:
+        counts["cases_file"] = json.loads(data.meta[f"{META_PREFIX}cases_file"])
+    counts["retention"] = data.retention()
+    return counts
+
+
+def truth_check(rows: pd.DataFrame | None, rtol: float, checkpoints: int) -> pd.DataFrame | None:
+    """Re-propagate ``rows`` (the truth check's cases) with the numerical truth; one row per case and output."""
+    if rows is None or len(rows) == 0:
+        return None
+    rows = rows.sort_values("case_id").reset_index(drop=True)
     cols = {k: rows[k].to_numpy(dtype=np.float64) for k in INPUTS}
     truth = propagate_columns(cols, method="numerical", checkpoints=checkpoints, rtol=rtol)
     out = pd.DataFrame({"case_id": rows["case_id"]})
@@ -97,14 +144,17 @@ def truth_check(run_dir: Path, n_cases: int, seed: int, rtol: float, checkpoints
     return out
 
 
-def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None) -> dict:
+def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None, data: RunData | None = None) -> dict:
     """Write summary.parquet/.csv, covariance.parquet, sensitivity.parquet, report.md and the analysis
     outputs of the run's stored config (``analyse``: requirements, linear covariance, budget, Sobol)."""
     run_dir = Path(run_dir)
     require_complete(run_dir)  # a sharded run with parts missing gets no summary
-    moments, inputs, counts = _moments(run_dir)
-    table = summary(moments, lambda name: _column(run_dir, name))
-    analysis = _analysis(run_dir, table)  # adds std_linear to the table
+    data = data or RunData(run_dir)  # every file verified before anything is written
+    moments = data.stats.moments()
+    counts = _counts(data)
+    table = summary(moments, data.percentiles)
+    inputs = [name for name in moments.names if name not in OUTPUTS]
+    analysis = _analysis(run_dir, table, data, moments.n)  # adds std_linear to the table
     table.insert(1, "unit", [unit(name) for name in table["variable"]])
     write_table(table, run_dir / "summary.parquet", entries=SUMMARY)
     table.to_csv(run_dir / "summary.csv", index=False)
@@ -115,27 +165,29 @@ def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None) -> dict:
         truth.to_parquet(truth_path, index=False)
     elif truth_path.exists():
         truth = pd.read_parquet(truth_path)
-    write_report(run_dir, table, counts, truth, lambda name: _column(run_dir, name), analysis)
+    write_report(run_dir, table, counts, truth, data, moments, analysis)
     return {"summary": table, "counts": counts, "analysis": analysis}
 
 
-def _analysis(run_dir: Path, table: pd.DataFrame):
+def _analysis(run_dir: Path, table: pd.DataFrame, data: RunData, n: int):
     settings = run_settings(run_dir)
     if settings is None:
         return None
-    return analyse_run(run_dir, settings, table, lambda name: _column(run_dir, name))
+    return analyse_run(run_dir, settings, table, lambda req: data.requirement(req, n))
 
 
 def finish_run(run_dir: Path) -> dict:
     """Check completeness, run the truth check if the run has none yet, write the aggregate files."""
     run_dir = Path(run_dir)
     require_complete(run_dir)
+    data = RunData(run_dir)
     truth = None  # aggregate_run keeps an existing truth_check.parquet
     if manifest(run_dir) is not None and not (run_dir / "truth_check.parquet").exists():
         s = run_settings(run_dir).run
-        if s.method != "numerical":
-            truth = truth_check(run_dir, s.truth_cases, s.seed, s.truth_rtol, s.checkpoints)
-    return aggregate_run(run_dir, truth)
+        if s.method != "numerical" and data.kept is not None:
+            rows = data.kept[data.kept["position"].isin(truth_positions(s))]
+            truth = truth_check(rows, s.truth_rtol, s.checkpoints)
+    return aggregate_run(run_dir, truth, data)
 
 
 def _overrides(job_dir: Path) -> dict:

@@ -13,7 +13,7 @@ import pandas as pd
 
 from ..analysis.budget import combined_budget, linear_budget, linear_holds, sobol_budget
 from ..analysis.linear import covariance_long, plan_linear_covariance, sources
-from ..analysis.requirements import verify_all
+from ..analysis.requirements import requirements_table
 from ..analysis.sobol import kernel_model, sobol_indices
 from ..model.columns import OUTPUTS
 from ..settings import AnalysisSettings, Settings
@@ -31,13 +31,14 @@ class AnalysisResult:
     settings: AnalysisSettings | None = None
 
 
-def analyse_run(run_dir: Path, settings: Settings, table: pd.DataFrame, column) -> AnalysisResult:
-    """Write the analysis outputs of a run; adds ``std_linear`` to the summary ``table`` in place."""
+def analyse_run(run_dir: Path, settings: Settings, table: pd.DataFrame, verify) -> AnalysisResult:
+    """Write the analysis outputs of a run; adds ``std_linear`` to the summary ``table`` in place.
+    ``verify(requirement)``: its row of ``requirements.parquet`` (``analysis.requirements.verdict``)."""
     run_dir = Path(run_dir)
     s, plan, run = settings.analysis, settings.plan, settings.run
     res = AnalysisResult(settings=s)
     if s.requirements:
-        res.requirements = verify_all(column, s.requirements)
+        res.requirements = requirements_table(verify(r) for r in s.requirements)
         res.requirements.to_parquet(run_dir / "requirements.parquet", index=False)
     stats = table.set_index("variable")
     linear_rows = None

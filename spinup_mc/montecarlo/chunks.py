@@ -9,6 +9,7 @@ rerun into the same directory keeps them and computes the rest.
 
 import itertools
 import json
+import logging
 import subprocess
 import time
 from collections import deque
@@ -23,6 +24,7 @@ import pyarrow.parquet as pq
 import yaml
 from tqdm import tqdm
 
+from ..analysis.requirements import parse_requirements
 from ..dispersions.casefile import CaseFile
 from ..dispersions.sampling import Plan, sample
 from ..model.columns import METHOD_USED, OUTPUTS, VALIDITY
@@ -30,7 +32,11 @@ from ..propagation.compilation import CompileTimer
 from ..propagation.screening import closed_form, refined
 from ..reporting.dictionary import write_table
 from ..settings import RunSettings
+from .retention import kept_positions
+from .statfiles import CorruptFileError, generations, load, metadata, read_parquet, save, shard_name
+from .statistics import RunStatistics
 
+log = logging.getLogger(__name__)
 PART_GLOB = "part-*.parquet"
 META_PREFIX = "spinup_mc."
 
@@ -67,6 +73,12 @@ class SampledCases:
     def metadata(self) -> dict[str, str]:
         return {}
 
+    def probe(self) -> dict[str, np.ndarray]:
+        """The inputs of the first cases (at most 256), drawn in the chunks' shape (no new compile)."""
+        _, cols, real = self.chunk(0)
+        n = min(int(real.sum()), 256)
+        return {k: v[:n] for k, v in cols.items()}
+
     def chunk(self, c: int):
         """``(case ids, input columns, mask of the real cases)``, ``chunk_size`` long."""
         ids = np.arange(c * self.s.chunk_size, (c + 1) * self.s.chunk_size, dtype=np.int64)
@@ -90,6 +102,10 @@ class FileCases:
         }
         return {f"{META_PREFIX}cases_file": json.dumps(info), f"{META_PREFIX}cases_sha256": self.cases.sha256}
 
+    def probe(self) -> dict[str, np.ndarray]:
+        first, table = next(self.cases.tables(256))
+        return self.cases.inputs(table, first)[1]
+
     def chunk(self, c: int):
         if self._tables is None or c < self._next:  # a shard's chunks ascend: skip forward, never reread
             self._tables, self._next = self.cases.tables(self.size), 0
@@ -111,6 +127,11 @@ def case_source(plan: Plan, s: RunSettings):
     return FileCases(s.cases, s.chunk_size) if s.cases is not None else SampledCases(plan, s)
 
 
+def varying_inputs(source) -> tuple[str, ...]:
+    """The inputs that vary (the kernel's and the physical ones they derive from), from the first cases."""
+    return tuple(k for k, v in source.probe().items() if len(np.unique(v)) > 1)
+
+
 def _closed_form_chunk(source, plan: Plan, s: RunSettings, chunk: int):
     """Draw or read, reject and propagate one chunk with the kernel (for ``method=auto`` the
     analytic pass); needs nothing of the chunks before, so it may run ahead in a thread."""
@@ -120,15 +141,16 @@ def _closed_form_chunk(source, plan: Plan, s: RunSettings, chunk: int):
 
 
 def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), computed=None):
-    """One chunk's accepted rows and counts: ``computed`` (``_closed_form_chunk``'s result, or
-    computed here), refined by the truth for ``method=auto``. ``done``: (cases, truth cases) of the
-    chunks before, for the ``max_truth_fraction`` stop."""
+    """One chunk's accepted rows, their positions in the run, its counts and its number of real
+    cases: ``computed`` (``_closed_form_chunk``'s result, or computed here), refined by the truth for
+    ``method=auto``. ``done``: (cases, truth cases) of the chunks before, for the ``max_truth_fraction`` stop."""
     ids, cols, real, keep, safe, out, counts = computed or _closed_form_chunk(source, plan, s, chunk)
     out = refined(safe, out, keep, s, n_cases=done[0] + int(keep.sum()), n_truth_before=done[1])
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
     for name in OUTPUTS + VALIDITY + (METHOD_USED,):
         frame[name] = out[name][keep]
-    return frame, counts, int(real.sum())
+    positions = chunk * s.chunk_size + np.flatnonzero(keep)
+    return frame, positions, counts, int(real.sum())
 
 
 def _write_part(path: Path, frame: pd.DataFrame, meta: dict[str, str]):
@@ -151,9 +173,17 @@ def parts(run_dir: Path) -> list[Path]:
     return found
 
 
+def run_metadata_of(run_dir: Path) -> dict[str, str]:
+    """The metadata a run stored (config, seed, cases file, versions): from its statistics, or its first part."""
+    gens = generations(run_dir)
+    if gens:
+        return metadata(gens[sorted(gens)[0]][0])
+    return part_info(parts(run_dir)[0])
+
+
 def run_config(run_dir: Path) -> dict:
-    """The resolved config stored in the parts' metadata."""
-    return yaml.safe_load(part_info(parts(run_dir)[0])[f"{META_PREFIX}config"])
+    """The resolved config the run stored."""
+    return yaml.safe_load(run_metadata_of(run_dir)[f"{META_PREFIX}config"])
 
 
 def _check_same_run(info: dict, meta: dict, path: Path):
@@ -188,8 +218,8 @@ class _Writer:
         self.pool = ThreadPoolExecutor(1, thread_name_prefix="spinup_mc-writer")
         self.queued, self.depth = deque(), depth
 
-    def submit(self, *args):
-        self.queued.append(self.pool.submit(_write_part, *args))
+    def submit(self, fn, *args):
+        self.queued.append(self.pool.submit(fn, *args))
         while len(self.queued) > self.depth:
             self.queued.popleft().result()
 
@@ -209,57 +239,141 @@ def _progress_postfix(bar, computed, seconds, compile_s):
         )
 
 
-def run_cases(plan: Plan, s: RunSettings, out_dir: Path, config_yaml: str, progress=True, chunks=None) -> dict:
-    """Write ``out_dir/cases/part-NNNNN.parquet`` for every chunk not already complete. Sampling and
-    propagation run one chunk ahead in a thread and parts are written in another, so the stages
-    overlap; memory stays bounded by a few chunks whatever ``n_samples``.
+class _Saver:
+    """Saves a shard's statistics now and then: when more than ``max(2 s, 5 x the last save)`` has
+    passed, so the saves cost a small fraction of the run whatever their size; and at the end."""
+
+    def __init__(self, out_dir, name, meta):
+        self.out_dir, self.name, self.meta = out_dir, name, meta
+        self.last, self.took, self.dirty = time.perf_counter(), 0.0, False
+
+    def maybe(self, stats):
+        self.dirty = True
+        if time.perf_counter() - self.last > max(2.0, 5 * self.took):
+            self.save(stats)
+
+    def save(self, stats):
+        start = time.perf_counter()
+        save(self.out_dir, self.name, stats, self.meta)
+        self.last, self.took, self.dirty = time.perf_counter(), time.perf_counter() - start, False
+
+
+def _resumed(out_dir, name, meta) -> RunStatistics | None:
+    """The newest readable generation of this shard's statistics (a corrupt one is recomputed)."""
+    for path in generations(out_dir).get(name, []):
+        try:
+            _check_same_run(metadata(path), meta, path)
+            return load(path)
+        except CorruptFileError as error:
+            log.warning(f"spinup_mc: {error}: its chunks are computed again")
+    return None
+
+
+def _config_requirements(config_yaml: str):
+    cfg = yaml.safe_load(config_yaml)
+    entries = (cfg.get("requirements") or {}).get("entries") if isinstance(cfg, dict) else None
+    return parse_requirements(entries)
+
+
+def _new_statistics(source, s: RunSettings, requirements) -> RunStatistics:
+    names = varying_inputs(source) + OUTPUTS
+    r = s.retention
+    return RunStatistics(names, requirements, r.quantile_accuracy, r.worst, s.n_samples, kept_positions(s), r.rows)
+
+
+def _part_ok(path: Path, meta) -> bool:
+    """A part that reads back whole (its page checksums verified) and belongs to this run."""
+    info = part_info(path) if path.exists() else None
+    if info is None:
+        return False
+    _check_same_run(info, meta, path)
+    try:
+        read_parquet(path)
+    except CorruptFileError as error:
+        log.warning(f"spinup_mc: {error}: computing it again")
+        return False
+    return True
+
+
+def run_cases(
+    plan: Plan,
+    s: RunSettings,
+    out_dir: Path,
+    config_yaml: str,
+    progress=True,
+    chunks=None,
+    requirements=None,
+    shard=(0, 1),
+) -> dict:
+    """Compute every chunk of this shard not already done: its statistics into the shard's
+    ``stats/`` (``statfiles``) and, for ``retention.rows=all``, its rows into
+    ``out_dir/cases/part-NNNNN.parquet``. Sampling and propagation run one chunk ahead in a thread,
+    statistics and parts are written in another, so the stages overlap; memory stays bounded by a
+    few chunks (and the statistics) whatever ``n_samples``.
 
     ``chunks``: the chunk indices this job computes (a shard's, ``shards.Shard.chunks``); default all.
+    ``requirements``: counted exactly chunk by chunk (default: the config's). ``shard``: ``(index,
+    count)``, whose statistics it keeps.
     """
-    parts_dir = Path(out_dir) / "cases"
-    parts_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = Path(out_dir)
     source = case_source(plan, s)
     meta = {**run_metadata(config_yaml, s.seed), **source.metadata()}
+    name = shard_name(*shard)
+    if requirements is None:
+        requirements = _config_requirements(config_yaml)
+    stats = _resumed(out_dir, name, meta) or _new_statistics(source, s, requirements)
+    rows = s.retention.rows == "all"
     mine = list(range(s.n_chunks) if chunks is None else chunks)
-    paths = [parts_dir / f"part-{chunk:05d}.parquet" for chunk in mine]
-    infos = [part_info(path) if path.exists() else None for path in paths]
-    todo = [chunk for chunk, info in zip(mine, infos) if info is None]
+    paths = {chunk: out_dir / "cases" / f"part-{chunk:05d}.parquet" for chunk in mine}
+    if rows:
+        (out_dir / "cases").mkdir(parents=True, exist_ok=True)
+    part_done = {chunk: rows and _part_ok(paths[chunk], meta) for chunk in mine}
+    todo = [chunk for chunk in mine if chunk not in stats.chunks or (rows and not part_done[chunk])]
     # the closed form runs a chunk ahead; method=auto's truth pass stays here, in order (its stop
     # rule counts the truth cases of the chunks before)
     ahead = _prefetched(lambda c: _closed_form_chunk(source, plan, s, c), todo)
     drawn = rejected = computed = truth = 0
     bar = tqdm(total=min(s.n_samples, len(mine) * s.chunk_size), unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()
-    writer = _Writer()
+    writer, saver = _Writer(), _Saver(out_dir, name, meta)
     with CompileTimer() as compiling:
         try:
-            for chunk, path, info in zip(mine, paths, infos):
-                if info is not None:
-                    _check_same_run(info, meta, path)
-                    stats = json.loads(info[f"{META_PREFIX}chunk"])
+            for chunk in mine:
+                if chunk in stats.chunks and not (rows and not part_done[chunk]):
+                    counts = stats.chunks[chunk]
                 else:
-                    frame, counts, n_real = _chunk_frame(source, plan, s, chunk, (drawn - rejected, truth), next(ahead))
-                    stats = {
-                        "drawn": n_real,
-                        "rejected": counts,
-                        "truth": int((frame[METHOD_USED] == "numerical").sum()) if s.method == "auto" else 0,
-                    }
-                    writer.submit(path, frame, {**meta, f"{META_PREFIX}chunk": json.dumps(stats)})
+                    frame, positions, rules, n_real = _chunk_frame(
+                        source, plan, s, chunk, (drawn - rejected, truth), next(ahead)
+                    )
+                    n_truth = int((frame[METHOD_USED] == "numerical").sum()) if s.method == "auto" else 0
+                    counts = {"drawn": n_real, "rejected": rules, "truth": n_truth}
+                    if rows and not part_done[chunk]:
+                        writer.submit(
+                            _write_part, paths[chunk], frame, {**meta, f"{META_PREFIX}chunk": json.dumps(counts)}
+                        )
+                    if chunk not in stats.chunks:
+                        first, end = chunk * s.chunk_size, min((chunk + 1) * s.chunk_size, s.n_samples)
+                        writer.submit(stats.update, chunk, first, end, frame, positions, dict(counts))
+                        writer.submit(saver.maybe, stats)
                     computed += n_real
-                drawn += stats["drawn"]
-                rejected += sum(stats["rejected"].values())
-                truth += stats.get("truth", 0)
+                drawn += counts["drawn"]
+                rejected += sum(counts["rejected"].values())
+                truth += counts.get("truth", 0)
                 _progress_postfix(bar, computed, time.perf_counter() - start, compiling.seconds)
-                bar.update(stats["drawn"])
+                bar.update(counts["drawn"])
                 if rejected > s.max_rejected_fraction * drawn:
                     raise RuntimeError(
                         f"max_rejected_fraction: {rejected} of {drawn} samples ({rejected / drawn:.1%}) break "
                         f"the model's rules, more than the limit {s.max_rejected_fraction:.1%}; see "
-                        f"{path} metadata or narrow the dispersions"
+                        f"{out_dir / 'stats'} or narrow the dispersions"
                     )
         finally:
             ahead.close()
-            writer.close()
+            try:
+                writer.close()
+            finally:
+                if saver.dirty or not generations(out_dir).get(name):
+                    saver.save(stats)  # what is complete is kept, also when the run stops early
     bar.close()
     elapsed = time.perf_counter() - start
     return {

@@ -15,6 +15,7 @@ import uuid
 from pathlib import Path
 
 from .chunks import META_PREFIX, PART_GLOB, part_info
+from .statfiles import generations, info, metadata
 
 MANIFEST = "run.json"
 
@@ -53,7 +54,9 @@ def claim(run_dir: Path, config_yaml: str, n_chunks: int, count: int, overrides:
 
 
 def _parts_config(run_dir: Path) -> str | None:
-    """The configuration stored in the first readable part (a run written before run.json existed)."""
+    """The configuration stored in the statistics or the first readable part (a run without run.json)."""
+    for gens in generations(run_dir).values():
+        return metadata(gens[0]).get(f"{META_PREFIX}config")
     for path in sorted((Path(run_dir) / "cases").glob(PART_GLOB)):
         info = part_info(path)
         if info is not None:
@@ -62,7 +65,15 @@ def _parts_config(run_dir: Path) -> str | None:
 
 
 def _present(run_dir: Path) -> set[int]:
-    return {int(p.name[5:10]) for p in (Path(run_dir) / "cases").glob(PART_GLOB) if part_info(p) is not None}
+    """The chunks in the newest statistics of every shard (and, for retention.rows=all, with a part)."""
+    covered, rows = set(), None
+    for gens in generations(run_dir).values():
+        held = info(gens[0])  # a corrupt one raises here, naming the file
+        covered |= set(held["chunks"])
+        rows = held["rows"]
+    if rows == "all":
+        covered &= {int(p.name[5:10]) for p in (Path(run_dir) / "cases").glob(PART_GLOB) if part_info(p) is not None}
+    return covered
 
 
 def _ids(values) -> str:

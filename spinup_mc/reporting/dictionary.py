@@ -57,6 +57,8 @@ SUMMARY = {
     "min": ("unit", "smallest value"),
     "max": ("unit", "largest value"),
     **{f"p{p:g}": ("unit", f"{p:g} % percentile") for p in PERCENTILES},
+    "quantiles": ("-", "how the percentiles were found: exact (every row, retention.rows=all) or sketch"),
+    "quantile_accuracy": ("-", "sketch: each percentile within this relative distance of the exact one; NaN: exact"),
     "three_sigma": ("unit", "mean + 3 std"),
     "se_mean": ("unit", "standard error of the mean, std / sqrt(n)"),
     "se_std": ("unit", "standard error of std for near-normal data, std / sqrt(2 (n - 1))"),
@@ -117,7 +119,7 @@ def write_table(frame: pd.DataFrame, path: Path, meta: dict | None = None, entri
     try:
         # dictionary-encode the text columns only: for float columns it is most of the write time, for nothing
         text = [f.name for f in table.schema if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)]
-        pq.write_table(describe(table, entries), tmp, use_dictionary=text)
+        pq.write_table(describe(table, entries), tmp, use_dictionary=text, write_page_checksum=True)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

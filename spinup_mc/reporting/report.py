@@ -23,10 +23,11 @@ def _ellipse(mean, cov, k):
     return mean[:, None] + k * vecs @ (np.sqrt(np.clip(vals, 0, None))[:, None] * circle)
 
 
-def _h_direction(path, hx, hy, linear=None):
+def _h_direction(path, hx, hy, mean, cov, linear=None):
+    """The kept cases (none for retention.rows=none) and the ellipses of every case's moments."""
     fig, ax = plt.subplots(figsize=(5.5, 5))
-    ax.plot(hx[:_SCATTER_POINTS] * 1e3, hy[:_SCATTER_POINTS] * 1e3, ".", ms=2, alpha=0.4, label="cases")
-    mean, cov = np.array([hx.mean(), hy.mean()]), np.cov(hx, hy)
+    if hx is not None:
+        ax.plot(hx[:_SCATTER_POINTS] * 1e3, hy[:_SCATTER_POINTS] * 1e3, ".", ms=2, alpha=0.4, label="cases")
     for k, style in ((1, "-"), (3, "--")):
         e = _ellipse(mean, cov, k) * 1e3
         ax.plot(e[0], e[1], style, color="C3", label=f"{k}-sigma ellipse")
@@ -45,21 +46,25 @@ def _h_direction(path, hx, hy, linear=None):
     plt.close(fig)
 
 
-def _histogram(path, values, label, title):
+def _histogram(path, values, label, title, weights=None):
     fig, ax = plt.subplots(figsize=(5.5, 3.5))
-    ax.hist(values, bins=60)
+    ax.hist(values, bins=60, weights=weights)
     ax.set(xlabel=label, ylabel="cases", title=title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
-def _convergence(path, values):
+def _running_std(values):
     n = np.arange(1, len(values) + 1)
     mean = np.cumsum(values) / n
     var = np.maximum(np.cumsum(values**2) / n - mean**2, 0) * n / np.maximum(n - 1, 1)
+    return n[1:], np.sqrt(var[1:])
+
+
+def _convergence(path, n, std):
     fig, ax = plt.subplots(figsize=(5.5, 3.5))
-    ax.semilogx(n[1:], np.sqrt(var[1:]) * 1e3)
+    ax.semilogx(n, std * 1e3, ".-" if len(n) < 50 else "-")
     ax.set(
         xlabel="number of cases n (in case-id order)",
         ylabel="std of h_angle (mrad)",
@@ -117,14 +122,12 @@ def _cases_lines(counts: dict) -> list[str]:
     return lines
 
 
-def _worst_section(run_dir: Path, column, n=10, by="h_angle") -> list[str]:
-    ids, values = column("case_id"), np.abs(column(by))
-    order = np.argsort(-values, kind="stable")[:n]
+def _worst_section(run_dir: Path, data, n=10, by="h_angle") -> list[str]:
     rows = []
-    for i in order:
-        case = f"case-{int(ids[i]):06d}"
+    for case_id, value in data.worst(n, by)[["case_id", "value"]].itertuples(index=False):
+        case = f"case-{int(case_id):06d}"
         link = f"[{case}](rerun/{case}/trajectory.png)" if (run_dir / "rerun" / case).is_dir() else "not rerun yet"
-        rows.append({"case_id": int(ids[i]), by: values[i], "trajectory": link})
+        rows.append({"case_id": int(case_id), by: value, "trajectory": link})
     return [
         "## Worst cases",
         "",
@@ -136,16 +139,27 @@ def _worst_section(run_dir: Path, column, n=10, by="h_angle") -> list[str]:
     ]
 
 
-def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column, analysis=None) -> Path:
+def _plots(run_dir: Path, data, moments, analysis):
+    """The figures, from the kept rows where there are any, else from the statistics of every case."""
+    i, j = moments.names.index("hx"), moments.names.index("hy")
+    cov = moments.covariance()[np.ix_([i, j], [i, j])]
+    hx, hy = data.column("hx"), data.column("hy")
+    _h_direction(run_dir / "h_direction.png", hx, hy, moments.mean[[i, j]], cov, linear_h_direction(analysis))
+    for name, title in (("h_angle", "Angle between final and initial H"), ("nutation", "Final nutation angle")):
+        values = data.column(name)
+        weights = None
+        if values is None:
+            values, weights = data.stats.sketches[name].histogram()
+        _histogram(run_dir / f"{name}_hist.png", values * 1e3, f"{name} (mrad)", title, weights)
+    h_angle = data.column("h_angle")
+    running = _running_std(h_angle) if h_angle is not None else data.stats.cumulative("h_angle")
+    _convergence(run_dir / "convergence.png", *running)
+
+
+def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, data, moments, analysis=None) -> Path:
+    """report.md: ``data`` is the aggregation's view of the run (``montecarlo.aggregation.RunData``)."""
     run_dir = Path(run_dir)
-    hx, hy = column("hx"), column("hy")
-    h_angle, nutation = column("h_angle"), column("nutation")
-    _h_direction(run_dir / "h_direction.png", hx, hy, linear_h_direction(analysis))
-    _histogram(run_dir / "h_angle_hist.png", h_angle * 1e3, "h_angle (mrad)", "Angle between final and initial H")
-    _histogram(
-        run_dir / "nutation_hist.png", nutation * 1e3, "nutation (mrad)", "Final nutation angle (spin axis to H)"
-    )
-    _convergence(run_dir / "convergence.png", h_angle)
+    _plots(run_dir, data, moments, analysis)
     rejected = "; ".join(f"{k}: {v}" for k, v in counts["rejected"].items()) or "none"
     lines = [
         "# spinup_mc Monte Carlo report",
@@ -154,6 +168,7 @@ def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column
         f"- accepted cases inside the validity limits (`valid`): {counts['valid']} "
         f"({counts['valid'] / max(counts['accepted'], 1):.2%})",
         *_cases_lines(counts),
+        f"- kept: {counts['retention']}",
         "",
         *requirement_section(analysis),
         "## Summary (SI units: rad, rad/s)",
@@ -175,7 +190,7 @@ def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, column
         "",
         *_truth_section(truth),
         *analysis_sections(run_dir, analysis, table),
-        *_worst_section(run_dir, column),
+        *_worst_section(run_dir, data),
     ]
     path = run_dir / "report.md"
     path.write_text("\n".join(lines))

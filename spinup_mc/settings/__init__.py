@@ -10,6 +10,7 @@ from .config import (
     AllocateSettings,
     AnalysisSettings,
     CacheSettings,
+    RetentionSettings,
     RunSettings,
     Settings,
     Shard,
@@ -20,6 +21,7 @@ from .config import (
 __all__ = [
     "Settings",
     "RunSettings",
+    "RetentionSettings",
     "AnalysisSettings",
     "AllocateSettings",
     "CacheSettings",

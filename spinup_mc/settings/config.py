@@ -10,6 +10,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from ..analysis.allocation import check_options
+from ..analysis.quantiles import bins_per_octave
 from ..analysis.requirements import Requirement, parse_requirements
 from ..dispersions.casefile import CaseFile, open_cases
 from ..dispersions.sampling import Plan, make_plan
@@ -34,6 +35,28 @@ def _fraction(name, value):
         raise ValueError(f"{name}: must be in [0, 1], got {value}")
 
 
+RETENTION_ROWS = ("all", "sample", "none")
+
+
+@dataclass(frozen=True)
+class RetentionSettings:
+    """What a run keeps of its rows (``retention.*``); its statistics are kept whatever this says."""
+
+    rows: str = "all"  # all: every case as a row; sample: sample_size cases chosen from the seed; none
+    sample_size: int = 10000
+    worst: int = 100  # per output, the ids and values of its largest and smallest cases
+    quantile_accuracy: float = 1e-3  # relative accuracy of the percentiles when the rows are not all kept
+
+    def __post_init__(self):
+        if self.rows not in RETENTION_ROWS:
+            raise ValueError(f"retention.rows: must be one of {RETENTION_ROWS}, got {self.rows!r}")
+        if not _is_int(self.sample_size) or self.sample_size < 0:
+            raise ValueError(f"retention.sample_size: must be an integer >= 0, got {self.sample_size!r}")
+        if not _is_int(self.worst) or self.worst < 0:
+            raise ValueError(f"retention.worst: must be an integer >= 0, got {self.worst!r}")
+        bins_per_octave(self.quantile_accuracy)  # raises naming retention.quantile_accuracy
+
+
 @dataclass(frozen=True)
 class RunSettings:
     """How the cases of a run are drawn (or read) and propagated; checked on construction."""
@@ -48,6 +71,7 @@ class RunSettings:
     truth_rtol: float = 1e-10
     max_truth_fraction: float = 0.05  # method=auto: stop when more cases than this need the truth
     cases: CaseFile | None = None  # cases from a file (uncertainty=from_file) instead of sampled
+    retention: RetentionSettings = RetentionSettings()
 
     def __post_init__(self):
         _positive_int("n_samples", self.n_samples)
@@ -167,6 +191,14 @@ def allocate_settings(cfg: dict, plan: Plan, analysis: AnalysisSettings) -> Allo
     return out
 
 
+def _retention(cfg: dict) -> RetentionSettings:
+    r = cfg.get("retention") or {}
+    accuracy = r.get("quantile_accuracy", 1e-3)
+    if isinstance(accuracy, bool) or not isinstance(accuracy, (int, float)):
+        raise ValueError(f"retention.quantile_accuracy: must be a number, got {accuracy!r}")
+    return RetentionSettings(r.get("rows", "all"), r.get("sample_size", 10000), r.get("worst", 100), float(accuracy))
+
+
 def _run_settings(cfg: dict) -> RunSettings:
     truth = cfg.get("truth_check") or {}
     return RunSettings(
@@ -179,6 +211,7 @@ def _run_settings(cfg: dict) -> RunSettings:
         truth_cases=truth.get("n_cases", 200),
         truth_rtol=truth.get("rtol", 1e-10),
         max_truth_fraction=cfg.get("max_truth_fraction", 0.05),
+        retention=_retention(cfg),
     )
 
 

@@ -1,0 +1,40 @@
+"""The retention policy: which cases keep their rows (``retention.rows``: all, sample, none).
+
+The sample and the truth check's cases are chosen from the seed alone, as positions (case ids, or
+rows of a cases file) in ``[0, n_samples)``, before the run: the same cases whatever the chunk
+size, the shards or a resume. The truth check's cases are drawn from the sample, so a ``sample``
+run keeps them in its rows; a case rejected by the model's rules keeps no row.
+"""
+
+import numpy as np
+
+from ..settings import RunSettings
+
+_SAMPLE_STREAM = 0x73616D70  # "samp": its own stream, independent of the case draws
+_TRUTH_STREAM = 0x7275
+
+
+def sample_positions(s: RunSettings) -> np.ndarray:
+    """The sorted positions of the sample (``retention.sample_size`` of them, at most ``n_samples``)."""
+    size = min(s.retention.sample_size, s.n_samples)
+    rng = np.random.default_rng([s.seed, _SAMPLE_STREAM])
+    return np.sort(rng.choice(s.n_samples, size=size, replace=False)).astype(np.int64)
+
+
+def truth_positions(s: RunSettings) -> np.ndarray:
+    """The sorted positions of the truth check's cases: ``truth_check.n_cases`` of the sample (of
+    every case when the sample is empty)."""
+    if s.truth_cases == 0 or s.method == "numerical":
+        return np.zeros(0, np.int64)
+    pool = sample_positions(s)
+    rng = np.random.default_rng([s.seed, _TRUTH_STREAM])
+    if len(pool) == 0:
+        return np.sort(rng.choice(s.n_samples, size=min(s.truth_cases, s.n_samples), replace=False)).astype(np.int64)
+    return np.sort(rng.choice(pool, size=min(s.truth_cases, len(pool)), replace=False))
+
+
+def kept_positions(s: RunSettings) -> np.ndarray:
+    """The positions whose rows the statistics keep: the sample (``rows=sample``), else the truth cases."""
+    if s.retention.rows == "sample":
+        return np.union1d(sample_positions(s), truth_positions(s))
+    return truth_positions(s)
