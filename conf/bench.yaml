@@ -16,6 +16,9 @@ presets:
     compile_aot: true                       # also time propagate.lower(...).compile() alone
     n_regimes: 100000                       # sections 6 and 8: cases per regime / per ablation
     n_compile: 10000                        # ... cases of the first call in a fresh process
+    retention_samples: [1000000, 10000000]  # section 9: run_mc.py in each retention mode
+    retention_none_samples: [100000000]     # ... and rows=none only
+    retention_ray: true                     # ... a 2-worker Ray run at the largest retention_samples
   tiny:
     n_list: [1000]
     repeats: 2
@@ -27,6 +30,9 @@ presets:
     compile_aot: false
     n_regimes: 1000
     n_compile: 300
+    retention_samples: [300, 600]
+    retention_none_samples: []
+    retention_ray: false
 n_list: null
 repeats: null
 n_diffrax: null
@@ -37,8 +43,11 @@ mc_samples: null
 compile_aot: null
 n_regimes: null
 n_compile: null
+retention_samples: null
+retention_none_samples: null
+retention_ray: null
 
-sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile]  # peak RSS (4) always
+sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile, retention]  # peak RSS (4) always
 out_dir: results/bench  # relative to the repository root (not Hydra's run dir) unless absolute
 seed: 0                 # of the dispersed Galileo cases
 repeat_budget_s: 60     # stop repeating a measurement once its steady calls took this long (>= 1 call)

@@ -27,7 +27,7 @@ def main(cfg: DictConfig) -> None:
     use_compilation_cache(cfg.compilation_cache.enabled, cfg.compilation_cache.dir)
 
     target = Path(hydra.utils.to_absolute_path(cfg.dir))
-    if (target / "cases").is_dir():
+    if (target / "stats").is_dir() or (target / "cases").is_dir():
         try:
             finish_run(target)
         except IncompleteRunError as gaps:

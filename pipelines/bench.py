@@ -1,7 +1,7 @@
 """Benchmark spinup_mc: analytic throughput, speed at known accuracy against diffrax and scipy, cost
 against spin revolutions, peak RSS, the Monte Carlo pipeline end to end, the speed in every regime
-(near zero spin included), the compile time with a cold and a warm persistent cache, and where a
-Galileo case's time goes (ablations of the kernel).
+(near zero spin included), the compile time with a cold and a warm persistent cache, where a
+Galileo case's time goes (ablations of the kernel), and runs at any scale in each retention mode.
 
     python pipelines/bench.py                                # full size, writes results/bench/
     python pipelines/bench.py size=tiny out_dir=/tmp/bench   # seconds
@@ -28,6 +28,7 @@ from _bench.accuracy import accuracy  # noqa: E402
 from _bench.mc import montecarlo  # noqa: E402
 from _bench.profile import profile  # noqa: E402
 from _bench.regimes import compile_cache, regime_table  # noqa: E402
+from _bench.retention import extrapolation, retention  # noqa: E402
 from _bench.revolutions import revolution_accuracy, revolution_cost  # noqa: E402
 from _bench.throughput import throughput  # noqa: E402
 from _bench.timing import PeakRSS, environment, free_memory_mb, process_peak_rss_mb  # noqa: E402
@@ -46,7 +47,15 @@ RUNNERS = {
     "regimes": lambda s: {"regimes": regime_table(s)},
     "compile": lambda s: {"compile": compile_cache(REPO, s)},
     "profile": lambda s: {"profile": profile(s)},
+    "retention": lambda s: _retention(s),
 }
+
+
+def _retention(s):
+    table = retention(REPO, s)
+    return {"retention": table, "retention_extrapolation": extrapolation(table)}
+
+
 POSITIVE = ("repeats", "n_diffrax", "n_scipy", "n_revolutions", "revolution_checkpoints", "n_regimes", "n_compile")
 
 
@@ -57,7 +66,7 @@ def settings(cfg: DictConfig) -> tuple[dict, Path]:
     if plain["size"] not in presets:
         raise ValueError(f"size: must be one of {list(presets)}, got {plain['size']!r}")
     s = {**plain, **{k: v if plain.get(k) is None else plain[k] for k, v in presets[plain["size"]].items()}}
-    for key in ("n_list", "revolutions", "mc_samples", "checkpoints"):
+    for key in ("n_list", "revolutions", "mc_samples", "checkpoints", "retention_samples", "retention_none_samples"):
         s[key] = sorted(int(v) for v in s[key])
     for key in POSITIVE:
         s[key] = int(s[key])

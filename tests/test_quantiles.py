@@ -5,9 +5,8 @@ import pytest
 import scipy.stats
 
 from spinup_mc.analysis import quantiles as q
-from spinup_mc.analysis.requirements import order_statistic_index, tolerance_bound
+from spinup_mc.analysis.requirements import Requirement, order_statistic_index, tolerance_bound
 from spinup_mc.montecarlo.aggregation import sketch_bound
-from spinup_mc.analysis.requirements import Requirement
 
 PCT = [0.135, 2.5, 50.0, 97.5, 99.865]
 

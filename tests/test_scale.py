@@ -18,13 +18,13 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow.parquet as pq
 import pytest
 from hydra import compose, initialize_config_dir
 
 from spinup_mc.dispersions import sampling
 from spinup_mc.montecarlo.aggregation import finish_run
 from spinup_mc.montecarlo.shards import IncompleteRunError
+from spinup_mc.montecarlo.statfiles import load
 from spinup_mc.propagation import kernels
 from spinup_mc.settings import Shard
 
@@ -69,9 +69,12 @@ def _cases(run_dir):
 
 
 def assert_same_run(a, b):
-    """Every case row identical, and every aggregate table (summary, covariance, sensitivity, truth
-    check, analysis) identical byte for byte. report.md is not: it states how long Sobol took."""
-    pd.testing.assert_frame_equal(_cases(a), _cases(b), check_exact=True)
+    """Every case row identical (where the run keeps them), and every aggregate table (summary,
+    covariance, sensitivity, truth check, analysis) identical byte for byte. report.md is not: it
+    states how long Sobol took."""
+    assert (Path(a) / "cases").exists() == (Path(b) / "cases").exists()
+    if (Path(a) / "cases").exists():
+        pd.testing.assert_frame_equal(_cases(a), _cases(b), check_exact=True)
     names = sorted(p.name for p in Path(a).iterdir() if p.suffix in (".parquet", ".csv"))
     assert set(AGGREGATES) <= set(names)
     assert names == sorted(p.name for p in Path(b).iterdir() if p.suffix in (".parquet", ".csv"))
@@ -84,6 +87,14 @@ def reference(tmp_path_factory):
     """The smoke run done in one process, one job."""
     out = tmp_path_factory.mktemp("reference")
     assert _run(out, *SMOKE) is not None
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference_none(tmp_path_factory):
+    """The smoke run in one process, keeping no rows (retention.rows=none)."""
+    out = tmp_path_factory.mktemp("reference_none")
+    assert _run(out, *SMOKE, "retention.rows=none") is not None
     return out
 
 
@@ -183,9 +194,10 @@ def test_missing_shard_is_reported_then_completed_by_the_command_it_names(tmp_pa
     assert_same_run(reference_truth, run)
 
 
-@pytest.mark.parametrize("launcher", ["ray", "submitit_local"])
-def test_three_shards_on_a_launcher_equal_the_one_process_run(tmp_path, reference, launcher, request):
-    """Shards 0 and 2 in one multirun (it ends naming shard 1, exit status 1), shard 1 in a second."""
+@pytest.mark.parametrize("launcher, rows", [("ray", "all"), ("submitit_local", "none")])
+def test_three_shards_on_a_launcher_equal_the_one_process_run(tmp_path, launcher, rows, request):
+    """Shards 0 and 2 in one multirun (it ends naming shard 1, exit status 1), shard 1 in a second;
+    on Ray keeping every row, on submitit keeping none."""
     sweep = tmp_path / "sweep"
     if launcher == "ray":
         args = [
@@ -194,13 +206,16 @@ def test_three_shards_on_a_launcher_equal_the_one_process_run(tmp_path, referenc
         ]
     else:
         args = ["hydra/launcher=submitit_local", "hydra.launcher.cpus_per_task=1", "hydra.launcher.timeout_min=10"]
-    base = ["pipelines/run_mc.py", "-m", *SMOKE, "shard.count=3", f"hydra.sweep.dir={sweep}", *args]
-    partial = _cli(*base, "shard.index=0,2", check=False)
+    reference = request.getfixturevalue("reference" if rows == "all" else "reference_none")
+    base = ["pipelines/run_mc.py", "-m", *SMOKE, f"retention.rows={rows}", "shard.count=3", f"hydra.sweep.dir={sweep}"]
+    partial = _cli(*base, *args, "shard.index=0,2", check=False)
     assert partial.returncode == 1 and "shard 1 of 3: chunks 1, 4" in partial.stderr, partial.stderr
     assert not (sweep / "summary.parquet").exists()
-    out = _cli(*base, "shard.index=1").stdout
+    out = _cli(*base, *args, "shard.index=1").stdout
     assert "all 3 shards done" in out
-    assert sorted(p.name for p in (sweep / "cases").iterdir()) == [f"part-0000{c}.parquet" for c in range(5)]
+    if rows == "all":
+        assert sorted(p.name for p in (sweep / "cases").iterdir()) == [f"part-0000{c}.parquet" for c in range(5)]
+    assert sorted(p.name[:20] for p in (sweep / "stats").iterdir()) == [f"shard-0000{i}-of-00003" for i in range(3)]
     assert_same_run(reference, sweep)
     logs = "".join(p.read_text() for p in sweep.glob("[0-9]/run_mc.log"))
     shards = re.findall(r"shard (\d) of 3 .* on (\d+) XLA devices", logs)
@@ -251,10 +266,11 @@ def test_trade_sweep_on_ray_ends_in_sweep_summary(tmp_path, ray_address):
     assert "![pointing](sweep_pointing.png)" in report and (sweep / "sweep_pointing.png").stat().st_size > 0
 
 
-def test_killed_and_duplicated_shard_jobs_leave_complete_parts(tmp_path):
-    """Two jobs given the same shard; one is killed mid-run. Only complete parts remain, the
-    survivor finishes, rerunning completes the run, and it equals the one-process run."""
-    config = (*SMOKE, "n_samples=2000", "chunk_size=16")
+def test_killed_and_duplicated_shard_jobs_lose_nothing_and_change_nothing(tmp_path):
+    """Two jobs given the same shard of a run that keeps no rows; one is killed mid-run. Its last
+    saved statistics remain whole, the survivor finishes, the other shard completes the run, and it
+    equals the one-process run byte for byte."""
+    config = (*SMOKE, "n_samples=2000", "chunk_size=16", "retention.rows=none")
     run = tmp_path / "run"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     env.pop("XLA_FLAGS", None)
@@ -271,16 +287,13 @@ def test_killed_and_duplicated_shard_jobs_leave_complete_parts(tmp_path):
         subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for _ in range(2)
     ]
     deadline = time.monotonic() + 300
-    while len(list((run / "cases").glob("part-*.parquet"))) < 5 and time.monotonic() < deadline:
-        time.sleep(0.05)
+    while not list((run / "stats").glob("shard-00000-of-00002.g*")) and time.monotonic() < deadline:
+        time.sleep(0.01)
     jobs[0].send_signal(signal.SIGKILL)
-    at_kill = len(list((run / "cases").glob("part-*.parquet")))
     assert jobs[0].wait() == -signal.SIGKILL and jobs[1].wait(timeout=300) == 0, jobs[1].stderr.read()
-    assert at_kill < 63  # killed mid-run: shard 0 has 63 chunks
-    parts = sorted((run / "cases").glob("part-*.parquet"))
-    assert [int(p.name[5:10]) for p in parts] == list(range(0, 125, 2))
-    for part in parts:
-        assert pq.read_table(part).num_rows > 0  # every file under a part's name is complete
+    (gen,) = list((run / "stats").glob("shard-00000-of-00002.g*"))  # the newest only, complete
+    assert sorted(load(gen).chunks) == list(range(0, 125, 2))
+    assert not (run / "cases").exists()
     _run(run, *config, "shard.count=2", "shard.index=1")  # completes and aggregates the run
     one = tmp_path / "one"
     _run(one, *config)

@@ -76,6 +76,30 @@ COLUMNS = {
     "regimes": ["regime", "n", "core_cases", "layouts", "cases_per_s", "cases_per_s_best", "vs_galileo"],
     "compile": ["process", "n", "first_s", "steady_s", "compile_s"],
     "profile": ["variant", "n", "cases_per_s", "share_of_whole"],
+    "retention": [
+        "n_samples",
+        "rows",
+        "launcher",
+        "wall_s",
+        "loop_cases_per_s",
+        "kernel_cases_per_s",
+        "loop_vs_kernel",
+        "peak_rss_mb",
+        "bytes_on_disk",
+        "bytes_rows",
+        "bytes_statistics",
+        "aggregate_s",
+        "aggregate_peak_rss_mb",
+    ],
+    "retention_extrapolation": [
+        "rows",
+        "n_cases",
+        "workers",
+        "bytes_on_disk",
+        "run_wall_s",
+        "aggregate_s",
+        "from_runs",
+    ],
 }
 
 
@@ -144,6 +168,10 @@ TITLES = {
     "compile": "7. First `final_state` call of a fresh process: compile with no, a cold and a warm persistent cache",
     "profile": "8. Where a Galileo case's time goes (`sm.propagate`, one part replaced by a trivial stand-in; "
     "share_of_whole: the time that part adds)",
+    "retention": "9. Statistics at any scale: `run_mc.py` keeping every row, a sample or none, then `aggregate.py` "
+    "(child processes; loop: the chunk loop's cases/s after compilation; kernel: `final_state` in this process)",
+    "retention_extrapolation": "9b. Extrapolated from section 9: 1e9 cases on 100 workers (the slope between "
+    "the two largest runs of each mode)",
 }
 
 
@@ -207,12 +235,39 @@ def _findings(tables):
             f"{r.variant.removeprefix('no ')}: {r.share_of_whole:.0%}" for r in prof.iloc[1:].itertuples()
         )
         out.append(f"Galileo kernel {prof.cases_per_s.iloc[0]:,.0f} cases/s; shares of its time: {parts}.")
+    out += _retention_findings(tables.get("retention"))
     if mc is not None and len(mc) > 1:
         out.append(
             f"Monte Carlo peak RSS at n_samples={int(mc.n_samples.iloc[-1]):,}: {mc.rss_ratio.iloc[-1]:.2f}x "
             f"that at {int(mc.n_samples.iloc[0]):,} ({mc.peak_rss_mb.iloc[-1]:,.0f} vs "
             f"{mc.peak_rss_mb.iloc[0]:,.0f} MB)."
         )
+    return out
+
+
+def _retention_findings(ret) -> list[str]:
+    if ret is None or not len(ret):
+        return []
+    one = ret[ret.launcher == "one process"]
+    none = one[one.rows == "none"].sort_values("n_samples")
+    out = []
+    if len(none):
+        big, small = none.iloc[-1], none.iloc[0]
+        out.append(
+            f"rows=none at n_samples={int(big.n_samples):,}: {big.bytes_on_disk / 1e6:,.1f} MB on disk, "
+            f"peak RSS {big.peak_rss_mb:,.0f} MB ({big.peak_rss_mb / small.peak_rss_mb:.2f}x that at "
+            f"{int(small.n_samples):,}), aggregate.py {big.aggregate_s:.1f} s, chunk loop {big.loop_vs_kernel:.0%} "
+            "of final_state's rate."
+        )
+    for mode, g in one.groupby("rows", sort=False):
+        g = g.sort_values("n_samples")
+        if len(g) > 1:
+            a, b = g.iloc[0], g.iloc[1]
+            marginal = (b.n_samples - a.n_samples) / (b.wall_s - a.wall_s)
+            out.append(
+                f"rows={mode}: marginal rate (T({int(b.n_samples):.0e}) - T({int(a.n_samples):.0e})) = "
+                f"{marginal:,.0f} cases/s = {marginal / b.kernel_cases_per_s:.0%} of final_state's."
+            )
     return out
 
 

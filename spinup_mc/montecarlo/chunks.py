@@ -240,8 +240,8 @@ def _progress_postfix(bar, computed, seconds, compile_s):
 
 
 class _Saver:
-    """Saves a shard's statistics now and then: when more than ``max(2 s, 5 x the last save)`` has
-    passed, so the saves cost a small fraction of the run whatever their size; and at the end."""
+    """Saves a shard's statistics now and then: when 20 times as long as the last save took has
+    passed, so the saves cost at most 5 % of the run whatever their size; and at the end."""
 
     def __init__(self, out_dir, name, meta):
         self.out_dir, self.name, self.meta = out_dir, name, meta
@@ -249,7 +249,7 @@ class _Saver:
 
     def maybe(self, stats):
         self.dirty = True
-        if time.perf_counter() - self.last > max(2.0, 5 * self.took):
+        if time.perf_counter() - self.last > 20 * self.took:
             self.save(stats)
 
     def save(self, stats):

@@ -1,0 +1,126 @@
+"""The retention policy: rows all, sample or none give the same exact statistics and verdicts, the
+percentiles within the stated accuracy, byte-identical aggregates for any chunk size; corrupt files."""
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+from test_scale import _run
+
+import spinup_mc as sm
+from spinup_mc.analysis.requirements import tolerance_bound
+from spinup_mc.montecarlo.aggregation import aggregate_run
+from spinup_mc.montecarlo.rundir import recreate_cases, worst_cases
+from spinup_mc.montecarlo.statfiles import CorruptFileError, generations, load_run
+
+REQUIREMENTS = (
+    "requirements.entries=[{name:h,variable:h_angle,max:4.0e-3,probability:0.9,confidence:0.9},"
+    "{name:spin,variable:wz,min:1.0,probability:0.9,confidence:0.9}]"
+)
+BASE = ("experiment=ci_smoke", "n_samples=700", "analysis.sobol.n_base=0", REQUIREMENTS)
+EXACT_FILES = ("covariance.parquet", "sensitivity.parquet", "truth_check.parquet", "linear_covariance.parquet")
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("retention")
+    modes = {
+        "all": ("chunk_size=64",),
+        "sample": ("chunk_size=64", "retention.rows=sample", "retention.sample_size=700"),
+        "none": ("chunk_size=64", "retention.rows=none"),
+        "none_chunks": ("chunk_size=100", "retention.rows=none"),
+    }
+    for name, extra in modes.items():
+        assert _run(root / name, *BASE, *extra) is not None
+    return {name: root / name for name in modes}
+
+
+def _bytes(run, name):
+    return (run / name).read_bytes()
+
+
+def test_aggregates_are_identical_byte_for_byte_for_any_chunk_size(runs):
+    a, b = runs["none"], runs["none_chunks"]
+    names = sorted(p.name for p in a.iterdir() if p.suffix in (".parquet", ".csv"))
+    assert "summary.parquet" in names and "requirements.parquet" in names
+    for name in names:
+        assert _bytes(a, name) == _bytes(b, name), name
+
+
+def test_every_mode_gives_the_same_counts_moments_and_verdicts(runs):
+    ref = runs["all"]
+    summary = pd.read_parquet(ref / "summary.parquet").set_index("variable")
+    req = pd.read_parquet(ref / "requirements.parquet").set_index("name")
+    assert (summary["quantiles"] == "exact").all() and summary["quantile_accuracy"].isna().all()
+    cases = pd.read_parquet(ref / "cases")
+    for mode in ("sample", "none"):
+        run = runs[mode]
+        for name in EXACT_FILES:
+            assert _bytes(run, name) == _bytes(ref, name), (mode, name)
+        other = pd.read_parquet(run / "summary.parquet").set_index("variable")
+        assert (other["quantiles"] == "sketch").all() and (other["quantile_accuracy"] == 1 / 1025).all()
+        exact = ["n", "mean", "std", "var", "min", "max", "three_sigma", "se_mean", "se_std", "std_linear"]
+        pd.testing.assert_frame_equal(other[exact], summary[exact], check_exact=True)
+        for p in ("p0.135", "p2.5", "p50", "p97.5", "p99.865"):
+            scale = np.abs(summary[p]) + 1e-300
+            assert (np.abs(other[p] - summary[p]) <= 1e-3 * scale * 1.0001).all(), (mode, p)
+        got = pd.read_parquet(run / "requirements.parquet").set_index("name")
+        same = ["n", "n_violations", "p_hat", "p_lower", "p_upper", "verdict", "n_needed"]
+        pd.testing.assert_frame_equal(got[same], req[same], check_exact=True)
+        assert got.loc["h", "tolerance_bound"] >= req.loc["h", "tolerance_bound"]  # the conservative end
+        assert got.loc["spin", "tolerance_bound"] <= req.loc["spin", "tolerance_bound"]
+        assert got.loc["h", "tolerance_bound"] <= req.loc["h", "tolerance_bound"] * (1 + 2.1e-3)
+    # the exact tolerance bound really is the order statistic of every row
+    assert req.loc["h", "tolerance_bound"] == tolerance_bound(cases.h_angle, 0.9, 0.9, "max")
+
+
+def test_read_run_rerun_and_the_report_in_every_mode(runs):
+    assert sm.read_run(runs["all"]).cases.count_rows() == 700
+    sample = sm.read_run(runs["sample"], as_pandas=True)
+    assert sample.retention == "sample" and len(sample.cases) == 700  # sample_size = n_samples: every case
+    none = sm.read_run(runs["none"], as_pandas=True)
+    assert none.retention == "none" and len(none.cases) == 16  # the truth check's cases only
+    assert not (runs["none"] / "cases").exists()
+    expected = worst_cases(runs["all"], 5, "h_angle")
+    stored = pd.read_parquet(runs["all"] / "cases").set_index("case_id")
+    assert expected == stored.h_angle.abs().sort_values(ascending=False, kind="stable").index[:5].tolist()
+    assert worst_cases(runs["none"], 5, "h_angle") == expected
+    rows = recreate_cases(runs["none"], expected[:2])  # the worst values it kept, bit for bit
+    assert rows.h_angle.tolist() == stored.loc[expected[:2], "h_angle"].tolist()
+    stats = load_run(runs["none"])[0]
+    kept = set(stats.worst.frame().case_id) | set(stats.kept_rows().case_id)
+    with pytest.raises(ValueError, match="not kept by its retention policy"):
+        recreate_cases(runs["none"], [next(i for i in stored.index if i not in kept)])
+    assert "`retention.rows=none`" in (runs["none"] / "report.md").read_text()
+
+
+def _flip_middle_byte(path):
+    """Flip one bit in the middle of the data pages (the footer holds no pages: no checksum covers it)."""
+    meta = pq.ParquetFile(path).metadata
+    column = meta.row_group(0).column(meta.num_columns // 2)
+    data = bytearray(path.read_bytes())
+    data[column.data_page_offset + column.total_compressed_size // 2] ^= 0x01
+    path.write_bytes(bytes(data))
+
+
+def test_a_corrupt_part_is_named_then_recomputed(tmp_path, runs):
+    run = tmp_path / "run"
+    _run(run, *BASE, "chunk_size=64")
+    part = run / "cases" / "part-00003.parquet"
+    _flip_middle_byte(part)
+    before = {p.name: p.stat().st_mtime_ns for p in run.iterdir() if p.is_file()}
+    with pytest.raises(CorruptFileError, match="part-00003.parquet: corrupt"):
+        aggregate_run(run)
+    assert {p.name: p.stat().st_mtime_ns for p in run.iterdir() if p.is_file()} == before  # nothing written
+    _run(run, *BASE, "chunk_size=64")  # the resume recomputes the part
+    for name in ("summary.parquet", "requirements.parquet", *EXACT_FILES):
+        assert _bytes(run, name) == _bytes(runs["all"], name), name
+
+
+def test_corrupt_statistics_are_named(tmp_path):
+    run = tmp_path / "run"
+    _run(run, *BASE, "chunk_size=64", "retention.rows=none", "analysis.linear=false", "truth_check.n_cases=0")
+    (gen,) = generations(run)["shard-00000-of-00001"]
+    _flip_middle_byte(gen / "sketches.parquet")
+    with pytest.raises(CorruptFileError, match="sketches.parquet: corrupt"):
+        aggregate_run(run)
