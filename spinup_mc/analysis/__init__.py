@@ -1,5 +1,5 @@
 """Statistics and analysis, from a distribution to a verdict: streaming moments and summaries
-(``moments``), requirement verification, linear covariance, error budgets, Sobol indices and the
+(``moments``), mergeable quantile sketches of stated relative accuracy (``quantiles``), requirement verification, linear covariance, error budgets, Sobol indices and the
 allocation of tolerances (``allocation``).
 
 Owns every statistic of a run; writes no file. May import ``dispersions``, ``propagation`` and ``model``.
@@ -21,6 +21,7 @@ from .linear import (
     plan_linear_covariance,
     sources,
 )
+from .quantiles import QuantileSketch
 from .requirements import (
     Requirement,
     cases_needed,
@@ -28,6 +29,7 @@ from .requirements import (
     order_statistic_index,
     parse_requirements,
     tolerance_bound,
+    verdict,
     verify,
     verify_all,
 )
@@ -39,6 +41,8 @@ __all__ = [
     "OutsideModel",
     "verify",
     "verify_all",
+    "verdict",
+    "QuantileSketch",
     "Requirement",
     "parse_requirements",
     "clopper_pearson",

@@ -115,25 +115,26 @@ class RunStatistics:
             "accepted": len(frame),
             "valid": int(frame["valid"].sum()),
         }
-        self._blocks(frame, positions, first, end)
+        columns = {name: frame[name].to_numpy(np.float64) for name in self.sketched}  # once: pandas indexing is slow
+        x = np.stack([columns[name] for name in self.names], axis=1)
+        self._blocks(x, positions, first, end)
         for name, sketch in self.sketches.items():
-            sketch.add(frame[name].to_numpy(np.float64))
+            sketch.add(columns[name])
         for r in self.requirements:
-            x = frame[r.variable].to_numpy(np.float64)
-            met = x <= r.threshold if r.bound == "max" else x >= r.threshold  # NaN: not met
-            self.violations[r.name] += int(len(x) - met.sum())
+            v = columns[r.variable]
+            met = v <= r.threshold if r.bound == "max" else v >= r.threshold  # NaN: not met
+            self.violations[r.name] += int(len(v) - met.sum())
         chunk_of = np.full(len(ids), chunk, np.int64)
         ascending = bool(np.all(np.diff(ids) > 0))
         if self.worst.n:
             for name in OUTPUTS:
                 for side in ("max", "min"):
-                    self.worst.update(name, side, frame[name].to_numpy(np.float64), ids, chunk_of, ascending)
+                    self.worst.update(name, side, columns[name], ids, chunk_of, ascending)
         kept = np.isin(positions, self.keep, assume_unique=True)
         if kept.any():
             self.rows.append(frame[kept].assign(chunk=chunk_of[kept], position=positions[kept]))
 
-    def _blocks(self, frame, positions, first, end):
-        x = frame[list(self.names)].to_numpy(np.float64)
+    def _blocks(self, x, positions, first, end):
         b = positions // BLOCK
         cuts = np.flatnonzero(np.diff(b)) + 1
         for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(b)]):
