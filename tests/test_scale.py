@@ -235,6 +235,7 @@ def test_trade_sweep_on_ray_ends_in_sweep_summary(tmp_path, ray_address):
         "analysis.linear=false",
         "analysis.sobol.n_base=0",
         "progress=false",
+        "retention.rows=none",  # set once for every point of the sweep
         "uncertainty.dispersions.Mt.scale=0.1,0.6",
         "requirements.entries=[{name:pointing,variable:h_angle,max:6.0e-3,probability:0.9,confidence:0.9}]",
         "hydra/launcher=ray_cluster",
@@ -243,6 +244,7 @@ def test_trade_sweep_on_ray_ends_in_sweep_summary(tmp_path, ray_address):
     )
     table = pd.read_parquet(sweep / "sweep_summary.parquet").set_index("uncertainty.dispersions.Mt.scale")
     assert sorted(table.index) == [0.1, 0.6] and set(table.n) == {200}
+    assert not list(sweep.glob("*/cases"))  # no point kept its rows
     for job in ("0", "1"):
         summary = pd.read_parquet(sweep / job / "summary.parquet").set_index("variable")
         scale = float(

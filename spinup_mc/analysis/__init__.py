@@ -1,6 +1,7 @@
 """Statistics and analysis, from a distribution to a verdict: streaming moments and summaries
-(``moments``), mergeable quantile sketches of stated relative accuracy (``quantiles``), requirement verification, linear covariance, error budgets, Sobol indices and the
-allocation of tolerances (``allocation``).
+(``moments``), mergeable quantile sketches of stated relative accuracy (``quantiles``), requirement
+verification, linear covariance, error budgets, Sobol indices and the allocation of tolerances
+(``allocation``).
 
 Owns every statistic of a run; writes no file. May import ``dispersions``, ``propagation`` and ``model``.
 
