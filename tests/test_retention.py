@@ -5,11 +5,15 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from conftest import plan_and_run
+from omegaconf import OmegaConf
+from test_pipeline import _plain
 from test_scale import _run
 
 import spinup_mc as sm
 from spinup_mc.analysis.requirements import tolerance_bound
 from spinup_mc.montecarlo.aggregation import aggregate_run
+from spinup_mc.montecarlo.chunks import run_cases
 from spinup_mc.montecarlo.rundir import recreate_cases, worst_cases
 from spinup_mc.montecarlo.statfiles import CorruptFileError, generations, load_run
 
@@ -124,3 +128,21 @@ def test_corrupt_statistics_are_named(tmp_path):
     _flip_middle_byte(gen / "sketches.parquet")
     with pytest.raises(CorruptFileError, match="sketches.parquet: corrupt"):
         aggregate_run(run)
+
+
+def test_block_files_of_aligned_chunks_equal_the_rows_of_small_chunks(tmp_path):
+    """chunk_size=4096 keeps whole blocks, saved once and linked into later generations (here across a
+    resume); chunk_size=64 keeps rows for the aggregation to complete them. Same bytes."""
+    common = ("experiment=ci_smoke", f"n_samples={3 * 4096 + 100}", "retention.rows=none", "truth_check.n_cases=0")
+    common += ("analysis.linear=false", "analysis.sobol.n_base=0", REQUIREMENTS)
+    cfg = _plain(*common, "chunk_size=4096")
+    plan, s = plan_and_run(cfg)
+    text = OmegaConf.to_yaml(OmegaConf.create(cfg))
+    run_cases(plan, s, tmp_path / "blocks", text, progress=False, chunks=[0, 2])
+    run_cases(plan, s, tmp_path / "blocks", text, progress=False)  # resumes: chunks 1 and 3
+    (gen,) = generations(tmp_path / "blocks")["shard-00000-of-00001"]
+    assert len(list(gen.glob("blocks-*.parquet"))) >= 2 and not len(load_run(tmp_path / "blocks")[0].edges)
+    aggregate_run(tmp_path / "blocks")
+    _run(tmp_path / "rows", *common, "chunk_size=64")
+    for name in ("summary.parquet", "covariance.parquet", "sensitivity.parquet", "requirements.parquet"):
+        assert _bytes(tmp_path / "blocks", name) == _bytes(tmp_path / "rows", name), name

@@ -41,12 +41,9 @@ def run_and_aggregate(repo: Path, n: int, rows: str, s: dict, extra=()) -> dict:
     run_dir = Path(tempfile.mkdtemp(prefix="bench_retention_"))
     timeout = s["mc"]["timeout_s"]
     try:
-        cmd = [sys.executable, str(repo / "pipelines" / "run_mc.py"), f"n_samples={n}", f"seed={s['mc']['seed']}"]
-        cmd += [f"retention.rows={rows}", *QUIET, *extra]
-        if not any(e.startswith("hydra/launcher") for e in extra):
-            cmd.append(f"hydra.run.dir={run_dir}")
-        else:
-            cmd += ["-m", f"hydra.sweep.dir={run_dir}"]
+        cmd = [sys.executable, str(repo / "pipelines" / "run_mc.py")]
+        cmd += ["-m", f"hydra.sweep.dir={run_dir}"] if extra else [f"hydra.run.dir={run_dir}"]
+        cmd += [f"n_samples={n}", f"seed={s['mc']['seed']}", f"retention.rows={rows}", *QUIET, *extra]
         wall, peak, text = _child(cmd, repo, timeout)
         rate = [float(r.replace(",", "")) for r, _ in RATE.findall(text)]
         agg = [sys.executable, str(repo / "pipelines" / "aggregate.py"), f"dir={run_dir}", "hydra.run.dir=/tmp/agg"]

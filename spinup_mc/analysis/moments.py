@@ -33,6 +33,7 @@ class Moments:
     def of(cls, names, x: np.ndarray) -> "Moments":
         """The moments of the rows ``x`` (cases x ``names``)."""
         out = cls(tuple(names))
+        x = np.ascontiguousarray(x, dtype=np.float64)  # one memory layout: one summation order, the same bits
         if len(x):
             out.n = len(x)
             out.mean = x.mean(axis=0)
@@ -55,6 +56,21 @@ class Moments:
 
     def update(self, frame: pd.DataFrame) -> None:
         self.merge(Moments.of(self.names, frame[list(self.names)].to_numpy(dtype=np.float64)))
+
+    def pack(self) -> np.ndarray:
+        """One flat array: mean, the co-moments' upper triangle, min, max (``unpack`` inverts it)."""
+        return np.concatenate([self.mean, self.comoment[np.triu_indices(len(self.names))], self.low, self.high])
+
+    @classmethod
+    def unpack(cls, names, n: int, packed: np.ndarray) -> "Moments":
+        k = len(names)
+        upper = np.triu_indices(k)
+        out = cls(tuple(names))
+        out.n, out.mean = n, packed[:k].copy()
+        out.comoment[upper] = packed[k : k + len(upper[0])]
+        out.comoment.T[upper] = packed[k : k + len(upper[0])]
+        out.low, out.high = packed[-2 * k : -k].copy(), packed[-k:].copy()
+        return out
 
     def covariance(self) -> np.ndarray:
         return self.comoment / max(self.n - 1, 1)

@@ -1,10 +1,12 @@
-"""The Monte Carlo job: sample -> propagate -> write Parquet parts, chunk by chunk, resumable.
+"""The Monte Carlo job: sample -> propagate -> statistics (and Parquet parts), chunk by chunk, resumable.
 
 Chunk ``c`` holds the case ids ``[c * chunk_size, (c + 1) * chunk_size)``; every chunk has that
 one shape (the last is filled with the following ids and trimmed) and its cases are propagated in
 bucketed shapes per layout (`propagation.buckets.propagate_columns`), so each kernel compiles once.
-A part is written to a temporary name and renamed, so a crash leaves only complete parts, and a
-rerun into the same directory keeps them and computes the rest.
+Each chunk is merged into its shard's statistics (``statistics``, saved now and then by
+``statfiles``) and, with ``retention.rows=all``, written as a part. Both are written to a temporary
+name and renamed, so a crash leaves only complete files, and a rerun into the same directory keeps
+them (verified) and computes the rest.
 """
 
 import itertools

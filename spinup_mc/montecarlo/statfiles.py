@@ -8,6 +8,7 @@ it. Every file carries Parquet page checksums and is read with verification: a f
 """
 
 import json
+import os
 import re
 import shutil
 import uuid
@@ -18,7 +19,6 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..analysis.moments import Moments
 from ..analysis.quantiles import QuantileSketch
 from .statistics import BLOCK, RunStatistics, Worst
 
@@ -61,46 +61,43 @@ def _table(frame: pd.DataFrame) -> pa.Table:
     return pa.Table.from_pandas(frame, preserve_index=False)
 
 
-def _blocks_table(stats: RunStatistics) -> pa.Table:
+def _blocks_table(stats: RunStatistics, blocks) -> pa.Table:
+    """``block``, ``n`` and ``moments`` (``Moments.pack``: mean, co-moments' upper triangle, min, max)."""
     k = len(stats.names)
-    upper = np.triu_indices(k)
-    blocks = sorted(stats.blocks)
-    rows = [stats.blocks[b] for b in blocks]
-
-    def lists(arrays, width):
-        flat = np.concatenate(arrays) if arrays else np.zeros(0)
-        return pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float64()), width)
-
+    width = 3 * k + k * (k + 1) // 2
+    blocks = sorted(blocks)
+    flat = np.concatenate([stats.blocks[b][1] for b in blocks]) if blocks else np.zeros(0)
     return pa.table(
         {
             "block": pa.array(blocks, pa.int64()),
-            "n": pa.array([m.n for m in rows], pa.int64()),
-            "mean": lists([m.mean for m in rows], k),
-            "comoment": lists([m.comoment[upper] for m in rows], len(upper[0])),
-            "low": lists([m.low for m in rows], k),
-            "high": lists([m.high for m in rows], k),
+            "n": pa.array([stats.blocks[b][0] for b in blocks], pa.int64()),
+            "moments": pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float64()), width),
         }
     )
 
 
-def _blocks(table: pa.Table, names) -> dict[int, Moments]:
+def _blocks(table: pa.Table, names) -> dict[int, tuple[int, np.ndarray]]:
     k = len(names)
-    upper = np.triu_indices(k)
+    packed = table.column("moments").combine_chunks().flatten().to_numpy().reshape(-1, 3 * k + k * (k + 1) // 2)
+    return {
+        b: (n, packed[i])
+        for i, (b, n) in enumerate(zip(table.column("block").to_pylist(), table.column("n").to_pylist()))
+    }
 
-    def matrix(column, width):
-        return table.column(column).combine_chunks().flatten().to_numpy().reshape(-1, width)
 
-    mean, low, high = matrix("mean", k), matrix("low", k), matrix("high", k)
-    comoment = matrix("comoment", len(upper[0]))
-    out = {}
-    for i, (block, n) in enumerate(zip(table.column("block").to_pylist(), table.column("n").to_pylist())):
-        m = Moments(tuple(names))
-        full = np.zeros((k, k))
-        full[upper] = comoment[i]
-        full.T[upper] = comoment[i]
-        m.n, m.mean, m.comoment, m.low, m.high = n, mean[i].copy(), full, low[i].copy(), high[i].copy()
-        out[block] = m
-    return out
+def _link_blocks(stats: RunStatistics, tmp: Path) -> set[int]:
+    """Hard-link the block files of the generation this shard saved last into ``tmp``; the blocks
+    they hold (none when that generation is gone, e.g. removed by a duplicate job of this shard)."""
+    source = stats.saved_in
+    files = sorted(Path(source).glob("blocks-*.parquet")) if source is not None and Path(source).is_dir() else []
+    try:
+        for f in files:
+            os.link(f, tmp / f.name)
+    except OSError:
+        for f in tmp.glob("blocks-*.parquet"):
+            f.unlink()
+        return set()
+    return set(stats.blocks) - stats.unsaved if files else set()
 
 
 def _sketch_frame(stats: RunStatistics) -> pd.DataFrame:
@@ -112,8 +109,8 @@ def _sketch_frame(stats: RunStatistics) -> pd.DataFrame:
 
 
 def _info(stats: RunStatistics) -> dict:
-    reqs = [{"name": r.name, "variable": r.variable, r.bound: r.threshold, "probability": r.probability,
-             "confidence": r.confidence} for r in stats.requirements]  # fmt: skip
+    keys = ("name", "variable", "probability", "confidence")
+    reqs = [{**{k: getattr(r, k) for k in keys}, r.bound: r.threshold} for r in stats.requirements]
     return {
         "names": list(stats.names),
         "requirements": reqs,
@@ -125,6 +122,39 @@ def _info(stats: RunStatistics) -> dict:
     }
 
 
+def _chunks_table(stats: RunStatistics, meta: dict[str, str]) -> pa.Table:
+    rows = [
+        {
+            **{k: v for k, v in d.items() if k != "rejected"},
+            "chunk": c,
+            "rejected": json.dumps(d["rejected"], sort_keys=True),
+        }
+        for c, d in sorted(stats.chunks.items())
+    ]
+    table = _table(pd.DataFrame(rows, columns=["chunk", "drawn", "truth", "accepted", "valid", "rejected"]))
+    info = {**meta, _INFO.decode(): json.dumps(_info(stats), sort_keys=True)}
+    return table.replace_schema_metadata({**(table.schema.metadata or {}), **info})
+
+
+def _tables(stats: RunStatistics, meta: dict[str, str]) -> dict[str, pa.Table]:
+    """The files of a generation."""
+    violations = pd.DataFrame(
+        {
+            "requirement": pd.Series(list(stats.violations), dtype=str),
+            "n_violations": pd.Series(list(stats.violations.values()), dtype="int64"),
+        }
+    )
+    rows = stats.kept_rows()
+    return {
+        "chunks.parquet": _chunks_table(stats, meta),
+        "edges.parquet": _table(stats.edge_rows()),
+        **({"rows.parquet": _table(rows)} if rows is not None else {}),
+        "sketches.parquet": _table(_sketch_frame(stats)),
+        "worst.parquet": _table(stats.worst.frame()),
+        "violations.parquet": _table(violations),
+    }
+
+
 def save(run_dir: Path, name: str, stats: RunStatistics, meta: dict[str, str]) -> Path:
     """Write a new generation of shard ``name``'s statistics; remove the older ones."""
     root = Path(run_dir) / STATS
@@ -132,32 +162,11 @@ def save(run_dir: Path, name: str, stats: RunStatistics, meta: dict[str, str]) -
     tmp = root / f".{name}.{uuid.uuid4().hex}.tmp"
     tmp.mkdir()
     try:
-        chunks = pd.DataFrame(
-            [
-                {
-                    "chunk": c,
-                    **{k: v for k, v in d.items() if k != "rejected"},
-                    "rejected": json.dumps(d["rejected"], sort_keys=True),
-                }
-                for c, d in sorted(stats.chunks.items())
-            ],  # fmt: skip
-            columns=["chunk", "drawn", "truth", "accepted", "valid", "rejected"],
-        )
-        table = _table(chunks)
-        info = {**meta, _INFO.decode(): json.dumps(_info(stats), sort_keys=True)}
-        write_parquet(table.replace_schema_metadata({**(table.schema.metadata or {}), **info}), tmp / "chunks.parquet")
-        write_parquet(_blocks_table(stats), tmp / "blocks.parquet")
-        write_parquet(_table(stats.edge_rows()), tmp / "edges.parquet")
-        rows = stats.kept_rows()
-        if rows is not None:
-            write_parquet(_table(rows), tmp / "rows.parquet")
-        write_parquet(_table(_sketch_frame(stats)), tmp / "sketches.parquet")
-        write_parquet(_table(stats.worst.frame()), tmp / "worst.parquet")
-        names, counts = list(stats.violations), list(stats.violations.values())
-        violations = pd.DataFrame(
-            {"requirement": pd.Series(names, dtype=str), "n_violations": pd.Series(counts, dtype="int64")}
-        )
-        write_parquet(_table(violations), tmp / "violations.parquet")
+        for file, table in _tables(stats, meta).items():
+            write_parquet(table, tmp / file)
+        new = set(stats.blocks) - _link_blocks(stats, tmp)  # a block file is written once, then linked
+        if new:
+            write_parquet(_blocks_table(stats, new), tmp / f"blocks-{min(new):09d}.parquet")
         held = generations(run_dir).get(name, [])
         gen = int(_GENERATION.match(held[0].name).group(2)) + 1 if held else 0
         while True:
@@ -172,6 +181,8 @@ def save(run_dir: Path, name: str, stats: RunStatistics, meta: dict[str, str]) -
     for old in generations(run_dir).get(name, [])[1:]:
         if old != target:
             shutil.rmtree(old, ignore_errors=True)
+    stats.unsaved.clear()
+    stats.saved_in = target
     return target
 
 
@@ -196,7 +207,9 @@ def load(path: Path) -> RunStatistics:
     for row in chunks.to_pylist():
         row["rejected"] = json.loads(row["rejected"])
         stats.chunks[row.pop("chunk")] = row
-    stats.blocks = _blocks(read_parquet(path / "blocks.parquet"), stats.names)
+    for f in sorted(path.glob("blocks-*.parquet")):
+        stats.blocks.update(_blocks(read_parquet(f), stats.names))
+    stats.saved_in = path
     edges = read_parquet(path / "edges.parquet").to_pandas()
     stats.edges = [edges] if len(edges) else []
     if (path / "rows.parquet").exists():

@@ -98,7 +98,9 @@ class RunStatistics:
         self.n_samples = n_samples
         self.keep = np.asarray(keep, np.int64)
         self.chunks: dict[int, dict] = {}
-        self.blocks: dict[int, Moments] = {}
+        self.blocks: dict[int, tuple[int, np.ndarray]] = {}  # block -> (n, Moments.pack()): compact
+        self.unsaved: set[int] = set()  # blocks not in a file yet (statfiles writes only those)
+        self.saved_in = None  # the generation this shard last saved or resumed from
         self.edges: list[pd.DataFrame] = []
         self.rows: list[pd.DataFrame] = []
         self.sketches = {name: QuantileSketch(self.n_per_octave) for name in self.sketched}
@@ -141,7 +143,8 @@ class RunStatistics:
             block = int(b[lo])
             start, stop = block * BLOCK, min((block + 1) * BLOCK, self.n_samples)
             if start >= first and stop <= end:
-                self.blocks[block] = Moments.of(self.names, x[lo:hi])
+                self.blocks[block] = (hi - lo, Moments.of(self.names, x[lo:hi]).pack())
+                self.unsaved.add(block)
             else:  # completed by the aggregation from the rows of every chunk it straddles
                 self.edges.append(pd.DataFrame(x[lo:hi], columns=list(self.names)).assign(position=positions[lo:hi]))
 
@@ -160,7 +163,7 @@ class RunStatistics:
 
     def _all_blocks(self) -> dict[int, Moments]:
         """The blocks' moments, the straddling blocks completed from their rows."""
-        blocks = dict(self.blocks)
+        blocks = {b: Moments.unpack(self.names, n, packed) for b, (n, packed) in self.blocks.items()}
         edges = self.edge_rows()
         if len(edges):
             b = edges["position"].to_numpy() // BLOCK
