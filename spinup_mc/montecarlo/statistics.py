@@ -161,22 +161,26 @@ class RunStatistics:
         for (output, side), entries in other.worst.entries.items():
             self.worst.update(output, side, *entries)
 
-    def _all_blocks(self) -> dict[int, Moments]:
-        """The blocks' moments, the straddling blocks completed from their rows."""
-        blocks = {b: Moments.unpack(self.names, n, packed) for b, (n, packed) in self.blocks.items()}
+    def _all_blocks(self):
+        """Every block's moments in block order, one at a time; the straddling blocks completed from their rows."""
+        completed = {}
         edges = self.edge_rows()
         if len(edges):
             b = edges["position"].to_numpy() // BLOCK
             x = edges[list(self.names)].to_numpy(np.float64)
             cuts = np.flatnonzero(np.diff(b)) + 1
             for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(b)]):
-                blocks[int(b[lo])] = Moments.of(self.names, x[lo:hi])
-        return dict(sorted(blocks.items()))
+                completed[int(b[lo])] = Moments.of(self.names, x[lo:hi])
+        for block in sorted(set(self.blocks) | set(completed)):
+            if block in completed:
+                yield completed[block]
+            else:
+                yield Moments.unpack(self.names, *self.blocks[block])
 
     def moments(self) -> Moments:
         """The run's moments: every block's, folded in block order."""
         total = Moments(self.names)
-        for m in self._all_blocks().values():
+        for m in self._all_blocks():
             total.merge(m)
         return total
 
@@ -184,7 +188,7 @@ class RunStatistics:
         """``(n, std)`` of ``name`` after each block, in case-id order (the convergence plot)."""
         i = self.names.index(name)
         total, ns, stds = Moments(self.names), [], []
-        for m in self._all_blocks().values():
+        for m in self._all_blocks():
             total.merge(m)
             ns.append(total.n)
             stds.append(np.sqrt(total.comoment[i, i] / max(total.n - 1, 1)))
