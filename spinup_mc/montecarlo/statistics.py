@@ -101,6 +101,7 @@ class RunStatistics:
         self.blocks: dict[int, tuple[int, np.ndarray]] = {}  # block -> (n, Moments.pack()): compact
         self.unsaved: set[int] = set()  # blocks not in a file yet (statfiles writes only those)
         self.saved_in = None  # the generation this shard last saved or resumed from
+        self._fold = None  # (moments, n and variances after each block): computed once, for a complete run
         self.edges: list[pd.DataFrame] = []
         self.rows: list[pd.DataFrame] = []
         self.sketches = {name: QuantileSketch(self.n_per_octave) for name in self.sketched}
@@ -178,21 +179,21 @@ class RunStatistics:
                 yield Moments.unpack(self.names, *self.blocks[block])
 
     def moments(self) -> Moments:
-        """The run's moments: every block's, folded in block order."""
-        total = Moments(self.names)
-        for m in self._all_blocks():
-            total.merge(m)
-        return total
+        """The run's moments: every block's, folded in block order (once; ``cumulative`` reads the same fold)."""
+        if self._fold is None:
+            total, ns, variances = Moments(self.names), [], []
+            for m in self._all_blocks():
+                total.merge(m)
+                ns.append(total.n)
+                variances.append(np.diag(total.comoment) / max(total.n - 1, 1))
+            self._fold = total, np.array(ns), np.array(variances).reshape(len(ns), len(self.names))
+        return self._fold[0]
 
     def cumulative(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """``(n, std)`` of ``name`` after each block, in case-id order (the convergence plot)."""
-        i = self.names.index(name)
-        total, ns, stds = Moments(self.names), [], []
-        for m in self._all_blocks():
-            total.merge(m)
-            ns.append(total.n)
-            stds.append(np.sqrt(total.comoment[i, i] / max(total.n - 1, 1)))
-        return np.array(ns), np.array(stds)
+        self.moments()
+        _, ns, variances = self._fold
+        return ns, np.sqrt(variances[:, self.names.index(name)])
 
     def edge_rows(self) -> pd.DataFrame:
         if not self.edges:
