@@ -146,3 +146,13 @@ def test_block_files_of_aligned_chunks_equal_the_rows_of_small_chunks(tmp_path):
     _run(tmp_path / "rows", *common, "chunk_size=64")
     for name in ("summary.parquet", "covariance.parquet", "sensitivity.parquet", "requirements.parquet"):
         assert _bytes(tmp_path / "blocks", name) == _bytes(tmp_path / "rows", name), name
+
+
+def test_a_chunk_whose_cases_are_all_rejected_is_counted():
+    from spinup_mc.model.columns import OUTPUTS
+    from spinup_mc.montecarlo.statistics import RunStatistics
+
+    stats = RunStatistics(("Mx", *OUTPUTS), [], 1e-3, 10, 100)
+    empty = pd.DataFrame({"case_id": np.zeros(0, np.int64), "Mx": [], **{k: [] for k in OUTPUTS}, "valid": []})
+    stats.update(0, 0, 64, empty.astype({"valid": bool}), np.zeros(0, np.int64), {"drawn": 64, "rejected": {"r": 64}})
+    assert stats.counts()["rejected"] == {"r": 64} and stats.counts()["accepted"] == 0 and not stats.blocks

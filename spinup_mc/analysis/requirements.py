@@ -183,13 +183,19 @@ def verdict(requirement, n: int, n_violations: int, bound: float) -> dict:
     }
 
 
+def violations(values, requirement: Requirement) -> int:
+    """How many of ``values`` break the requirement (NaN breaks it)."""
+    x = np.asarray(values, dtype=np.float64)
+    met = x <= requirement.threshold if requirement.bound == "max" else x >= requirement.threshold
+    return int(len(x) - met.sum())
+
+
 def verify(values, requirement) -> dict:
     """One row of ``requirements.parquet`` for the values of its variable."""
     req = Requirement.of(requirement)
     x = np.asarray(values, dtype=np.float64)
-    met = x <= req.threshold if req.bound == "max" else x >= req.threshold  # NaN: not met
     bound = tolerance_bound(x, req.probability, req.confidence, req.bound) if len(x) else float("nan")
-    return verdict(req, len(x), int(len(x) - met.sum()), bound)
+    return verdict(req, len(x), violations(x, req), bound)
 
 
 def requirements_table(rows) -> pd.DataFrame:

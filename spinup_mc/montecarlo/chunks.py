@@ -331,6 +331,7 @@ def run_cases(
         (out_dir / "cases").mkdir(parents=True, exist_ok=True)
     part_done = {chunk: rows and _part_ok(paths[chunk], meta) for chunk in mine}
     todo = [chunk for chunk in mine if chunk not in stats.chunks or (rows and not part_done[chunk])]
+    pending = set(todo)
     # the closed form runs a chunk ahead; method=auto's truth pass stays here, in order (its stop
     # rule counts the truth cases of the chunks before)
     ahead = _prefetched(lambda c: _closed_form_chunk(source, plan, s, c), todo)
@@ -341,7 +342,7 @@ def run_cases(
     with CompileTimer() as compiling:
         try:
             for chunk in mine:
-                if chunk in stats.chunks and not (rows and not part_done[chunk]):
+                if chunk not in pending:
                     counts = stats.chunks[chunk]
                 else:
                     frame, positions, rules, n_real = _chunk_frame(

@@ -16,10 +16,19 @@ import pandas as pd
 
 from ..analysis.moments import Moments
 from ..analysis.quantiles import QuantileSketch, bins_per_octave
-from ..analysis.requirements import Requirement
+from ..analysis.requirements import Requirement, violations
 from ..model.columns import OUTPUTS
 
 BLOCK = 4096
+
+
+def _block_runs(positions):
+    """``(block, lo, hi)`` for each run of ascending ``positions`` in one block (none for no positions)."""
+    if len(positions) == 0:
+        return []
+    b = positions // BLOCK
+    cuts = np.flatnonzero(np.diff(b)) + 1
+    return [(int(b[lo]), lo, hi) for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(b)])]
 
 
 def _top(values, ids, chunks, n, largest, ascending_ids=False):
@@ -124,9 +133,7 @@ class RunStatistics:
         for name, sketch in self.sketches.items():
             sketch.add(columns[name])
         for r in self.requirements:
-            v = columns[r.variable]
-            met = v <= r.threshold if r.bound == "max" else v >= r.threshold  # NaN: not met
-            self.violations[r.name] += int(len(v) - met.sum())
+            self.violations[r.name] += violations(columns[r.variable], r)
         chunk_of = np.full(len(ids), chunk, np.int64)
         ascending = bool(np.all(np.diff(ids) > 0))
         if self.worst.n:
@@ -138,10 +145,7 @@ class RunStatistics:
             self.rows.append(frame[kept].assign(chunk=chunk_of[kept], position=positions[kept]))
 
     def _blocks(self, x, positions, first, end):
-        b = positions // BLOCK
-        cuts = np.flatnonzero(np.diff(b)) + 1
-        for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(b)]):
-            block = int(b[lo])
+        for block, lo, hi in _block_runs(positions):
             start, stop = block * BLOCK, min((block + 1) * BLOCK, self.n_samples)
             if start >= first and stop <= end:
                 self.blocks[block] = (hi - lo, Moments.of(self.names, x[lo:hi]).pack())
@@ -167,11 +171,9 @@ class RunStatistics:
         completed = {}
         edges = self.edge_rows()
         if len(edges):
-            b = edges["position"].to_numpy() // BLOCK
             x = edges[list(self.names)].to_numpy(np.float64)
-            cuts = np.flatnonzero(np.diff(b)) + 1
-            for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(b)]):
-                completed[int(b[lo])] = Moments.of(self.names, x[lo:hi])
+            for block, lo, hi in _block_runs(edges["position"].to_numpy()):
+                completed[block] = Moments.of(self.names, x[lo:hi])
         for block in sorted(set(self.blocks) | set(completed)):
             if block in completed:
                 yield completed[block]
