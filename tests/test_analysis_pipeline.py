@@ -67,10 +67,10 @@ def test_typos_and_wrong_types_fail_at_compose(override):
 )
 def test_bad_requirements_and_analysis_options_fail_at_plan_time(override, message):
     plain = OmegaConf.to_container(_compose(override), resolve=True)
-    before = kernels.propagate._cache_size(), sampling._draw._cache_size()
+    before = kernels.propagate_program.cache_size(), sampling._draw._cache_size()
     with pytest.raises(ValueError, match=message):
         plan_and_run(plain)
-    assert (kernels.propagate._cache_size(), sampling._draw._cache_size()) == before
+    assert (kernels.propagate_program.cache_size(), sampling._draw._cache_size()) == before
 
 
 def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):

@@ -101,10 +101,10 @@ def test_bucketed_shapes_do_not_recompile():
     assert [bucket_size(n, 1024) for n in (1, 129, 476, 512, 1000, 5000)] == [128, 256, 512, 512, 1024, 1024]
     cols = sm.as_columns(_galileo_like(600, 6))
     first = propagate_columns({k: v[:300] for k, v in cols.items()}, chunk_size=256, **FINAL_STATE)  # 256 + 128
-    size = kernels.propagate._cache_size()
+    size = kernels.propagate_program.cache_size()
     with CompileTimer() as timer:
         second = propagate_columns(cols, chunk_size=256, **FINAL_STATE)  # 256 + 256 + 88 -> 128
-    assert kernels.propagate._cache_size() == size and timer.seconds == 0.0
+    assert kernels.propagate_program.cache_size() == size and timer.seconds == 0.0
     np.testing.assert_array_equal(second["hx"][:300], first["hx"])
 
 

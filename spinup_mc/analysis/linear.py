@@ -9,7 +9,6 @@ exactly as they are drawn.
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -19,9 +18,10 @@ import pandas as pd
 
 from ..dispersions.sampling import Plan, kernel_inputs, variance
 from ..model.columns import INPUTS, OUTPUTS
-from ..model.longuski import Layout
+from ..model.longuski import case_layouts
 from ..model.validation import as_columns
 from ..propagation import kernels
+from ..propagation.programs import Program
 
 
 @dataclass(frozen=True)
@@ -82,18 +82,18 @@ def _nominal_inputs(nominal, torque_model, wz_final, thrusters):
     return values, as_columns({k: np.asarray(cols[k]) for k in INPUTS if k in cols})
 
 
-@partial(jax.jit, static_argnames=("general", "series"))
-def _kernel_jacobian(x, general, series):
+def _kernel_jacobian(x, layout):
     """Outputs and their Jacobian with respect to the kernel inputs ``INPUTS`` (one case, stacked in
-    ``x``): one compiled program per layout, whatever is dispersed."""
+    ``x``), through the case's own layout: one program per layout, whatever is dispersed."""
 
     def f(v):
-        out = kernels.propagate(
-            {k: v[i][None] for i, k in enumerate(INPUTS)}, checkpoints=1, general=general, series=series
-        )
-        return jnp.stack([out[k][0] for k in OUTPUTS])
+        out = kernels.final_case(dict(zip(INPUTS, v)), method="analytic", checkpoints=1, layout=layout)
+        return jnp.stack([out[k] for k in OUTPUTS])
 
     return f(x), jax.jacfwd(f)(x)
+
+
+_JACOBIAN = Program(_kernel_jacobian)  # traced once per machine
 
 
 def jacobian(nominal, names, *, torque_model="components", wz_final=None, thrusters=(), outputs=OUTPUTS):
@@ -114,8 +114,8 @@ def jacobian(nominal, names, *, torque_model="components", wz_final=None, thrust
         return jnp.stack([jnp.asarray(p[k], dtype=jnp.float64) for k in INPUTS])
 
     x0 = jnp.asarray([base[n] for n in names])
-    layout = Layout.of(cols)
-    y, j_kernel = _kernel_jacobian(to_inputs(x0), layout.general, layout.series)
+    codes, layouts = case_layouts(cols)
+    y, j_kernel = _JACOBIAN(to_inputs(x0), layout=layouts[codes[0]])
     j = np.asarray(j_kernel) @ np.asarray(jax.jacfwd(to_inputs)(x0))
     rows = [OUTPUTS.index(k) for k in outputs]
     mean = pd.Series(np.asarray(y)[rows], index=list(outputs))

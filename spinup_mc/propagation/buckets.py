@@ -40,7 +40,7 @@ def propagate_columns(cols, *, chunk_size=16384, layout=None, **options) -> dict
         size = bucket_size(len(rows), chunk_size)
         take = np.concatenate([rows, np.repeat(rows[-1:], size - len(rows))])
         part = {k: v[take] for k, v in cols.items()}
-        result = kernels.propagate(part, **options, **piece_layout._asdict())
+        result = kernels.propagate_program(part, **options, **piece_layout._asdict())
         if pending is not None:
             _store(out, *pending, n)
         pending = rows, result

@@ -16,6 +16,7 @@ from ..model.attitude import momentum_outputs
 from ..model.longuski import Layout, body_constants, general_states, rates_and_angles
 from ..model.validation import ValidityLimits
 from .batching import over_cases
+from .programs import Program
 
 
 def _vectors(p):
@@ -86,7 +87,8 @@ def _running_tilt(p, hist):
     return jnp.maximum(jax.lax.cummax(tilt), start)
 
 
-def _final_case(p, method, checkpoints, layout, rtol, limits):
+def final_case(p, method, checkpoints, layout, rtol=truth.DEFAULT_RTOL, limits=ValidityLimits()):
+    """The outputs of one case (scalar ``params``) under a static ``Layout``."""
     if method == "numerical":  # one integration, saved at every checkpoint
         hist = _history(p, p["t_f"] * jnp.arange(1, checkpoints + 1) / checkpoints, method, layout, rtol)
         return _outputs(p, hist[-1], _running_tilt(p, hist)[-1], limits)
@@ -120,8 +122,11 @@ def propagate(
     ``rise`` pick the closed form's layout: pass ``**Layout.of(columns)._asdict()`` (the fastest
     one exact for every case; ``final_state`` groups the cases by their own layouts instead)."""
     layout = Layout(general, tuple(series), fall, rise) if general else Layout(False, tuple(series))
-    case = partial(_final_case, method=method, checkpoints=checkpoints, layout=layout, rtol=rtol, limits=limits)
+    case = partial(final_case, method=method, checkpoints=checkpoints, layout=layout, rtol=rtol, limits=limits)
     return over_cases(case, params)
+
+
+propagate_program = Program(propagate, over_cases=True)  # ``propagate``, traced once per machine
 
 
 @partial(jax.jit, static_argnames=("method", "general", "rtol", "limits"))
