@@ -19,6 +19,7 @@ presets:
     retention_samples: [1000000, 10000000]  # section 9: run_mc.py in each retention mode
     retention_none_samples: [100000000]     # ... and rows=none only
     retention_ray: true                     # ... a 2-worker Ray run at the largest retention_samples
+    e2e_samples: 1000000                    # section 10: run_mc.py on its defaults, then aggregate.py
   tiny:
     n_list: [1000]
     repeats: 2
@@ -33,6 +34,7 @@ presets:
     retention_samples: [300, 600]
     retention_none_samples: []
     retention_ray: false
+    e2e_samples: 300
 n_list: null
 repeats: null
 n_diffrax: null
@@ -46,8 +48,9 @@ n_compile: null
 retention_samples: null
 retention_none_samples: null
 retention_ray: null
+e2e_samples: null
 
-sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile, retention]  # peak RSS (4) always
+sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile, retention, endtoend]  # peak RSS (4) always
 out_dir: results/bench  # relative to the repository root (not Hydra's run dir) unless absolute
 seed: 0                 # of the dispersed Galileo cases
 repeat_budget_s: 60     # stop repeating a measurement once its steady calls took this long (>= 1 call)

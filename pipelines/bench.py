@@ -25,6 +25,7 @@ logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)
 
 from _bench import report as bench_report  # noqa: E402
 from _bench.accuracy import accuracy  # noqa: E402
+from _bench.endtoend import end_to_end  # noqa: E402
 from _bench.mc import montecarlo  # noqa: E402
 from _bench.profile import profile  # noqa: E402
 from _bench.regimes import compile_cache, regime_table  # noqa: E402
@@ -48,6 +49,7 @@ RUNNERS = {
     "compile": lambda s: {"compile": compile_cache(REPO, s)},
     "profile": lambda s: {"profile": profile(s)},
     "retention": lambda s: _retention(s),
+    "endtoend": lambda s: {"endtoend": end_to_end(REPO, s)},
 }
 
 
@@ -56,7 +58,16 @@ def _retention(s):
     return {"retention": table, "retention_extrapolation": extrapolation(table)}
 
 
-POSITIVE = ("repeats", "n_diffrax", "n_scipy", "n_revolutions", "revolution_checkpoints", "n_regimes", "n_compile")
+POSITIVE = (
+    "repeats",
+    "n_diffrax",
+    "n_scipy",
+    "n_revolutions",
+    "revolution_checkpoints",
+    "n_regimes",
+    "n_compile",
+    "e2e_samples",
+)
 
 
 def settings(cfg: DictConfig) -> tuple[dict, Path]:

@@ -12,6 +12,7 @@ import spinup_mc as sm
 from spinup_mc.model import longuski
 from spinup_mc.propagation import kernels
 from spinup_mc.propagation.api import device_batch
+from spinup_mc.propagation.batching import BLOCK
 
 from .cases import galileo_like
 from .timing import timed
@@ -33,6 +34,14 @@ ABLATIONS = {  # name: (module, attribute, stand-in, checkpoints)
 }
 
 
+def _per_case(compiled):
+    """XLA's count of flops and transcendental functions per case: the kernel runs its cases in a
+    loop of ``BLOCK``-case steps, and the cost analysis counts the loop's body once."""
+    cost = compiled.cost_analysis()
+    cost = cost[0] if isinstance(cost, list) else cost
+    return {"flops_per_case": cost["flops"] / BLOCK, "transcendentals_per_case": cost["transcendentals"] / BLOCK}
+
+
 @contextlib.contextmanager
 def _replaced(module, name, value):
     if module is None:
@@ -51,12 +60,13 @@ def profile(s):
     of the whole kernel's time that each removed part accounts for."""
     cols = sm.as_columns(galileo_like(s["n_regimes"], s["seed"]))
     layout, params = sm.Layout.of(cols), device_batch(cols)
-    calls = {}
+    calls, costs = {}, {}
     for name, (module, attr, stand_in, checkpoints) in ABLATIONS.items():
         jax.clear_caches()  # so that the kernel is traced again, with the stand-in
         with _replaced(module, attr, stand_in):
             compiled = kernels.propagate.lower(params, checkpoints=checkpoints, **layout._asdict()).compile()
         calls[name] = lambda c=compiled: jax.block_until_ready(c(params))
+        costs[name] = _per_case(compiled)
         calls[name]()
     steady = {name: [] for name in calls}
     for _ in range(max(s["repeats"], 1)):
@@ -69,6 +79,7 @@ def profile(s):
             "n": s["n_regimes"],
             "cases_per_s": s["n_regimes"] / np.median(t),
             "share_of_whole": 1.0 - np.median(t) / whole,
+            **costs[name],
         }
         for name, t in steady.items()
     ]

@@ -66,7 +66,12 @@ if cache != "off":
 cases = galileo_like(int(sys.argv[2]), 0)
 start = time.perf_counter(); sm.final_state(cases); first = time.perf_counter() - start
 start = time.perf_counter(); sm.final_state(cases); steady = time.perf_counter() - start
-print(json.dumps({"first_s": first, "steady_s": steady}))
+from spinup_mc.analysis.linear import jacobian
+from spinup_mc.galileo import GALILEO
+names = ["Ix", "Iy", "Iz", "Mx", "My", "Mz", "wx0", "wy0", "wz0"]
+start = time.perf_counter(); jacobian(GALILEO, names); jac_first = time.perf_counter() - start
+start = time.perf_counter(); jacobian(GALILEO, names); jac_steady = time.perf_counter() - start
+print(json.dumps(dict(first_s=first, steady_s=steady, jacobian_first_s=jac_first, jacobian_steady_s=jac_steady)))
 """
 
 
@@ -85,7 +90,7 @@ def _first_call(repo, cache, n):
 
 
 def compile_cache(repo: Path, s):
-    """The first ``final_state`` call of a new process: no cache, an empty cache, a warm cache."""
+    """The first ``final_state`` and Jacobian calls of a new process: no cache, an empty cache, a warm cache."""
     cache = Path(tempfile.mkdtemp(prefix="bench_jax_cache_"))
     rows = []
     try:

@@ -74,8 +74,9 @@ COLUMNS = {
         "rss_ratio",
     ],
     "regimes": ["regime", "n", "core_cases", "layouts", "cases_per_s", "cases_per_s_best", "vs_galileo"],
-    "compile": ["process", "n", "first_s", "steady_s", "compile_s"],
-    "profile": ["variant", "n", "cases_per_s", "share_of_whole"],
+    "compile": ["process", "n", "first_s", "steady_s", "compile_s", "jacobian_first_s", "jacobian_steady_s"],
+    "profile": ["variant", "n", "cases_per_s", "share_of_whole", "flops_per_case", "transcendentals_per_case"],
+    "endtoend": ["stage", "n_samples", "wall_s", "peak_rss_mb", "loop_cases_per_s", "kernel_cases_per_s"],
     "retention": [
         "n_samples",
         "rows",
@@ -165,11 +166,15 @@ TITLES = {
     "montecarlo": "5. Monte Carlo end to end (`pipelines/run_mc.py`, child process; kernel: `final_state` on "
     "as many Galileo-like cases in this process)",
     "regimes": "6. `sm.final_state` in every regime (same run; vs_galileo: the rate over the Galileo row's)",
-    "compile": "7. First `final_state` call of a fresh process: compile with no, a cold and a warm persistent cache",
+    "compile": "7. First `final_state` and Jacobian (`sm.analysis.linear.jacobian`) calls of a fresh process: "
+    "compile with no, a cold and a warm persistent cache",
     "profile": "8. Where a Galileo case's time goes (`sm.propagate`, one part replaced by a trivial stand-in; "
-    "share_of_whole: the time that part adds)",
+    "share_of_whole: the time that part adds; flops and transcendentals per case from XLA's cost analysis of "
+    "the compiled kernel, its 128-case step divided by 128)",
     "retention": "9. Statistics at any scale: `run_mc.py` keeping every row, a sample or none, then `aggregate.py` "
     "(child processes; loop: the chunk loop's cases/s after compilation; kernel: `final_state` in this process)",
+    "endtoend": "10. What a user waits for: `run_mc.py n_samples=N` on its defaults (truth check, linear "
+    "covariance, Sobol), then `aggregate.py` on the warm run (new processes; kernel: `final_state` in this process)",
     "retention_extrapolation": "9b. Extrapolated from section 9: 1e9 cases on 100 workers (the slope between "
     "the two largest runs of each mode)",
 }
@@ -227,14 +232,26 @@ def _findings(tables):
         c = comp.set_index(comp.process.str.split().str[0])
         out.append(
             f"First final_state call of a new process: {c.loc['no', 'first_s']:.1f} s without the persistent "
-            f"cache, {c.loc['warm', 'first_s']:.1f} s with a warm one."
+            f"cache, {c.loc['warm', 'first_s']:.1f} s with a warm one; the first Jacobian "
+            f"{c.loc['no', 'jacobian_first_s']:.1f} s and {c.loc['warm', 'jacobian_first_s']:.1f} s."
         )
     prof = tables.get("profile")
     if prof is not None:
         parts = "; ".join(
             f"{r.variant.removeprefix('no ')}: {r.share_of_whole:.0%}" for r in prof.iloc[1:].itertuples()
         )
-        out.append(f"Galileo kernel {prof.cases_per_s.iloc[0]:,.0f} cases/s; shares of its time: {parts}.")
+        out.append(
+            f"Galileo kernel {prof.cases_per_s.iloc[0]:,.0f} cases/s, {prof.flops_per_case.iloc[0]:,.0f} flops and "
+            f"{prof.transcendentals_per_case.iloc[0]:,.0f} transcendentals per case (XLA's cost analysis); "
+            f"shares of its time: {parts}."
+        )
+    e2e = tables.get("endtoend")
+    if e2e is not None:
+        w = e2e.set_index("stage").wall_s
+        out.append(
+            f"run_mc.py n_samples={int(e2e.n_samples.iloc[0]):,} on its defaults: {w.iloc[1]:.1f} s with a warm "
+            f"cache ({w.iloc[0]:.1f} s with an empty one); aggregate.py on it {w.iloc[2]:.1f} s."
+        )
     out += _retention_findings(tables.get("retention"))
     if mc is not None and len(mc) > 1:
         out.append(
