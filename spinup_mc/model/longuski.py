@@ -81,16 +81,6 @@ def _slow_g(x, wz_dot, omega, branch, terms):
     return series_fresnel(x, wz_dot, omega, terms) if terms else slow_fresnel(x, wz_dot, omega, branch)
 
 
-def _fresnel_integral(omega, turn, x_s, x_e, wz_dot, branch, duration, terms=(0, 0)):
-    """``int exp(i omega Gamma) dt`` over a far segment (Gamma measured from its start; ``turn`` is
-    ``exp(i omega Gamma)`` at its end)."""
-    tiny = jnp.abs(omega) < 1e-12  # omega = 1 - sigma = 0 only for a flat plate, Iz = Ix + Iy
-    om = jnp.where(tiny, 1.0, omega)
-    g_s = _slow_g(x_s, wz_dot, -om, branch, terms[0])
-    g_e = _slow_g(x_e, wz_dot, -om, branch, terms[1])
-    return jnp.where(tiny, duration, g_s - turn * g_e)
-
-
 def series_convolutions(x, body, terms=SERIES_TERMS):
     """``(S_sigma, S_-sigma)`` from their large-spin series ``S = sum_n beta_n x^-(2n+2)``, with
     ``G = sum_n alpha_n x^-(2n+1)``, ``alpha_0 = 1/(i w)``, ``alpha_n = i a (2n - 1) alpha_(n-1) / w``
@@ -110,20 +100,6 @@ def series_convolutions(x, body, terms=SERIES_TERMS):
         return total
 
     return series(body.sigma), series(-body.sigma)
-
-
-def _far_convolutions(x_s, x_e, turn, body, approximate=False, series=(False, False)):
-    """``int exp(i Gamma) G_(+-sigma) dt`` at both ends of the segment, by steepest descent or,
-    where the spin is fast (``series``), by the large-spin series."""
-
-    def at(x, use_series):
-        if use_series:
-            return series_convolutions(x, body)
-        return slow_convolutions(x, body.wz_dot, body.sigma)
-
-    e_plus, e_minus = series_convolutions(x_e, body, 2) if approximate else at(x_e, series[1])
-    s_plus, s_minus = at(x_s, series[0])
-    return turn * e_plus - s_plus, turn * e_minus - s_minus
 
 
 def _chebyshev(n):
@@ -185,48 +161,81 @@ def _core_at(nodes, x_s, s, body):
     return _core_state(x_s, pick(slow_z), pick(slow_psi), s, body)
 
 
-def _far_segment(state, duration, body, approximate=False, series=(False, False), usable=None):
-    """Propagate ``(z, psi, wz)`` over ``duration`` s on one side of zero spin, out of the core, in
-    closed form (identity when 0). ``usable``: where False the segment is empty for good and may
-    start at zero spin; its start is then moved off zero so that every value stays finite."""
-    z_s, psi_s, x_s = state
+class _FarStart(NamedTuple):
+    """What a far segment needs from its start, whatever its end (so several ends share it)."""
+
+    state: tuple  # (z, psi, wz) as given
+    x: jnp.ndarray  # the start spin, moved off zero where the segment is unusable
+    branch: jnp.ndarray
+    kick: jnp.ndarray  # K: free-nutation amplitude
+    omegas: tuple  # (1 + sigma, 1 - sigma), 1 where a frequency vanishes (a flat plate)
+    fresnel: tuple  # G_(-omega) at the start, for both
+    convolutions: tuple  # (S_sigma, S_-sigma) at the start
+
+
+def _far_start(state, body, series=False, usable=None):
+    """The start of a far segment: every special function at its start spin, computed once
+    (``series``: by the large-spin series). ``usable``: where False the segment is empty for good
+    and may start at zero spin; its start is then moved off zero so that every value stays finite."""
+    z_s, _, x_s = state
     wz_dot, sigma = body.wz_dot, body.sigma
     if usable is not None:
         edge = jnp.sqrt(2.0 * CORE_PHASE * jnp.abs(wz_dot)) + 1.0
         x_s = jnp.where(usable, x_s, jnp.where(x_s < 0, -edge, edge))
+    branch = jnp.where(x_s * wz_dot < 0, -1.0, 1.0)  # the slow side; the segment's end is on the same side
+    terms = SERIES_TERMS if series else 0
+    kick = z_s + body.force * _slow_g(x_s, wz_dot, sigma, branch, terms)
+    # omega = 1 - sigma = 0 only for a flat plate, Iz = Ix + Iy
+    omegas = tuple(jnp.where(jnp.abs(w) < 1e-12, 1.0, w) for w in (1 + sigma, 1 - sigma))
+    fresnel = tuple(_slow_g(x_s, wz_dot, -w, branch, terms) for w in omegas)
+    convolutions = series_convolutions(x_s, body) if series else slow_convolutions(x_s, wz_dot, sigma)
+    return _FarStart(state, x_s, branch, kick, omegas, fresnel, convolutions)
+
+
+def _far_end(start, duration, body, terms=0):
+    """Propagate ``(z, psi, wz)`` over ``duration`` s from a far segment's ``start`` (identity when
+    0), in closed form. ``terms``: the special functions at the end by their Faddeeva form (0) or
+    by that many terms of the large-spin series (``SERIES_TERMS``: exact; 2: a few 1e-2, the tilt
+    checkpoints)."""
+    z_s, psi_s, wz_s = start.state
+    wz_dot, sigma, x_s = body.wz_dot, body.sigma, start.x
     x_e = x_s + wz_dot * duration
     gamma = x_s * duration + 0.5 * wz_dot * duration**2
-    branch = jnp.where(x_s * wz_dot < 0, -1.0, 1.0)  # the slow side; x_e is on the same side
-
-    # the ends where the spin is fast (``series``) use the large-spin series, no special function
-    terms = tuple(SERIES_TERMS if fast else 0 for fast in series)
-    terms = (terms[0], 2) if approximate else terms
-    g_s = _slow_g(x_s, wz_dot, sigma, branch, terms[0])
-    g_e = _slow_g(x_e, wz_dot, sigma, branch, terms[1])
-    kick = z_s + body.force * g_s  # K: free-nutation amplitude
+    g_e = _slow_g(x_e, wz_dot, sigma, start.branch, terms)
     # two complex exponentials give all five phase factors (each costs a sine and a cosine)
     spin_turn, nutation_turn = jnp.exp(1j * gamma), jnp.exp(1j * sigma * gamma)
-    z_e = nutation_turn * kick - body.force * g_e
+    z_e = nutation_turn * start.kick - body.force * g_e
 
-    p_plus = _fresnel_integral(1 + sigma, spin_turn * nutation_turn, x_s, x_e, wz_dot, branch, duration, terms)
-    p_minus = _fresnel_integral(
-        1 - sigma, spin_turn * jnp.conj(nutation_turn), x_s, x_e, wz_dot, branch, duration, terms
+    # int exp(i omega Gamma) dt = G_(-omega)(start) - exp(i omega Gamma) G_(-omega)(end); duration where omega = 0
+    turns = (spin_turn * nutation_turn, spin_turn * jnp.conj(nutation_turn))
+    p_plus, p_minus = (
+        jnp.where(jnp.abs(w) < 1e-12, duration, g_s - turn * _slow_g(x_e, wz_dot, -om, start.branch, terms))
+        for w, om, g_s, turn in zip((1 + sigma, 1 - sigma), start.omegas, start.fresnel, turns)
     )
-    r_plus, r_minus = _far_convolutions(x_s, x_e, spin_turn, body, approximate, series)
+    # int exp(i Gamma) G_(+-sigma) dt at both ends: steepest descent, or the large-spin series
+    e_plus, e_minus = series_convolutions(x_e, body, terms) if terms else slow_convolutions(x_e, wz_dot, sigma)
+    r_plus, r_minus = (spin_turn * e - s for e, s in zip((e_plus, e_minus), start.convolutions))
     psi_rot = (
         psi_s
-        + body.a * kick * p_plus
-        + body.b * jnp.conj(kick) * p_minus
+        + body.a * start.kick * p_plus
+        + body.b * jnp.conj(start.kick) * p_minus
         - body.a * body.force * r_plus
         - body.b * jnp.conj(body.force) * r_minus
     )
     psi_e = jnp.conj(spin_turn) * psi_rot
     active = duration > 0
-    return (
-        jnp.where(active, z_e, z_s),
-        jnp.where(active, psi_e, psi_s),
-        jnp.where(active, x_e, state[2]),
-    )
+    return jnp.where(active, z_e, z_s), jnp.where(active, psi_e, psi_s), jnp.where(active, x_e, wz_s)
+
+
+def _end_terms(approximate, series_end):
+    return 2 if approximate else SERIES_TERMS if series_end else 0
+
+
+def _far_segment(state, duration, body, approximate=False, series=(False, False), usable=None):
+    """Propagate ``(z, psi, wz)`` over ``duration`` s on one side of zero spin, out of the core, in
+    closed form (see ``_far_start`` and ``_far_end``)."""
+    start = _far_start(state, body, series[0], usable)
+    return _far_end(start, duration, body, _end_terms(approximate, series[1]))
 
 
 def segment_times(wz0, wz_dot, t, xp=jnp):
@@ -343,24 +352,38 @@ def rates_and_angles(
 def general_states(body, wz0, z0, psi0, t_end, ts, fall: bool = True, rise: bool = True, series=(False, False)):
     """``(z, psi, wz)`` at ``t_end`` (exact) and approximately (the tilt checkpoints, ~1e-3 relative)
     at the times ``ts`` of a general maneuver: the segments are chained once; a time in the core is
-    interpolated from its Chebyshev points, one in a far segment starts from that segment's start."""
+    interpolated from its Chebyshev points, one in a far segment starts from that segment's start,
+    whose special functions are computed once for the end and every checkpoint."""
     state = (z0 + 0j, psi0 + 0j, wz0 + 0.0)
     t_a, t_b = segment_times(wz0, body.wz_dot, t_end)
-    at_a = _far_segment(state, t_a, body, series=(series[0], False), usable=t_a > 0) if fall else state
+    if fall:
+        falling = _far_start(state, body, series[0], usable=t_a > 0)
+        at_a = _far_end(falling, t_a, body)
+    else:
+        at_a = state
     nodes = _core_nodes(at_a, t_b - t_a, body)
     at_b = _core_state(at_a[2], nodes[1][-1], nodes[2][-1], t_b - t_a, body)
     end = at_b
     if rise:
-        end = _far_segment(at_b, t_end - t_b, body, series=(False, series[1]), usable=t_end > t_b)
+        rising = _far_start(at_b, body, usable=t_end > t_b)
+        end = _far_end(rising, t_end - t_b, body, _end_terms(False, series[1]))
 
     def one(t):
         out = _core_at(nodes, at_a[2], jnp.clip(t - t_a, 0.0, t_b - t_a), body)
         if fall:
-            early = _far_segment(state, jnp.minimum(t, t_a), body, True, (series[0], False), usable=t_a > 0)
+            early = _far_end(falling, jnp.minimum(t, t_a), body, 2)
             out = tuple(jnp.where(t <= t_a, e, o) for e, o in zip(early, out))
         if rise:
-            late = _far_segment(at_b, jnp.maximum(t - t_b, 0.0), body, True, usable=t_end > t_b)
+            late = _far_end(rising, jnp.maximum(t - t_b, 0.0), body, 2)
             out = tuple(jnp.where(t > t_b, lt, o) for lt, o in zip(late, out))
         return out
 
     return end, jax.vmap(one)(ts)
+
+
+def far_states(body, wz0, z0, psi0, t_end, ts, series=(False, False)):
+    """``(z, psi, wz)`` at ``t_end`` (exact) and approximately at the tilt checkpoints ``ts`` of a
+    maneuver that stays out of the core: one far segment, whose start is computed once for all."""
+    start = _far_start((z0 + 0j, psi0 + 0j, wz0), body, series[0])
+    end = _far_end(start, t_end, body, _end_terms(False, series[1]))
+    return end, jax.vmap(lambda t: _far_end(start, t, body, 2))(ts)

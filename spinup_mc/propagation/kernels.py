@@ -13,7 +13,7 @@ import jax.numpy as jnp
 
 from ..model import truth
 from ..model.attitude import momentum_outputs
-from ..model.longuski import Layout, body_constants, general_states, rates_and_angles
+from ..model.longuski import Layout, body_constants, far_states, general_states, rates_and_angles
 from ..model.validation import ValidityLimits
 from .batching import over_cases
 from .programs import Program
@@ -41,29 +41,31 @@ def _rows(p, body, state, ts):
     return jnp.stack([z.real, z.imag / body.k, wz, psi.real, psi.imag, phi_z], axis=-1)
 
 
-def _closed_form_history(p, ts, layout, symmetric, approximate=False):
+def _closed_form_history(p, ts, layout, symmetric):
     """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at times ``ts`` from eqs. (5), (68)-(70)."""
     body, z0, psi0 = _setup(p, symmetric)
     general, series, fall, rise = layout
-    state = jax.vmap(lambda t: rates_and_angles(body, p["wz0"], z0, psi0, t, general, approximate, series, fall, rise))(
-        ts
-    )
+    state = jax.vmap(lambda t: rates_and_angles(body, p["wz0"], z0, psi0, t, general, False, series, fall, rise))(ts)
     return _rows(p, body, state, ts)
 
 
-def _general_final_and_checkpoints(p, ts, layout, symmetric):
-    """Rows at ``t_f`` (exact) and at the tilt checkpoints ``ts`` of a general layout, chained once."""
+def _final_and_checkpoints(p, ts, layout, symmetric):
+    """Rows at ``t_f`` (exact) and at the tilt checkpoints ``ts`` (approximate), each segment's start
+    computed once for both."""
     body, z0, psi0 = _setup(p, symmetric)
-    _, series, fall, rise = layout
-    end, inner = general_states(body, p["wz0"], z0, psi0, p["t_f"], ts, fall, rise, series)
+    general, series, fall, rise = layout
+    if general:
+        end, inner = general_states(body, p["wz0"], z0, psi0, p["t_f"], ts, fall, rise, series)
+    else:
+        end, inner = far_states(body, p["wz0"], z0, psi0, p["t_f"], ts, series)
     return _rows(p, body, tuple(v[None] for v in end), p["t_f"][None]), _rows(p, body, inner, ts)
 
 
-def _history(p, ts, method, layout, rtol, approximate=False):
+def _history(p, ts, method, layout, rtol):
     if method == "numerical":
         inertia, torque, w0, phi0 = _vectors(p)
         return truth.integrate(inertia, torque, w0, phi0, ts, rtol=rtol)
-    return _closed_form_history(p, ts, layout, method == "bodewadt", approximate)
+    return _closed_form_history(p, ts, layout, method == "bodewadt")
 
 
 def _outputs(p, row, tilt_max, limits):
@@ -93,12 +95,10 @@ def final_case(p, method, checkpoints, layout, rtol=truth.DEFAULT_RTOL, limits=V
         hist = _history(p, p["t_f"] * jnp.arange(1, checkpoints + 1) / checkpoints, method, layout, rtol)
         return _outputs(p, hist[-1], _running_tilt(p, hist)[-1], limits)
     ts = p["t_f"] * jnp.arange(1, checkpoints) / checkpoints  # interior tilt samples: a diagnostic,
-    if layout.general and checkpoints > 1:  # so cheaper evaluations will do
-        final, inner = _general_final_and_checkpoints(p, ts, layout, method == "bodewadt")
+    if checkpoints > 1:  # so cheaper evaluations will do
+        final, inner = _final_and_checkpoints(p, ts, layout, method == "bodewadt")
     else:
         final = _history(p, p["t_f"][None], method, layout, rtol)
-        if checkpoints > 1:
-            inner = _history(p, ts, method, layout._replace(series=(layout.series[0], False)), rtol, approximate=True)
     tilt = _running_tilt(p, final)[-1]
     if checkpoints > 1:
         tilt = jnp.maximum(tilt, _running_tilt(p, inner)[-1])
