@@ -15,8 +15,8 @@ from spinup_mc.propagation import kernels
 from spinup_mc.propagation.compilation import disable_compilation_cache
 from spinup_mc.propagation.programs import Program, _load
 
-# One process: the closed form over 256 Galileo cases and the Jacobian at Galileo, with the cache in argv[1];
-# prints the functions it traced and a digest of the outputs.
+# One process: the closed form over 256 Galileo cases, the truth on 4 and the Jacobian at Galileo, with
+# the cache in argv[1]; prints the functions it traced and a digest of the outputs.
 _CHILD = textwrap.dedent(
     """
     import hashlib, json, sys
@@ -36,6 +36,8 @@ _CHILD = textwrap.dedent(
     cases = {k: np.full(256, v) for k, v in GALILEO.items()}
     cases["Mx"] = np.linspace(-2.0, 2.0, 256)  # one layout: one program
     out = propagate_columns(sm.as_columns(cases), chunk_size=256)
+    truth = propagate_columns(sm.as_columns({k: v[:4] for k, v in cases.items()}), method="numerical", checkpoints=4)
+    out.update({f"truth_{k}": v for k, v in truth.items()})
     mean, jac = jacobian(GALILEO, ["Mx", "My", "Iz"])
     digest = hashlib.sha256(b"".join(np.ascontiguousarray(out[k]).tobytes() for k in sorted(out)))
     digest.update(jac.to_numpy().tobytes())

@@ -1,6 +1,7 @@
 """Numerical truth: Euler's equations (1)-(3) with the exact 3-1-2 kinematics, by diffrax."""
 
 import diffrax
+import jax
 import jax.numpy as jnp
 
 from .attitude import kinematics_312
@@ -22,21 +23,36 @@ def rigid_body_rhs(t, y, args):
 
 def solve(rhs, y0, args, ts, rtol=DEFAULT_RTOL, atol=None, max_steps=2**20):
     """States of ``y' = rhs(t, y, args)`` at the increasing times ``ts`` (``ts[0] >= 0``) by
-    diffrax Dopri8 with a PID step controller; ``atol`` defaults to ``1e-3 * rtol``."""
+    diffrax Dopri8 with a PID step controller; ``atol`` defaults to ``1e-3 * rtol``.
+
+    Integrated from each save time to the next (``lax.scan``), each segment saving its end: so
+    there are no checks of save times, which diffrax makes with host callbacks, and the program
+    can be stored (``propagation.programs``). A failed segment (``max_steps`` reached) gives NaN,
+    and the segments after it take no steps."""
     atol = 1e-3 * rtol if atol is None else atol
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(rhs),
-        diffrax.Dopri8(),
-        t0=0.0,
-        t1=ts[-1],
-        dt0=None,
-        y0=y0,
-        args=args,
-        saveat=diffrax.SaveAt(ts=ts),
-        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
-        max_steps=max_steps,
-    )
-    return sol.ys
+    term, solver = diffrax.ODETerm(rhs), diffrax.Dopri8()
+    controller = diffrax.PIDController(rtol=rtol, atol=atol)
+
+    def segment(carry, t1):
+        t0, y = carry
+        t1 = jnp.where(jnp.isnan(y[0]), t0, t1)  # after a failure: no steps
+        sol = diffrax.diffeqsolve(
+            term,
+            solver,
+            t0=t0,
+            t1=t1,
+            dt0=None,
+            y0=y,
+            args=args,
+            saveat=diffrax.SaveAt(t1=True),
+            stepsize_controller=controller,
+            max_steps=max_steps,
+            throw=False,
+        )
+        y1 = jnp.where(sol.result == diffrax.RESULTS.successful, sol.ys[-1], jnp.nan)
+        return (t1, y1), y1
+
+    return jax.lax.scan(segment, (jnp.zeros_like(ts[0]), y0), ts)[1]
 
 
 def integrate(inertia, torque, w0, phi0, ts, rtol=DEFAULT_RTOL, atol=None, max_steps=2**20):

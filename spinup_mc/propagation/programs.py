@@ -9,8 +9,9 @@ and the source of this package. A later process deserialises it and goes straigh
 (cached) compile. The exported program is the same StableHLO the direct call lowers to, so its
 numbers are the same bit for bit (``tests/test_programs.py``).
 
-A program that cannot be serialised (a host callback, as diffrax's error checks use) runs as a
-plain ``jax.jit`` of the same function; it is traced once per process, as before.
+A program that cannot be serialised (a host callback, such as equinox's run-time checks) runs as a
+plain ``jax.jit`` of the same function, traced once per process; the package's kernels have none
+(``model.truth.solve`` is written so that diffrax needs none).
 """
 
 import hashlib
