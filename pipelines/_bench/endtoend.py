@@ -3,29 +3,13 @@ Sobol) with an empty then a warm persistent cache, then ``aggregate.py`` on the 
 new process; the kernel rate measured beside in this process."""
 
 import shutil
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import pandas as pd
 
-from .mc import RATE, _wait, kernel_rate
-
-
-def _timed(cmd, repo, timeout_s):
-    """Wall time, peak RSS (MB) and output of one command in a new process."""
-    with tempfile.TemporaryFile("w+") as out:
-        start = time.perf_counter()
-        proc = subprocess.Popen(cmd, cwd=repo, stdout=out, stderr=subprocess.STDOUT)
-        code, peak = _wait(proc, timeout_s)
-        wall = time.perf_counter() - start
-        out.seek(0)
-        text = out.read()
-    if code != 0:
-        raise RuntimeError(f"{' '.join(cmd[1:3])} failed ({code}):\n{text[-3000:]}")
-    return wall, peak, text
+from .mc import RATE, child, kernel_rate
 
 
 def end_to_end(repo: Path, s):
@@ -38,12 +22,12 @@ def end_to_end(repo: Path, s):
         for stage in ("run_mc.py, empty cache", "run_mc.py, warm cache"):
             run_dir = work / stage.split()[-2]
             cmd = [sys.executable, "pipelines/run_mc.py", f"n_samples={n}", "progress=false", cache]
-            wall, peak, text = _timed(cmd + [f"hydra.run.dir={run_dir}"], repo, s["mc"]["timeout_s"])
+            wall, peak, text = child(cmd + [f"hydra.run.dir={run_dir}"], repo, s["mc"]["timeout_s"])
             rate = RATE.search(text)
             loop = float(rate.group(1).replace(",", "")) if rate else float("nan")
             rows.append({"stage": stage, "n_samples": n, "wall_s": wall, "peak_rss_mb": peak, "loop_cases_per_s": loop})
         cmd = [sys.executable, "pipelines/aggregate.py", f"dir={work / 'warm'}", cache]
-        wall, peak, _ = _timed(cmd, repo, s["mc"]["timeout_s"])
+        wall, peak, _ = child(cmd, repo, s["mc"]["timeout_s"])
         rows.append({"stage": "aggregate.py on it", "n_samples": n, "wall_s": wall, "peak_rss_mb": peak})
     finally:
         shutil.rmtree(work, ignore_errors=True)

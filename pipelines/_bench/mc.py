@@ -44,6 +44,22 @@ def _wait(proc, timeout_s, interval_s=0.05):
     return proc.returncode, peak
 
 
+def child(cmd, repo, timeout_s):
+    """Run ``cmd`` in a new process: its wall time, peak RSS (MB) and output; raises if it fails."""
+    log = Path(tempfile.mkstemp(prefix="bench_child_", suffix=".log")[1])
+    try:
+        with open(log, "w") as out:
+            start = time.perf_counter()
+            code, peak = _wait(subprocess.Popen(cmd, cwd=repo, stdout=out, stderr=subprocess.STDOUT), timeout_s)
+            wall = time.perf_counter() - start
+        text = log.read_text()
+    finally:
+        log.unlink(missing_ok=True)
+    if code != 0:
+        raise RuntimeError(f"{' '.join(map(str, cmd))} failed ({code}):\n{text[-3000:]}")
+    return wall, peak, text
+
+
 def run_mc(repo: Path, n_samples, chunk_size, seed, timeout_s):
     """One ``pipelines/run_mc.py`` run into a temporary directory (removed afterwards)."""
     run_dir = Path(tempfile.mkdtemp(prefix="bench_mc_"))
@@ -59,19 +75,10 @@ def run_mc(repo: Path, n_samples, chunk_size, seed, timeout_s):
         "progress=false",
         f"hydra.run.dir={run_dir}",
     ]
-    log = run_dir.with_suffix(".log")
     try:
-        with open(log, "w") as out:
-            start = time.perf_counter()
-            proc = subprocess.Popen(cmd, cwd=repo, stdout=out, stderr=subprocess.STDOUT)
-            code, peak = _wait(proc, timeout_s)
-            wall = time.perf_counter() - start
-        text = log.read_text()
+        wall, peak, text = child(cmd, repo, timeout_s)
     finally:
         shutil.rmtree(run_dir, ignore_errors=True)
-        log.unlink(missing_ok=True)
-    if code != 0:
-        raise RuntimeError(f"run_mc.py n_samples={n_samples} failed ({code}):\n{text[-3000:]}")
     rate = RATE.search(text)
     return {
         "n_samples": n_samples,

@@ -4,36 +4,19 @@ the chunk loop against ``sm.final_state`` measured beside it, peak RSS, bytes on
 Ray run; and the extrapolation to 1e9 cases on 100 workers from what was measured."""
 
 import shutil
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import pandas as pd
 
-from .mc import RATE, _wait, kernel_rate
+from .mc import RATE, child, kernel_rate
 
 QUIET = ("truth_check.n_cases=0", "analysis.linear=false", "analysis.sobol.n_base=0", "progress=false")
 
 
 def _bytes(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
-
-
-def _child(cmd, repo, timeout_s):
-    log = Path(tempfile.mkstemp(prefix="bench_retention_", suffix=".log")[1])
-    try:
-        with open(log, "w") as out:
-            start = time.perf_counter()
-            code, peak = _wait(subprocess.Popen(cmd, cwd=repo, stdout=out, stderr=subprocess.STDOUT), timeout_s)
-            wall = time.perf_counter() - start
-        text = log.read_text()
-    finally:
-        log.unlink(missing_ok=True)
-    if code != 0:
-        raise RuntimeError(f"{' '.join(map(str, cmd))} failed ({code}):\n{text[-3000:]}")
-    return wall, peak, text
 
 
 def run_and_aggregate(repo: Path, n: int, rows: str, s: dict, extra=()) -> dict:
@@ -44,10 +27,10 @@ def run_and_aggregate(repo: Path, n: int, rows: str, s: dict, extra=()) -> dict:
         cmd = [sys.executable, str(repo / "pipelines" / "run_mc.py")]
         cmd += ["-m", f"hydra.sweep.dir={run_dir}"] if extra else [f"hydra.run.dir={run_dir}"]
         cmd += [f"n_samples={n}", f"seed={s['mc']['seed']}", f"retention.rows={rows}", *QUIET, *extra]
-        wall, peak, text = _child(cmd, repo, timeout)
+        wall, peak, text = child(cmd, repo, timeout)
         rate = [float(r.replace(",", "")) for r, _ in RATE.findall(text)]
         agg = [sys.executable, str(repo / "pipelines" / "aggregate.py"), f"dir={run_dir}", "hydra.run.dir=/tmp/agg"]
-        agg_wall, agg_peak, _ = _child(agg, repo, timeout)
+        agg_wall, agg_peak, _ = child(agg, repo, timeout)
         sizes = {part: _bytes(run_dir / part) if (run_dir / part).exists() else 0 for part in ("cases", "stats")}
         return {
             "n_samples": n,

@@ -168,7 +168,8 @@ class _FarStart(NamedTuple):
     x: jnp.ndarray  # the start spin, moved off zero where the segment is unusable
     branch: jnp.ndarray
     kick: jnp.ndarray  # K: free-nutation amplitude
-    omegas: tuple  # (1 + sigma, 1 - sigma), 1 where a frequency vanishes (a flat plate)
+    flat: tuple  # (1 + sigma, 1 - sigma) == 0: a flat plate, Iz = Ix + Iy (only 1 - sigma can be)
+    omegas: tuple  # (1 + sigma, 1 - sigma), 1 where flat
     fresnel: tuple  # G_(-omega) at the start, for both
     convolutions: tuple  # (S_sigma, S_-sigma) at the start
 
@@ -185,11 +186,11 @@ def _far_start(state, body, series=False, usable=None):
     branch = jnp.where(x_s * wz_dot < 0, -1.0, 1.0)  # the slow side; the segment's end is on the same side
     terms = SERIES_TERMS if series else 0
     kick = z_s + body.force * _slow_g(x_s, wz_dot, sigma, branch, terms)
-    # omega = 1 - sigma = 0 only for a flat plate, Iz = Ix + Iy
-    omegas = tuple(jnp.where(jnp.abs(w) < 1e-12, 1.0, w) for w in (1 + sigma, 1 - sigma))
+    flat = tuple(jnp.abs(w) < 1e-12 for w in (1 + sigma, 1 - sigma))
+    omegas = tuple(jnp.where(f, 1.0, w) for f, w in zip(flat, (1 + sigma, 1 - sigma)))
     fresnel = tuple(_slow_g(x_s, wz_dot, -w, branch, terms) for w in omegas)
     convolutions = series_convolutions(x_s, body) if series else slow_convolutions(x_s, wz_dot, sigma)
-    return _FarStart(state, x_s, branch, kick, omegas, fresnel, convolutions)
+    return _FarStart(state, x_s, branch, kick, flat, omegas, fresnel, convolutions)
 
 
 def _far_end(start, duration, body, terms=0):
@@ -209,8 +210,8 @@ def _far_end(start, duration, body, terms=0):
     # int exp(i omega Gamma) dt = G_(-omega)(start) - exp(i omega Gamma) G_(-omega)(end); duration where omega = 0
     turns = (spin_turn * nutation_turn, spin_turn * jnp.conj(nutation_turn))
     p_plus, p_minus = (
-        jnp.where(jnp.abs(w) < 1e-12, duration, g_s - turn * _slow_g(x_e, wz_dot, -om, start.branch, terms))
-        for w, om, g_s, turn in zip((1 + sigma, 1 - sigma), start.omegas, start.fresnel, turns)
+        jnp.where(f, duration, g_s - turn * _slow_g(x_e, wz_dot, -om, start.branch, terms))
+        for f, om, g_s, turn in zip(start.flat, start.omegas, start.fresnel, turns)
     )
     # int exp(i Gamma) G_(+-sigma) dt at both ends: steepest descent, or the large-spin series
     e_plus, e_minus = series_convolutions(x_e, body, terms) if terms else slow_convolutions(x_e, wz_dot, sigma)

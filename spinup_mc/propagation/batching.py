@@ -25,14 +25,21 @@ def _blocks(case, params):
     return jax.tree.map(lambda v: v[:n], jax.lax.map(case, params, batch_size=BLOCK))
 
 
+def case_mesh(n: int) -> Mesh | None:
+    """The local devices as a mesh over ``n`` cases, when there are several and they divide ``n``."""
+    devices = jax.local_devices()
+    if len(devices) < 2 or n % len(devices):
+        return None
+    return Mesh(np.array(devices), ("case",))
+
+
 def over_cases(case, params):
     """``vmap(case)(params)`` computed ``BLOCK`` cases at a time (a vmap of the whole batch is
     memory-bound: every temporary is a batch-long array), and split over the local devices when
     there are several and they divide the batch (each device runs its share; no communication)."""
-    devices = jax.local_devices()
-    if len(devices) < 2 or len(jax.tree.leaves(params)[0]) % len(devices):
+    mesh = case_mesh(len(jax.tree.leaves(params)[0]))
+    if mesh is None:
         return _blocks(case, params)
-    mesh = Mesh(np.array(devices), ("case",))
     spec = PartitionSpec("case")
     # check_vma=False: diffrax's error checks (lax.cond) inside the numerical truth need it
     return jax.shard_map(partial(_blocks, case), mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)(params)

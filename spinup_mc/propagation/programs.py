@@ -23,7 +23,9 @@ from pathlib import Path
 import jax
 import numpy as np
 from jax import export
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from jax.sharding import NamedSharding, PartitionSpec
+
+from .batching import case_mesh
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 
@@ -48,11 +50,8 @@ def program_dir() -> Path | None:
 
 def _case_sharding(args):
     """Cases split over the local devices, as ``batching.over_cases`` splits them (None: one device)."""
-    devices = jax.local_devices()
-    n = len(jax.tree.leaves(args)[0])
-    if len(devices) < 2 or n == 0 or n % len(devices):
-        return None
-    return NamedSharding(Mesh(np.array(devices), ("case",)), PartitionSpec("case"))
+    mesh = case_mesh(len(jax.tree.leaves(args)[0]))
+    return None if mesh is None else NamedSharding(mesh, PartitionSpec("case"))
 
 
 class Program:
