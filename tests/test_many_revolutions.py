@@ -71,7 +71,7 @@ def test_angles_match_converged_integrals(revolutions):
     psi_ref, _ = _brute_force(c, panels)
     psi_fine, _ = _brute_force(c, 2 * panels)
     assert abs(psi_fine - psi_ref) < 1e-11 * abs(psi_ref)  # the reference is converged
-    out = sm.final_state({k: [v] for k, v in c.items()}).iloc[0]
+    out = sm.final_state({k: [v] for k, v in c.items()}, second_order=False).iloc[0]
     psi = out.phi_x + 1j * out.phi_y
     assert abs(psi - psi_ref) < 1e-9 * abs(psi_ref)
     if revolutions >= 50:  # and the comparison does discriminate: a fixed rule is far off

@@ -120,7 +120,7 @@ def case3_rates(t, I_T, Iz, Mx, My, Mz, wx0, wy0, wz0, general=True):
     """Rates for ``Ix = Iy = I_T``: ``wz`` by (51), ``wx, wy`` by eq. (5) with ``Ix = Iy`` (exact for
     the symmetric body; evaluated by ``longuski.rates_and_angles``)."""
     body = body_constants(I_T, I_T, Iz, Mx, My, Mz)  # k = 1: z = wx + i wy
-    z, _, wz = rates_and_angles(body, wz0, wx0 + 1j * wy0, 0.0j, t, general)
+    z, _, wz, _ = rates_and_angles(body, wz0, wx0 + 1j * wy0, 0.0j, t, general)
     return jnp.stack([z.real, z.imag, wz])
 
 

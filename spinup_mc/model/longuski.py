@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 from numpy.polynomial import chebyshev as C
 
+from . import spin
 from .fresnel import slow_convolutions, slow_fresnel
 
 CORE_PHASE = 12.0  # R0: phase (rad) between the core edge and zero spin
@@ -50,6 +51,7 @@ class Body(NamedTuple):
     force: jnp.ndarray  # F
     a: jnp.ndarray  # A
     b: jnp.ndarray  # B
+    spin2: jnp.ndarray  # -(Iy - Ix) / (2 k Iz): eq. (3)'s wz' = Mz / Iz + spin2 Im(z^2), dropped by eq. (4)
 
 
 def body_constants(Ix, Iy, Iz, Mx, My, Mz):
@@ -59,7 +61,8 @@ def body_constants(Ix, Iy, Iz, Mx, My, Mz):
     sigma = jnp.sign(lam1) * jnp.sqrt(lam1 * lam2)
     k = jnp.sqrt(lam1 / lam2)
     force = Mx / Ix + 1j * k * My / Iy
-    return Body(sigma, k, Mz / Iz, force, 0.5 * (1 + 1 / k), 0.5 * (1 - 1 / k))
+    spin2 = -(Iy - Ix) / (2.0 * k * Iz)  # wx wy = Im(z^2) / (2 k)
+    return Body(sigma, k, Mz / Iz, force, 0.5 * (1 + 1 / k), 0.5 * (1 - 1 / k), spin2)
 
 
 def series_fresnel(x, wz_dot, omega, terms):
@@ -127,8 +130,9 @@ def _core_nodes(state, duration, body):
     with no special function: at the times ``s`` from its start, ``z = exp(i sigma Gamma) Z`` and
     ``psi = exp(-i Gamma) P`` with ``Z = z_s + F int exp(-i sigma Gamma)`` and
     ``P = psi_s + int exp(i Gamma) (A z + B conj(z))``. 48 points resolve the <= 2 R0 (1 + |sigma|)
-    rad of phase to rounding. Returns ``(s, Z, P)`` at the points (the last is the end)."""
-    z_s, psi_s, x_s = state
+    rad of phase to rounding. Returns ``(s, Z, P, (dwz, dGamma))`` at the points (the last is the
+    end), with the second-order spin terms of the core (``spin.core``)."""
+    z_s, psi_s, x_s, _ = state
     half = 0.5 * duration
     s = half * (1.0 + jnp.asarray(_CORE_NODES))
     gamma = x_s * s + 0.5 * body.wz_dot * s**2
@@ -136,35 +140,49 @@ def _core_nodes(state, duration, body):
     slow_z = z_s + body.force * _cumulative(half, u)
     z = jnp.conj(u) * slow_z
     turn = jnp.exp(1j * gamma)
-    return s, slow_z, psi_s + _cumulative(half, turn * (body.a * z + body.b * jnp.conj(z)))
+    dq = turn * (body.a * z + body.b * jnp.conj(z))
+    slow_psi = psi_s + _cumulative(half, dq)
+    weights = jnp.asarray(_CORE_CUMSUM[-1])
+    second = (*spin.core(body, z, weights, duration, s), spin.area_core(slow_psi, dq, weights, duration))
+    return s, slow_z, slow_psi, second
 
 
-def _core_segment(state, duration, body):
-    """Propagate ``(z, psi, wz)`` over the core's ``duration`` s (see ``_core_nodes``)."""
-    _, slow_z, slow_psi = _core_nodes(state, duration, body)
-    return _core_state(state[2], slow_z[-1], slow_psi[-1], duration, body)
+def _core_segment(state, duration, body, second_order=True):
+    """Propagate ``(z, psi, wz, phi_z)`` over the core's ``duration`` s (see ``_core_nodes``)."""
+    _, slow_z, slow_psi, second = _core_nodes(state, duration, body)
+    return _core_state(state, slow_z[-1], slow_psi[-1], duration, body, *(second if second_order else ()))
 
 
-def _core_state(x_s, slow_z, slow_psi, s, body):
-    gamma = x_s * s + 0.5 * body.wz_dot * s**2
-    return jnp.exp(1j * body.sigma * gamma) * slow_z, jnp.exp(-1j * gamma) * slow_psi, x_s + body.wz_dot * s
+def _core_state(start, slow_z, slow_psi, s, body, d_wz=None, d_gamma=0.0, area=None):
+    """The state ``s`` s into the core from ``Z`` and ``P`` there; with the second-order terms of the
+    whole core (``d_wz`` given) at its end."""
+    x_s, phi_z = start[2], start[3]
+    gamma = x_s * s + 0.5 * body.wz_dot * s**2 + d_gamma
+    z = jnp.exp(1j * body.sigma * gamma) * slow_z
+    psi, wz = jnp.exp(-1j * gamma) * slow_psi, x_s + body.wz_dot * s
+    if d_wz is None:
+        return z, psi, wz, phi_z + gamma
+    twist = area + spin.product_twist(start[1], psi)
+    psi = jnp.exp(-1j * gamma) * spin.twisted(slow_psi, start[1], twist)  # the core's centre: its start
+    return z, psi, wz + d_wz, phi_z + gamma + twist
 
 
-def _core_at(nodes, x_s, s, body):
-    """The state ``s`` s into the core, by barycentric interpolation of ``Z`` and ``P`` (exact at a node)."""
-    at, slow_z, slow_psi = nodes
+def _core_at(nodes, start, s, body):
+    """The state ``s`` s into the core, by barycentric interpolation of ``Z`` and ``P`` (exact at a
+    node; first order in the spin: the tilt checkpoints)."""
+    at, slow_z, slow_psi, _ = nodes
     d = s - at
     hit = d == 0
     q = jnp.asarray(_BARYCENTRIC) / jnp.where(hit, 1.0, d)
     first = jnp.argmax(hit)
     pick = lambda f: jnp.where(jnp.any(hit), f[first], jnp.sum(q * f) / jnp.sum(q))  # noqa: E731
-    return _core_state(x_s, pick(slow_z), pick(slow_psi), s, body)
+    return _core_state(start, pick(slow_z), pick(slow_psi), s, body)
 
 
 class _FarStart(NamedTuple):
     """What a far segment needs from its start, whatever its end (so several ends share it)."""
 
-    state: tuple  # (z, psi, wz) as given
+    state: tuple  # (z, psi, wz, phi_z) as given
     x: jnp.ndarray  # the start spin, moved off zero where the segment is unusable
     branch: jnp.ndarray
     kick: jnp.ndarray  # K: free-nutation amplitude
@@ -178,7 +196,7 @@ def _far_start(state, body, series=False, usable=None):
     """The start of a far segment: every special function at its start spin, computed once
     (``series``: by the large-spin series). ``usable``: where False the segment is empty for good
     and may start at zero spin; its start is then moved off zero so that every value stays finite."""
-    z_s, _, x_s = state
+    z_s, x_s = state[0], state[2]
     wz_dot, sigma = body.wz_dot, body.sigma
     if usable is not None:
         edge = jnp.sqrt(2.0 * CORE_PHASE * jnp.abs(wz_dot)) + 1.0
@@ -193,15 +211,23 @@ def _far_start(state, body, series=False, usable=None):
     return _FarStart(state, x_s, branch, kick, flat, omegas, fresnel, convolutions)
 
 
-def _far_end(start, duration, body, terms=0):
-    """Propagate ``(z, psi, wz)`` over ``duration`` s from a far segment's ``start`` (identity when
-    0), in closed form. ``terms``: the special functions at the end by their Faddeeva form (0) or
-    by that many terms of the large-spin series (``SERIES_TERMS``: exact; 2: a few 1e-2, the tilt
-    checkpoints)."""
-    z_s, psi_s, wz_s = start.state
+CHECKPOINT_TERMS = 2  # the tilt checkpoints' end series: a few 1e-2, first order in the spin
+
+
+def _far_end(start, duration, body, terms=0, second_order=True):
+    """Propagate ``(z, psi, wz, phi_z)`` over ``duration`` s from a far segment's ``start`` (identity
+    when 0), in closed form. ``terms``: the special functions at the end by their Faddeeva form (0)
+    or by that many terms of the large-spin series (``SERIES_TERMS``: exact; ``CHECKPOINT_TERMS``:
+    the tilt checkpoints, which also leave out the second-order terms of ``spin``; so does
+    ``second_order=False``: eqs. (4), (5), (68)-(70) as they stand)."""
+    z_s, psi_s, wz_s, phi_z = start.state
     wz_dot, sigma, x_s = body.wz_dot, body.sigma, start.x
     x_e = x_s + wz_dot * duration
     gamma = x_s * duration + 0.5 * wz_dot * duration**2
+    d_wz, second_order = 0.0, second_order and terms != CHECKPOINT_TERMS
+    if second_order:  # the body turns dGamma further: every phase factor at the end takes it
+        d_wz, d_gamma = spin.far(body, start.kick, x_s, x_e, duration, jnp.exp(1j * sigma * gamma))
+        gamma = gamma + d_gamma
     g_e = _slow_g(x_e, wz_dot, sigma, start.branch, terms)
     # two complex exponentials give all five phase factors (each costs a sine and a cosine)
     spin_turn, nutation_turn = jnp.exp(1j * gamma), jnp.exp(1j * sigma * gamma)
@@ -224,19 +250,23 @@ def _far_end(start, duration, body, terms=0):
         - body.b * jnp.conj(body.force) * r_minus
     )
     psi_e = jnp.conj(spin_turn) * psi_rot
+    if second_order:  # phi_z is not the spin angle at second order: the coning's twist
+        twist, centre = spin.twist_far(body, start.kick, x_s, x_e, duration, start.omegas, psi_s, psi_rot, psi_e)
+        psi_e, gamma = jnp.conj(spin_turn) * spin.twisted(psi_rot, centre, twist), gamma + twist
     active = duration > 0
-    return jnp.where(active, z_e, z_s), jnp.where(active, psi_e, psi_s), jnp.where(active, x_e, wz_s)
+    end = (z_e, psi_e, x_e + d_wz, phi_z + gamma)
+    return tuple(jnp.where(active, e, s) for e, s in zip(end, start.state))
 
 
 def _end_terms(approximate, series_end):
-    return 2 if approximate else SERIES_TERMS if series_end else 0
+    return CHECKPOINT_TERMS if approximate else SERIES_TERMS if series_end else 0
 
 
-def _far_segment(state, duration, body, approximate=False, series=(False, False), usable=None):
-    """Propagate ``(z, psi, wz)`` over ``duration`` s on one side of zero spin, out of the core, in
-    closed form (see ``_far_start`` and ``_far_end``)."""
+def _far_segment(state, duration, body, approximate=False, series=(False, False), usable=None, second_order=True):
+    """Propagate ``(z, psi, wz, phi_z)`` over ``duration`` s on one side of zero spin, out of the
+    core, in closed form (see ``_far_start`` and ``_far_end``)."""
     start = _far_start(state, body, series[0], usable)
-    return _far_end(start, duration, body, _end_terms(approximate, series[1]))
+    return _far_end(start, duration, body, _end_terms(approximate, series[1]), second_order)
 
 
 def segment_times(wz0, wz_dot, t, xp=jnp):
@@ -314,15 +344,16 @@ def case_layouts(c):
     return index[codes], layouts
 
 
-def _general_chain(body, state, t_a, t_b, t_end, fall, rise, series):
-    """The state at ``t_end`` through the falling segment, the core and the rising segment."""
-    if fall:
-        state = _far_segment(state, t_a, body, series=(series[0], False), usable=t_a > 0)
-    core_state = _core_segment(state, t_b - t_a, body)
-    end = core_state
-    if rise:
-        end = _far_segment(core_state, t_end - t_b, body, series=(False, series[1]), usable=t_end > t_b)
-    return state, core_state, end
+def _segment_times(wz_s, body, t_end, fall, rise):
+    """``segment_times`` of a general layout; without a falling (rising) segment the core starts
+    at 0 (ends at ``t_end``), so a start spin moved by the second-order terms leaves no gap."""
+    t_a, t_b = segment_times(wz_s, body.wz_dot, t_end)
+    return (t_a if fall else 0.0 * t_a), (t_b if rise else t_end + 0.0 * t_b)
+
+
+def start_state(z0, psi0, wz0, phi_z0=0.0):
+    """The closed form's state ``(z, psi, wz, phi_z)``: complex rates and tilt, spin, spin angle."""
+    return (z0 + 0j, psi0 + 0j, wz0 + 0.0, phi_z0 + 0.0)
 
 
 def rates_and_angles(
@@ -336,55 +367,66 @@ def rates_and_angles(
     series=(False, False),
     fall: bool = True,
     rise: bool = True,
+    phi_z0=0.0,
+    second_order: bool = True,
 ):
-    """``(z, psi, wz)`` at time ``t`` for one case. ``general=False`` assumes the maneuver stays
-    out of the core (see ``needs_core``): one far segment; with it, ``approximate=True`` replaces the
-    special functions at ``t`` by two-term series (a few 1e-2 relative: for diagnostics only), and
-    ``series=(at_start, at_end)`` uses the exact large-spin series there (see ``case_layouts``).
-    ``general=True``: the falling segment (if ``fall``), the core and the rising segment (if ``rise``)."""
-    state = (z0 + 0j, psi0 + 0j, wz0 + 0.0 * t) if general else (z0 + 0j, psi0 + 0j, wz0)
+    """``(z, psi, wz, phi_z)`` at time ``t`` for one case. ``general=False`` assumes the maneuver
+    stays out of the core (see ``needs_core``): one far segment; with it, ``approximate=True``
+    replaces the special functions at ``t`` by two-term series (a few 1e-2 relative: for
+    diagnostics only), and ``series=(at_start, at_end)`` uses the exact large-spin series there (see
+    ``case_layouts``). ``general=True``: the falling segment (if ``fall``), the core and the rising
+    segment (if ``rise``). ``second_order``: with the terms of ``spin`` (see ``_far_end``)."""
+    state = start_state(z0, psi0, wz0 + (0.0 * t if general else 0.0), phi_z0)
     if not general:
         # t > 0 here, and the start values stay free of t, so vmap over t computes them once
-        return _far_segment(state, t, body, approximate=approximate, series=series)
-    t_a, t_b = segment_times(wz0, body.wz_dot, t)
-    return _general_chain(body, state, t_a, t_b, t, fall, rise, series)[-1]
+        return _far_segment(state, t, body, approximate=approximate, series=series, second_order=second_order)
+    t_a, t_b = _segment_times(state[2], body, t, fall, rise)
+    if fall:
+        state = _far_segment(state, t_a, body, series=(series[0], False), usable=t_a > 0, second_order=second_order)
+    state = _core_segment(state, t_b - t_a, body, second_order)
+    if rise:
+        state = _far_segment(state, t - t_b, body, (False, series[1]), usable=t > t_b, second_order=second_order)
+    return state
 
 
-def general_states(body, wz0, z0, psi0, t_end, ts, fall: bool = True, rise: bool = True, series=(False, False)):
-    """``(z, psi, wz)`` at ``t_end`` (exact) and approximately (the tilt checkpoints, ~1e-3 relative)
-    at the times ``ts`` of a general maneuver: the segments are chained once; a time in the core is
-    interpolated from its Chebyshev points, one in a far segment starts from that segment's start,
-    whose special functions are computed once for the end and every checkpoint."""
-    state = (z0 + 0j, psi0 + 0j, wz0 + 0.0)
-    t_a, t_b = segment_times(wz0, body.wz_dot, t_end)
+def general_states(
+    body, state, t_end, ts, fall: bool = True, rise: bool = True, series=(False, False), second_order: bool = True
+):
+    """``(z, psi, wz, phi_z)`` from ``state`` to ``t_end`` (exact) and approximately (the tilt
+    checkpoints, ~1e-3 relative) at the times ``ts`` of a general maneuver: the segments are
+    chained once; a time in the core is interpolated from its Chebyshev points, one in a far
+    segment starts from that segment's start, whose special functions are computed once for the
+    end and every checkpoint."""
+    t_a, t_b = _segment_times(state[2], body, t_end, fall, rise)
     if fall:
         falling = _far_start(state, body, series[0], usable=t_a > 0)
-        at_a = _far_end(falling, t_a, body)
+        at_a = _far_end(falling, t_a, body, 0, second_order)
     else:
         at_a = state
     nodes = _core_nodes(at_a, t_b - t_a, body)
-    at_b = _core_state(at_a[2], nodes[1][-1], nodes[2][-1], t_b - t_a, body)
+    at_b = _core_state(at_a, nodes[1][-1], nodes[2][-1], t_b - t_a, body, *(nodes[3] if second_order else ()))
     end = at_b
     if rise:
         rising = _far_start(at_b, body, usable=t_end > t_b)
-        end = _far_end(rising, t_end - t_b, body, _end_terms(False, series[1]))
+        end = _far_end(rising, t_end - t_b, body, _end_terms(False, series[1]), second_order)
 
     def one(t):
-        out = _core_at(nodes, at_a[2], jnp.clip(t - t_a, 0.0, t_b - t_a), body)
+        out = _core_at(nodes, at_a, jnp.clip(t - t_a, 0.0, t_b - t_a), body)
         if fall:
-            early = _far_end(falling, jnp.minimum(t, t_a), body, 2)
+            early = _far_end(falling, jnp.minimum(t, t_a), body, CHECKPOINT_TERMS)
             out = tuple(jnp.where(t <= t_a, e, o) for e, o in zip(early, out))
         if rise:
-            late = _far_end(rising, jnp.maximum(t - t_b, 0.0), body, 2)
+            late = _far_end(rising, jnp.maximum(t - t_b, 0.0), body, CHECKPOINT_TERMS)
             out = tuple(jnp.where(t > t_b, lt, o) for lt, o in zip(late, out))
         return out
 
     return end, jax.vmap(one)(ts)
 
 
-def far_states(body, wz0, z0, psi0, t_end, ts, series=(False, False)):
-    """``(z, psi, wz)`` at ``t_end`` (exact) and approximately at the tilt checkpoints ``ts`` of a
-    maneuver that stays out of the core: one far segment, whose start is computed once for all."""
-    start = _far_start((z0 + 0j, psi0 + 0j, wz0), body, series[0])
-    end = _far_end(start, t_end, body, _end_terms(False, series[1]))
-    return end, jax.vmap(lambda t: _far_end(start, t, body, 2))(ts)
+def far_states(body, state, t_end, ts, series=(False, False), second_order: bool = True):
+    """``(z, psi, wz, phi_z)`` from ``state`` to ``t_end`` (exact) and approximately at the tilt
+    checkpoints ``ts`` of a maneuver that stays out of the core: one far segment, whose start is
+    computed once for all."""
+    start = _far_start(state, body, series[0])
+    end = _far_end(start, t_end, body, _end_terms(False, series[1]), second_order)
+    return end, jax.vmap(lambda t: _far_end(start, t, body, CHECKPOINT_TERMS))(ts)

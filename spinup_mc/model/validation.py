@@ -6,7 +6,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .columns import INPUTS, METHODS, OPTIONAL_INPUTS, REQUIRED_INPUTS
+from .columns import METHODS, OPTIONAL_INPUTS, REQUIRED_INPUTS
+from .sequence import BURN, SINGLE_BURN, Sequence, start_spins
 
 
 @dataclass(frozen=True)
@@ -34,15 +35,22 @@ def check_method(method, allowed=METHODS):
         raise ValueError(f"method: must be one of {allowed}, got {method!r}")
 
 
-def as_columns(cases) -> dict[str, np.ndarray]:
-    """Validated float64 columns (optional angles filled with 0) from a DataFrame or a mapping."""
+def _required(sequence) -> tuple[str, ...]:
+    if sequence.single:
+        return REQUIRED_INPUTS
+    return tuple(c for c in sequence.inputs if c not in OPTIONAL_INPUTS + ("t_f",))
+
+
+def as_columns(cases, sequence: Sequence = SINGLE_BURN) -> dict[str, np.ndarray]:
+    """Validated float64 columns (optional angles filled with 0) from a DataFrame or a mapping; for a
+    ``sequence`` of phases, ``t_f`` (the total of the durations) is derived and may be left out."""
     if not isinstance(cases, (pd.DataFrame, Mapping)):
         raise ValueError(f"cases: must be a pandas DataFrame or a mapping of arrays, got {type(cases).__name__}")
-    missing = [c for c in REQUIRED_INPUTS if c not in cases]
+    missing = [c for c in _required(sequence) if c not in cases]
     if missing:
         raise ValueError(f"cases: missing required columns {missing}")
     cols = {}
-    for name in INPUTS:
+    for name in sequence.inputs:
         if name not in cases:
             continue
         try:
@@ -60,33 +68,49 @@ def as_columns(cases) -> dict[str, np.ndarray]:
         raise ValueError("cases: at least one case is required")
     for name in OPTIONAL_INPUTS:
         cols.setdefault(name, np.zeros(n))
-    check_physics(cols)
+    if not sequence.single:
+        total = sum(cols[p.duration] for p in sequence.phases)
+        if "t_f" in cols and not np.allclose(cols["t_f"], total, rtol=1e-12, atol=0.0):
+            raise ValueError("t_f: must be the total of the phases' durations (or left out)")
+        cols["t_f"] = total
+    check_physics(cols, sequence)
     return cols
 
 
-def physics_violations(c: Mapping[str, np.ndarray]) -> dict[str, tuple[str, np.ndarray]]:
+def physics_violations(
+    c: Mapping[str, np.ndarray], sequence: Sequence = SINGLE_BURN
+) -> dict[str, tuple[str, np.ndarray]]:
     """Every rule of the model as ``{rule: (field, mask of violating cases)}``, in check order."""
     rules = {}
-    for name in INPUTS:
+    for name in sequence.inputs:
         rules[f"{name}: must be finite (no NaN or inf)"] = (name, ~np.isfinite(c[name]))
     with np.errstate(invalid="ignore", divide="ignore"):
         for name in ("Ix", "Iy", "Iz"):
             rules[f"{name}: inertia must be > 0"] = (name, ~(c[name] > 0))
         for a, b, other in (("Ix", "Iy", "Iz"), ("Iy", "Iz", "Ix"), ("Iz", "Ix", "Iy")):
             rules[f"{other}: triangle inequality {a} + {b} >= {other} violated"] = (other, ~(c[a] + c[b] >= c[other]))
+        if not sequence.single:
+            for p in sequence.phases:
+                rules[f"{p.duration}: must be >= 0"] = (p.duration, ~(c[p.duration] >= 0))
         rules["t_f: must be > 0"] = ("t_f", ~(c["t_f"] > 0))
         lam = (c["Iz"] - c["Iy"]) / c["Ix"] * (c["Iz"] - c["Ix"]) / c["Iy"]
         rules[
             "Iz: spin axis z must be the axis of largest or smallest inertia (intermediate-axis spin, "
             "lambda1*lambda2 <= 0, is outside the model)"
         ] = ("Iz", ~(lam > 0))
-    rules["wz0: wz0 and Mz cannot both be 0 (no spin)"] = ("wz0", (c["wz0"] == 0) & (c["Mz"] == 0))
+        if sequence.single:
+            rules["wz0: wz0 and Mz cannot both be 0 (no spin)"] = ("wz0", (c["wz0"] == 0) & (c["Mz"] == 0))
+            return rules
+        for p, spin in zip(sequence.phases, start_spins(c, sequence)):
+            if p.kind == BURN:
+                rule = f"{p.torque[2]}: the spin at the start of {p.name} and its torque cannot both be 0 (no spin)"
+                rules[rule] = (p.torque[2], (spin == 0) & (c[p.torque[2]] == 0))
     return rules
 
 
-def check_physics(c: Mapping[str, np.ndarray]) -> None:
+def check_physics(c: Mapping[str, np.ndarray], sequence: Sequence = SINGLE_BURN) -> None:
     """Raise on the first rule broken, naming the field, the rule and the first bad case."""
-    for rule, (field, bad) in physics_violations(c).items():
+    for rule, (field, bad) in physics_violations(c, sequence).items():
         if np.any(bad):
             i = _first_bad(bad)
             raise ValueError(f"{rule} (case {i}: {c[field][i]!r})")

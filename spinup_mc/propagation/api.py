@@ -10,14 +10,15 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ..model.columns import KERNEL_METHODS, METHOD_USED, OUTPUTS, VALIDITY
 from ..model.longuski import needs_core
+from ..model.sequence import SINGLE_BURN, Sequence
 from ..model.truth import DEFAULT_RTOL
 from ..model.validation import ValidityLimits, as_columns, check_method
 from . import auto, kernels
 from .buckets import propagate_columns
 
 
-def _to_frame(out, index=None):
-    frame = pd.DataFrame({name: np.asarray(out[name]) for name in OUTPUTS + VALIDITY}, index=index, copy=False)
+def _to_frame(out, index=None, outputs=OUTPUTS):
+    frame = pd.DataFrame({name: np.asarray(out[name]) for name in outputs + VALIDITY}, index=index, copy=False)
     if METHOD_USED in out:
         frame[METHOD_USED] = out[METHOD_USED]
     return frame
@@ -38,9 +39,17 @@ def device_batch(cols: dict[str, np.ndarray], min_per_device: int = 256) -> dict
 
 
 def final_state(
-    cases, method="analytic", *, checkpoints=8, rtol=DEFAULT_RTOL, limits=ValidityLimits(), max_truth_fraction=1.0
+    cases,
+    method="analytic",
+    *,
+    checkpoints=8,
+    rtol=DEFAULT_RTOL,
+    limits=ValidityLimits(),
+    max_truth_fraction=1.0,
+    sequence: Sequence = SINGLE_BURN,
+    second_order=True,
 ):
-    """Final state of every case: one row per case, columns ``OUTPUTS + VALIDITY + (method_used,)``.
+    """Final state of every case: one row per case, columns ``sequence.outputs + VALIDITY + (method_used,)``.
 
     ``cases``: a DataFrame or a mapping of equal-length 1-D arrays with the columns
     ``Ix, Iy, Iz, Mx, My, Mz, wx0, wy0, wz0, t_f`` and optionally ``phi_x0, phi_y0, phi_z0``
@@ -48,23 +57,27 @@ def final_state(
     ``I_T = sqrt(Ix Iy)``), ``"numerical"`` (diffrax truth at ``rtol``) or ``"auto"``: analytic,
     and the numerical truth for the cases outside ``limits`` (``method_used`` says which); more
     than ``max_truth_fraction`` of them raises before any truth case is computed.
+
+    ``sequence``: the phases of the maneuver (``Sequence.of(("spin_up", "burn"), ("coast", "coast"))``),
+    whose columns replace ``Mx, My, Mz, t_f`` (see ``model.sequence``); the outputs then hold each
+    phase's end too. ``second_order=False``: the closed form without the spin's second-order terms
+    (``model.spin``), as eqs. (4)-(5), (68)-(70) stand.
     """
     check_method(method)
     if not (isinstance(checkpoints, int) and checkpoints >= 1):
         raise ValueError(f"checkpoints: must be a positive integer, got {checkpoints!r}")
     if not 0.0 <= max_truth_fraction <= 1.0:
         raise ValueError(f"max_truth_fraction: must be in [0, 1], got {max_truth_fraction!r}")
-    cols = as_columns(cases)
+    cols = as_columns(cases, sequence)
     kernel_method = "analytic" if method == "auto" else method
-    out = propagate_columns(cols, method=kernel_method, checkpoints=checkpoints, rtol=rtol, limits=limits)
+    options = dict(checkpoints=checkpoints, rtol=rtol, limits=limits, sequence=sequence)
+    out = propagate_columns(cols, method=kernel_method, second_order=second_order, **options)
     if method == "auto":
-        out = auto.refine(
-            cols, out, checkpoints=checkpoints, rtol=rtol, limits=limits, max_truth_fraction=max_truth_fraction
-        )
+        out = auto.refine(cols, out, max_truth_fraction=max_truth_fraction, **options)
     else:
         out[METHOD_USED] = np.full(len(cols["Ix"]), method, dtype=object)
     index = cases.index if isinstance(cases, pd.DataFrame) else None
-    return _to_frame(out, index)
+    return _to_frame(out, index, sequence.outputs)
 
 
 def _one_case(case):

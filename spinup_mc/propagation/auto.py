@@ -4,6 +4,7 @@
 import numpy as np
 
 from ..model.columns import METHOD_USED
+from ..model.sequence import SINGLE_BURN
 from .buckets import propagate_columns
 
 # The truth batch is padded to a power of two in [MIN, MAX] (several MAX batches beyond), so the
@@ -21,7 +22,7 @@ def check_truth_fraction(n_truth: int, n_cases: int, max_truth_fraction: float) 
         )
 
 
-def truth_rows(cols: dict, rows: np.ndarray, *, checkpoints: int, rtol: float, limits) -> dict:
+def truth_rows(cols: dict, rows: np.ndarray, *, checkpoints: int, rtol: float, limits, sequence=SINGLE_BURN) -> dict:
     """Numerical-truth outputs of the cases ``rows`` of ``cols``."""
     n = len(rows)
     size = min(max(_TRUTH_BATCH_MIN, 1 << (n - 1).bit_length()), _TRUTH_BATCH_MAX)
@@ -33,6 +34,7 @@ def truth_rows(cols: dict, rows: np.ndarray, *, checkpoints: int, rtol: float, l
         checkpoints=checkpoints,
         rtol=rtol,
         limits=limits,
+        sequence=sequence,
     )
     return {k: v[:n] for k, v in out.items()}
 
@@ -48,13 +50,15 @@ def refine(
     max_truth_fraction: float = 1.0,
     n_cases: int | None = None,
     n_truth_before: int = 0,
+    sequence=SINGLE_BURN,
 ) -> dict:
     """Replace the closed-form rows of ``out`` outside the limits by the numerical truth.
 
     ``rows``: mask of the cases to consider (default all). The stop rule counts
     ``n_truth_before`` + this batch's truth cases against ``max_truth_fraction * n_cases``
     (``n_cases`` defaults to the cases considered), before any truth case is computed.
-    Returns the new columns, with ``method_used`` ("analytic" or "numerical").
+    Returns the new columns, with ``method_used`` ("analytic" or "numerical"). A case of a
+    ``sequence`` outside the limits in any phase is propagated again whole.
     """
     consider = np.ones(len(out["valid"]), dtype=bool) if rows is None else np.asarray(rows)
     outside = np.flatnonzero(consider & ~np.asarray(out["valid"], dtype=bool))
@@ -63,7 +67,7 @@ def refine(
     new = {k: np.array(v) for k, v in out.items()}
     used = np.full(len(consider), "analytic", dtype=object)
     if len(outside):
-        truth = truth_rows(cols, outside, checkpoints=checkpoints, rtol=rtol, limits=limits)
+        truth = truth_rows(cols, outside, checkpoints=checkpoints, rtol=rtol, limits=limits, sequence=sequence)
         for k, v in truth.items():
             new[k][outside] = v
         used[outside] = "numerical"

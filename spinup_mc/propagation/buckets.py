@@ -4,6 +4,7 @@ propagated in pieces of a few bucketed shapes, so each kernel compiles once per 
 import numpy as np
 
 from ..model.longuski import Layout, case_layouts
+from ..model.sequence import SINGLE_BURN, phase_layouts
 from . import kernels
 
 MIN_BUCKET = 128
@@ -23,24 +24,39 @@ def _pieces(codes, layouts, chunk_size):
             yield rows[start : start + chunk_size], layout
 
 
-def propagate_columns(cols, *, chunk_size=16384, layout=None, **options) -> dict[str, np.ndarray]:
+def _layouts(cols, layout, sequence, method):
+    """``(codes, layouts)``: each case's layout code and, per code, the kernel's layout arguments."""
+    n = len(cols["Ix"])
+    if sequence.single:
+        if layout is not None or method == "numerical":
+            codes, layouts = np.zeros(n, dtype=np.int64), [layout or Layout()]
+        else:
+            codes, layouts = case_layouts(cols)
+        return codes, [piece._asdict() for piece in layouts]
+    if method == "numerical":  # the truth needs none
+        return np.zeros(n, dtype=np.int64), [{"layouts": tuple(None for _ in sequence.phases)}]
+    codes, layouts = phase_layouts(cols, sequence) if layout is None else (np.zeros(n, dtype=np.int64), [layout])
+    return codes, [{"layouts": piece} for piece in layouts]
+
+
+def propagate_columns(cols, *, chunk_size=16384, layout=None, sequence=SINGLE_BURN, **options) -> dict[str, np.ndarray]:
     """``kernels.propagate`` over validated columns: the cases are grouped by their own layout
     (``case_layouts``: only those near zero spin pay for the core), each group is propagated in
     pieces of bucketed shapes (``bucket_size``; padded with the piece's last case), and the rows are
     put back in order. Memory stays bounded, a shape compiles once, and every device is used; the
     next piece is dispatched before the last one is fetched, so the host and devices overlap.
-    ``layout``: one layout for every case instead (the numerical truth needs none)."""
+    ``layout``: one layout for every case instead (the numerical truth needs none); for a
+    ``sequence`` of phases, a tuple of one per phase (``model.sequence.phase_layouts``)."""
     n = len(cols["Ix"])
-    if layout is not None or options.get("method") == "numerical":
-        codes, layouts = np.zeros(n, dtype=np.int64), [layout or Layout()]
-    else:
-        codes, layouts = case_layouts(cols)
+    codes, layouts = _layouts(cols, layout, sequence, options.get("method"))
+    if not sequence.single:
+        options["sequence"] = sequence
     out, pending = {}, None
     for rows, piece_layout in _pieces(codes, layouts, chunk_size):
         size = bucket_size(len(rows), chunk_size)
         take = np.concatenate([rows, np.repeat(rows[-1:], size - len(rows))])
         part = {k: v[take] for k, v in cols.items()}
-        result = kernels.propagate_program(part, **options, **piece_layout._asdict())
+        result = kernels.propagate_program(part, **options, **piece_layout)
         if pending is not None:
             _store(out, *pending, n)
         pending = rows, result

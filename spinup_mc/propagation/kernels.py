@@ -13,99 +13,167 @@ import jax.numpy as jnp
 
 from ..model import truth
 from ..model.attitude import momentum_outputs
-from ..model.longuski import Layout, body_constants, far_states, general_states, rates_and_angles
+from ..model.coast import coast
+from ..model.longuski import Layout, body_constants, far_states, general_states, rates_and_angles, start_state
+from ..model.sequence import BURN, COAST, SINGLE_BURN, at
 from ..model.validation import ValidityLimits
 from .batching import over_cases
 from .programs import Program
 
 
-def _vectors(p):
-    inertia = jnp.stack([p["Ix"], p["Iy"], p["Iz"]])
-    torque = jnp.stack([p["Mx"], p["My"], p["Mz"]])
-    w0 = jnp.stack([p["wx0"], p["wy0"], p["wz0"]])
-    phi0 = jnp.stack([p["phi_x0"], p["phi_y0"], p["phi_z0"]])
-    return inertia, torque, w0, phi0
-
-
-def _setup(p, symmetric):
-    ix, iy = p["Ix"], p["Iy"]
+def _inertia(p, symmetric):
     if symmetric:  # Bodewadt: the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
-        ix = iy = jnp.sqrt(p["Ix"] * p["Iy"])
-    body = body_constants(ix, iy, p["Iz"], p["Mx"], p["My"], p["Mz"])
-    return body, p["wx0"] + 1j * body.k * p["wy0"], p["phi_x0"] + 1j * p["phi_y0"]
+        i_t = jnp.sqrt(p["Ix"] * p["Iy"])
+        return i_t, i_t, p["Iz"]
+    return p["Ix"], p["Iy"], p["Iz"]
 
 
-def _rows(p, body, state, ts):
-    z, psi, wz = state
-    phi_z = p["phi_z0"] + p["wz0"] * ts + 0.5 * body.wz_dot * ts**2
-    return jnp.stack([z.real, z.imag / body.k, wz, psi.real, psi.imag, phi_z], axis=-1)
+def _torque(p, phase):
+    return [p[c] for c in phase.torque] if phase.kind == BURN else [0.0, 0.0, 0.0]
 
 
-def _closed_form_history(p, ts, layout, symmetric):
-    """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at times ``ts`` from eqs. (5), (68)-(70)."""
-    body, z0, psi0 = _setup(p, symmetric)
+def _body(p, phase, symmetric):
+    return body_constants(*_inertia(p, symmetric), *_torque(p, phase))
+
+
+def _start(p, k):
+    return start_state(p["wx0"] + 1j * k * p["wy0"], p["phi_x0"] + 1j * p["phi_y0"], p["wz0"], p["phi_z0"])
+
+
+def _rows(state, k):
+    """Rows ``(wx, wy, wz, phi_x, phi_y, phi_z)`` of closed-form states ``(z, psi, wz, phi_z)``."""
+    z, psi, wz, phi_z = state
+    return jnp.stack([z.real, z.imag / k, wz, psi.real, psi.imag, phi_z], axis=-1)
+
+
+def _closed_form_history(p, ts, layout, symmetric, second_order=True):
+    """Rows at times ``ts`` of a single burn from eqs. (5), (68)-(70)."""
+    body = _body(p, SINGLE_BURN.phases[0], symmetric)
     general, series, fall, rise = layout
-    state = jax.vmap(lambda t: rates_and_angles(body, p["wz0"], z0, psi0, t, general, False, series, fall, rise))(ts)
-    return _rows(p, body, state, ts)
+    z0, psi0, wz0, phi_z0 = _start(p, body.k)
+    one = lambda t: rates_and_angles(body, wz0, z0, psi0, t, general, False, series, fall, rise, phi_z0, second_order)  # noqa: E731
+    return _rows(jax.vmap(one)(ts), body.k)
 
 
-def _final_and_checkpoints(p, ts, layout, symmetric):
-    """Rows at ``t_f`` (exact) and at the tilt checkpoints ``ts`` (approximate), each segment's start
-    computed once for both."""
-    body, z0, psi0 = _setup(p, symmetric)
+def _closed_form_phase(p, phase, layout, state, ts, symmetric, second_order):
+    """The state at the end of ``phase`` from ``state`` (exact), and at the tilt checkpoints ``ts``
+    (times from its start; approximate), each segment's start computed once for both."""
+    body = _body(p, phase, symmetric)
+    duration = p[phase.duration]
+    if phase.kind == COAST:
+        return coast(body, state, duration, second_order), jax.vmap(lambda t: coast(body, state, t, False))(ts)
     general, series, fall, rise = layout
     if general:
-        end, inner = general_states(body, p["wz0"], z0, psi0, p["t_f"], ts, fall, rise, series)
-    else:
-        end, inner = far_states(body, p["wz0"], z0, psi0, p["t_f"], ts, series)
-    return _rows(p, body, tuple(v[None] for v in end), p["t_f"][None]), _rows(p, body, inner, ts)
+        return general_states(body, state, duration, ts, fall, rise, series, second_order)
+    return far_states(body, state, duration, ts, series, second_order)
+
+
+def _closed_form_ends(p, sequence, layouts, checkpoints, symmetric, second_order):
+    """Rows at the end of every phase, chained, and the largest tilt of the checkpoints between."""
+    k = body_constants(*_inertia(p, symmetric), 0.0, 0.0, 0.0).k
+    state, ends, tilt = _start(p, k), [], _start_tilt(p)
+    fractions = jnp.arange(1, checkpoints) / checkpoints  # interior tilt samples: a diagnostic,
+    for phase, layout in zip(sequence.phases, layouts):  # so cheaper evaluations will do
+        ts = p[phase.duration] * fractions
+        state, inner = _closed_form_phase(p, phase, layout, state, ts, symmetric, second_order)
+        ends.append(_rows(state, k))
+        tilt = jnp.maximum(tilt, _tilt(ends[-1]))
+        if checkpoints > 1:
+            tilt = jnp.maximum(tilt, jnp.max(_tilt(_rows(inner, k))))
+    return ends, tilt
+
+
+def _truth_ends(p, sequence, checkpoints, rtol):
+    """Rows at the end of every phase by the numerical truth, restarted at each phase boundary (the
+    torque jumps there), and the largest tilt at the checkpoints of every phase."""
+    inertia = jnp.stack([p["Ix"], p["Iy"], p["Iz"]])
+    w, phi = jnp.stack([p["wx0"], p["wy0"], p["wz0"]]), jnp.stack([p["phi_x0"], p["phi_y0"], p["phi_z0"]])
+    ends, tilt = [], _start_tilt(p)
+    fractions = jnp.arange(1, checkpoints + 1) / checkpoints
+    for phase in sequence.phases:
+        hist = truth.integrate(inertia, jnp.stack(_torque(p, phase)), w, phi, p[phase.duration] * fractions, rtol=rtol)
+        w, phi = hist[-1, :3], hist[-1, 3:]
+        ends.append(hist[-1])
+        tilt = jnp.maximum(tilt, jnp.max(_tilt(hist)))
+    return ends, tilt
 
 
 def _history(p, ts, method, layout, rtol):
     if method == "numerical":
-        inertia, torque, w0, phi0 = _vectors(p)
+        inertia = jnp.stack([p["Ix"], p["Iy"], p["Iz"]])
+        torque = jnp.stack([p["Mx"], p["My"], p["Mz"]])
+        w0, phi0 = jnp.stack([p["wx0"], p["wy0"], p["wz0"]]), jnp.stack([p["phi_x0"], p["phi_y0"], p["phi_z0"]])
         return truth.integrate(inertia, torque, w0, phi0, ts, rtol=rtol)
     return _closed_form_history(p, ts, layout, method == "bodewadt")
 
 
-def _outputs(p, row, tilt_max, limits):
-    """Output columns for one state row, given the largest small-angle tilt up to that time."""
-    inertia, _, w0, phi0 = _vectors(p)
+def _state_outputs(p, row):
+    """The state and momentum columns of one state row."""
+    inertia = jnp.stack([p["Ix"], p["Iy"], p["Iz"]])
+    w0, phi0 = jnp.stack([p["wx0"], p["wy0"], p["wz0"]]), jnp.stack([p["phi_x0"], p["phi_y0"], p["phi_z0"]])
     out = dict(zip(("wx", "wy", "wz", "phi_x", "phi_y", "phi_z"), row))
     out.update(momentum_outputs(inertia, row[:3], row[3:], w0, phi0))
+    return out
+
+
+def _outputs(p, row, tilt_max, limits, crossed=None):
+    """Output columns for one state row, given the largest small-angle tilt up to that time and
+    whether the spin changed sign on the way (default: between the start and ``row``)."""
+    out = _state_outputs(p, row)
     asymmetry = jnp.abs(p["Ix"] - p["Iy"]) / (p["Ix"] + p["Iy"])
     out["phi_xy_max"] = tilt_max
     out["asymmetry"] = asymmetry
-    out["spin_through_zero"] = p["wz0"] * row[2] < 0
+    out["spin_through_zero"] = p["wz0"] * row[2] < 0 if crossed is None else crossed
     out["valid"] = (tilt_max <= limits.small_angle) & (asymmetry <= limits.asymmetry)
     if not limits.allow_spin_through_zero:
         out["valid"] = out["valid"] & ~out["spin_through_zero"]
     return out
 
 
+def _tilt(rows):
+    return jnp.maximum(jnp.abs(rows[..., 3]), jnp.abs(rows[..., 4]))
+
+
+def _start_tilt(p):
+    return jnp.maximum(jnp.abs(p["phi_x0"]), jnp.abs(p["phi_y0"]))
+
+
 def _running_tilt(p, hist):
-    tilt = jnp.maximum(jnp.abs(hist[:, 3]), jnp.abs(hist[:, 4]))
-    start = jnp.maximum(jnp.abs(p["phi_x0"]), jnp.abs(p["phi_y0"]))
-    return jnp.maximum(jax.lax.cummax(tilt), start)
+    return jnp.maximum(jax.lax.cummax(_tilt(hist)), _start_tilt(p))
 
 
-def final_case(p, method, checkpoints, layout, rtol=truth.DEFAULT_RTOL, limits=ValidityLimits()):
-    """The outputs of one case (scalar ``params``) under a static ``Layout``."""
-    if method == "numerical":  # one integration, saved at every checkpoint
-        hist = _history(p, p["t_f"] * jnp.arange(1, checkpoints + 1) / checkpoints, method, layout, rtol)
-        return _outputs(p, hist[-1], _running_tilt(p, hist)[-1], limits)
-    ts = p["t_f"] * jnp.arange(1, checkpoints) / checkpoints  # interior tilt samples: a diagnostic,
-    if checkpoints > 1:  # so cheaper evaluations will do
-        final, inner = _final_and_checkpoints(p, ts, layout, method == "bodewadt")
+def final_case(
+    p,
+    method,
+    checkpoints,
+    layout,
+    rtol=truth.DEFAULT_RTOL,
+    limits=ValidityLimits(),
+    sequence=SINGLE_BURN,
+    second_order=True,
+):
+    """The outputs of one case (scalar ``params``) through ``sequence`` under static layouts
+    (``layout``: one ``Layout`` per phase, None for a coast; a single ``Layout`` for ``SINGLE_BURN``):
+    ``OUTPUTS`` at the end, ``<output>_at_<phase>`` at the end of every other phase. ``second_order``:
+    the closed form with the spin's second-order terms (``model.spin``), or as eqs. (4)-(5), (68)-(70)."""
+    if method == "numerical":  # one integration per phase, saved at every checkpoint
+        ends, tilt = _truth_ends(p, sequence, checkpoints, rtol)
     else:
-        final = _history(p, p["t_f"][None], method, layout, rtol)
-    tilt = _running_tilt(p, final)[-1]
-    if checkpoints > 1:
-        tilt = jnp.maximum(tilt, _running_tilt(p, inner)[-1])
-    return _outputs(p, final[-1], tilt, limits)
+        layouts = (layout,) if isinstance(layout, Layout) else layout
+        ends, tilt = _closed_form_ends(p, sequence, layouts, checkpoints, method == "bodewadt", second_order)
+    spins = [p["wz0"]] + [e[2] for e in ends]
+    crossed = jnp.any(jnp.stack([a * b < 0 for a, b in zip(spins[:-1], spins[1:])]))
+    out = _outputs(p, ends[-1], tilt, limits, crossed)
+    for phase, row in zip(sequence.phases[:-1], ends[:-1]):
+        out.update({at(k, phase.name): v for k, v in _state_outputs(p, row).items()})
+    return out
 
 
-@partial(jax.jit, static_argnames=("method", "checkpoints", "general", "rtol", "limits", "series", "fall", "rise"))
+_STATIC = ("method", "checkpoints", "general", "rtol", "limits", "series", "fall", "rise", "sequence", "layouts")
+_STATIC += ("second_order",)
+
+
+@partial(jax.jit, static_argnames=_STATIC)
 def propagate(
     params,
     method="analytic",
@@ -116,14 +184,21 @@ def propagate(
     series=(False, False),
     fall=True,
     rise=True,
+    sequence=SINGLE_BURN,
+    layouts=None,
+    second_order=True,
 ):
-    """Final state of every case. ``checkpoints``: evenly spaced times (the last is ``t_f``) at
-    which the small-angle tilt is sampled for ``phi_xy_max``. ``general``, ``series``, ``fall`` and
-    ``rise`` pick the closed form's layout: pass ``**Layout.of(columns)._asdict()`` (the fastest
-    one exact for every case; ``final_state`` groups the cases by their own layouts instead)."""
-    layout = Layout(general, tuple(series), fall, rise) if general else Layout(False, tuple(series))
-    case = partial(final_case, method=method, checkpoints=checkpoints, layout=layout, rtol=rtol, limits=limits)
-    return over_cases(case, params)
+    """Final state of every case. ``checkpoints``: evenly spaced times in each phase (the last is its
+    end) at which the small-angle tilt is sampled for ``phi_xy_max``. ``general``, ``series``,
+    ``fall`` and ``rise`` pick the closed form's layout of a single burn: pass
+    ``**Layout.of(columns)._asdict()`` (the fastest one exact for every case; ``final_state`` groups
+    the cases by their own layouts instead). A ``sequence`` of phases takes ``layouts``, one per
+    phase (``sequence.phase_layouts``). ``second_order=False``: eqs. (4)-(5), (68)-(70) as they stand."""
+    if layouts is None:
+        layouts = (Layout(general, tuple(series), fall, rise) if general else Layout(False, tuple(series)),)
+    options = dict(method=method, checkpoints=checkpoints, rtol=rtol, limits=limits, sequence=sequence)
+    options["second_order"] = second_order
+    return over_cases(partial(final_case, layout=tuple(layouts), **options), params)
 
 
 propagate_program = Program(propagate, over_cases=True)  # ``propagate``, traced once per machine

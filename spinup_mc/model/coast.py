@@ -1,0 +1,29 @@
+"""A torque-free coast in closed form: eqs. (5) and (68)-(69) with ``F = 0`` and constant spin.
+
+With no torque, ``z = exp(i sigma Gamma) z0`` and the tilt's integral is two complex exponentials:
+``psi = exp(-i Gamma) [psi0 + A z0 int exp(i (1 + sigma) Gamma) + B conj(z0) int exp(i (1 - sigma) Gamma)]``.
+The spin angle ``Gamma`` is ``wz t`` plus the second-order term of ``spin.coast`` (the free nutation's
+``-(Iy - Ix) wx wy / Iz``), taken as a mean spin ``Gamma / t`` over the coast. A coast costs a few
+exponentials: no special function.
+"""
+
+import jax.numpy as jnp
+
+from . import spin
+
+
+def coast(body, state, duration, second_order=True):
+    """``(z, psi, wz, phi_z)`` after ``duration`` s of torque-free spin from ``state`` (identity at 0);
+    ``second_order=False``: without the terms of ``spin`` (constant spin, phi_z = wz t)."""
+    z, psi, x, phi_z = state
+    d_wz, d_gamma = spin.coast(body, z, x, duration) if second_order else (0.0, 0.0)
+    gamma = x * duration + d_gamma
+    z_e = jnp.exp(1j * body.sigma * gamma) * z
+    p_plus = duration * spin.phi1((1.0 + body.sigma) * gamma)  # int exp(i (1 + sigma) Gamma) dt
+    p_minus = duration * spin.phi1((1.0 - body.sigma) * gamma)
+    q_e = psi + body.a * z * p_plus + body.b * jnp.conj(z) * p_minus
+    psi_e = jnp.exp(-1j * gamma) * q_e
+    if second_order:  # phi_z is not the spin angle: the coning's twist (``spin.twist_coast``)
+        twist, centre = spin.twist_coast(body, z, x, duration, psi, q_e, psi_e)
+        psi_e, gamma = jnp.exp(-1j * gamma) * spin.twisted(q_e, centre, twist), gamma + twist
+    return z_e, psi_e, x + d_wz, phi_z + gamma

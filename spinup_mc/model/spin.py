@@ -1,0 +1,151 @@
+"""The spin rate to second order: the term of Euler's eq. (3) that eq. (4) drops.
+
+Eq. (3) reads ``Iz wz' = Mz - (Iy - Ix) wx wy``; eq. (4) keeps ``wz = wz0 + (Mz / Iz) t``. With
+``z = wx + i k wy``, ``wx wy = Im(z^2) / (2 k)``, so the dropped part is ``dwz' = spin2 Im(z^2)``,
+``spin2 = -(Iy - Ix) / (2 k Iz)`` (``Body.spin2``). It is second order in the transverse rates,
+but its forced part does not average out: over the Galileo spin-up it lowers the final spin by
+4.2e-5 rad/s and the spin angle by 2.7e-3 rad, which turns the torque of a later burn.
+
+A segment returns ``(dwz, dGamma)``: the change of the spin rate at its end and of the spin
+angle over it, ``dGamma = int dwz dt``. The end state takes ``Gamma + dGamma`` in its phase
+factors (the body has turned that much further about its spin axis) and ``wz + dwz``.
+
+* Far from zero spin ``z = exp(i sigma Gamma) K - F G_sigma`` (see ``longuski``) with
+  ``G_sigma = 1 / (i sigma x) + wz_dot / (sigma^2 x^3) + ...``: ``z^2`` is a secular forced part
+  ``F^2 G^2``, integrated in closed form, plus terms that turn with ``exp(i sigma Gamma)`` and
+  ``exp(2 i sigma Gamma)``, integrated by parts to their leading term (``far``). The terms left
+  out are smaller by ``wz_dot / (sigma x^2)`` (0.06 at the Galileo start, 0.1 at a core edge).
+* In the core the rates are known at the Chebyshev points: Clenshaw-Curtis quadrature (``core``).
+* In a coast ``z = exp(i sigma wz t) z0`` exactly: closed form (``coast``).
+"""
+
+import jax.numpy as jnp
+
+_SMALL = 0.05  # |u| below which h(u), e(u) take their series
+
+
+def _where_small(u, series, exact):
+    """``series(u)`` where ``|u| < _SMALL`` and ``exact(u)`` elsewhere, NaN-free in both (double where)."""
+    small = jnp.abs(u) < _SMALL
+    return jnp.where(small, series(jnp.where(small, u, 0.0)), exact(jnp.where(small, 1.0, u)))
+
+
+def _h(u):
+    """``(u - log(1 + u)) / u^2``: ``int_0^T (T - t) dt / x^2 = (T / x_s)^2 h(u)``, ``u = x_e / x_s - 1``."""
+    series = lambda v: sum((-v) ** n / (n + 2) for n in range(12))  # noqa: E731
+    return _where_small(u, series, lambda v: (v - jnp.log1p(v)) / v**2)
+
+
+def _e(u):
+    """``((1 + u) / 3 - 1 / 2 + 1 / (6 (1 + u)^2)) / u^2``: ``int_0^T (T - t) dt / x^4 = T^2 / x_s^4 e(u)``."""
+    series = lambda v: sum((-v) ** n * (n + 3) / 6.0 for n in range(12))  # noqa: E731
+    return _where_small(u, series, lambda v: ((1 + v) / 3.0 - 0.5 + 1.0 / (6.0 * (1 + v) ** 2)) / v**2)
+
+
+def far(body, kick, x_s, x_e, duration, turn):
+    """``(dwz, dGamma)`` over a far segment from spin ``x_s`` to ``x_e`` (same sign, away from zero):
+    ``kick`` is its free-nutation amplitude ``K`` and ``turn = exp(i sigma Gamma)`` at its end."""
+    s, a, f, k = body.sigma, body.wz_dot, body.force, kick
+    u = (x_e - x_s) / x_s
+    j2 = duration / (x_s * x_e)  # int dt / x^2
+    j4 = duration * (x_s**2 + x_s * x_e + x_e**2) / (3.0 * x_s**3 * x_e**3)  # int dt / x^4
+    k2 = (duration / x_s) ** 2 * _h(u)  # int (T - t) dt / x^2
+    k4 = duration**2 / x_s**4 * _e(u)  # int (T - t) dt / x^4
+    rate = (
+        k * k * (turn * turn / (2j * s * x_e) - 1.0 / (2j * s * x_s))
+        + 2.0 * k * f * (turn / (s * s * x_e**2) - 1.0 / (s * s * x_s**2))
+        - f * f * (j2 / s**2 + 2j * a * j4 / s**3)
+    )
+    angle = (
+        k * k * (-(turn * turn / x_e**2 - 1.0 / x_s**2) / (4.0 * s * s) - duration / (2j * s * x_s))
+        - 2.0 * k * f * (1j / s**3 * (turn / x_e**3 - 1.0 / x_s**3) + duration / (s * s * x_s**2))
+        - f * f * (k2 / s**2 + 2j * a * k4 / s**3)
+    )
+    return body.spin2 * rate.imag, body.spin2 * angle.imag
+
+
+def core(body, z, weights, duration, s):
+    """``(dwz, dGamma)`` over the core from the rates ``z`` at its Chebyshev points ``s`` (times from
+    its start): Clenshaw-Curtis ``weights`` on [-1, 1], exact to the rounding of the core's spectral
+    integration."""
+    f = body.spin2 * (z * z).imag
+    half = 0.5 * duration
+    return half * jnp.sum(weights * f), half * jnp.sum(weights * (duration - s) * f)
+
+
+def phi1(theta):
+    """``(exp(i theta) - 1) / (i theta)`` for real ``theta``, exact at 0."""
+    return jnp.exp(0.5j * theta) * jnp.sinc(theta / (2.0 * jnp.pi))
+
+
+def phi2(theta):
+    """``(exp(i theta) - 1 - i theta) / (i theta)^2`` for real ``theta``, exact at 0 (double where)."""
+    small = jnp.abs(theta) < 1e-2
+    t = jnp.where(small, 1.0, theta)
+    series = sum((1j * jnp.where(small, theta, 0.0)) ** n / f for n, f in enumerate((2, 6, 24, 120, 720)))
+    return jnp.where(small, series, -(jnp.exp(1j * t) - 1.0 - 1j * t) / t**2)
+
+
+def coast(body, z0, x, duration):
+    """``(dwz, dGamma)`` over a torque-free coast at spin ``x`` from the rates ``z0``, exactly at
+    second order: ``Im(z^2) = Im(z0^2 exp(2 i sigma x t))``."""
+    theta = 2.0 * body.sigma * x * duration
+    k2 = z0 * z0
+    return body.spin2 * duration * (k2 * phi1(theta)).imag, body.spin2 * duration**2 * (k2 * phi2(theta)).imag
+
+
+# The 3-1-2 angle phi_z is not the spin angle int wz dt: to second order (eq. 70's kinematics)
+# phi_z' - wz = wz |psi|^2 / 2 - phi_y phi_x' = (1/2) Im(conj(tau) tau') - (phi_x phi_y)' / 2, with
+# tau = -i exp(i phi_z) psi the spin axis's tilt in the inertial frame: the area its path sweeps
+# (a coning body's twist). With ``Q = exp(i Gamma) psi`` (``psi_rot`` of the closed form) the area is
+# ``(1/2) int Im(conj(Q) dQ)``; a free nutation cones it at 1 +- sigma times the spin, the forced
+# rates at the spin itself, and the part of each that does not average out is kept.
+
+
+def product_twist(psi_s, psi_e):
+    return -0.5 * (psi_e.real * psi_e.imag - psi_s.real * psi_s.imag)
+
+
+def twist_far(body, kick, x_s, x_e, duration, omegas, psi_s, q_e, psi_e):
+    """``(phi_z - Gamma gained, the centre of Q)`` over a far segment from ``psi_s`` to ``psi_e``
+    (``q_e``: ``Q`` at its end; ``omegas``: 1 +- sigma)."""
+    s, a, b, f, k = body.sigma, body.a, body.b, body.force, kick
+    free = (-1j * a * k / omegas[0], -1j * b * jnp.conj(k) / omegas[1])
+    forced = (a * f - b * jnp.conj(f)) / s
+    centre = psi_s - (free[0] + free[1]) / x_s - forced / x_s**2
+    u = (x_e - x_s) / x_s
+    j1 = duration / x_s * _where_small(u, lambda v: sum((-v) ** n / (n + 1) for n in range(12)), _log1p_over)
+    j3 = duration * (x_s + x_e) / (2.0 * x_s**2 * x_e**2)
+    secular = (omegas[0] * jnp.abs(free[0]) ** 2 + omegas[1] * jnp.abs(free[1]) ** 2) * j1 + jnp.abs(forced) ** 2 * j3
+    area = 0.5 * (jnp.conj(centre) * (q_e - psi_s)).imag + 0.5 * secular
+    return area + product_twist(psi_s, psi_e), centre
+
+
+def _log1p_over(v):
+    return jnp.log1p(v) / v
+
+
+def area_core(q, dq, weights, duration):
+    """The area term of ``phi_z - Gamma`` over the core from ``Q`` and ``dQ/dt`` at its Chebyshev points
+    (add ``product_twist`` of its ends)."""
+    return 0.25 * duration * jnp.sum(weights * (jnp.conj(q) * dq).imag)
+
+
+def twist_coast(body, z0, x, duration, psi_s, q_e, psi_e):
+    """``(phi_z - Gamma gained, the centre of Q)`` over a coast at spin ``x`` (leading terms, as
+    ``twist_far`` with F = 0)."""
+    omegas = (1.0 + body.sigma, 1.0 - body.sigma)
+    spinning = jnp.abs(x) > 0
+    xs = jnp.where(spinning, x, 1.0)
+    free = (-1j * body.a * z0 / (omegas[0] * xs), -1j * body.b * jnp.conj(z0) / (omegas[1] * xs))
+    centre = psi_s - free[0] - free[1]
+    secular = duration * xs * (omegas[0] * jnp.abs(free[0]) ** 2 + omegas[1] * jnp.abs(free[1]) ** 2)
+    area = jnp.where(spinning, 0.5 * (jnp.conj(centre) * (q_e - psi_s)).imag + 0.5 * secular, 0.0)
+    return area + product_twist(psi_s, psi_e), jnp.where(spinning, centre, psi_s)
+
+
+def twisted(q_e, centre, twist):
+    """``Q`` at the end with the twist: the coning (``Q - centre``) turns with the body, so in the
+    inertial frame it runs ``twist`` ahead of the first-order phase; the centre (fixed in the inertial
+    frame) does not."""
+    return q_e + centre * (jnp.exp(-1j * twist) - 1.0)
