@@ -22,16 +22,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 def rerun(run_dir: Path, case_ids, points: int = 401, rtol: float = 1e-10) -> list[Path]:
     from _rerun.plots import figure, trajectories
 
-    from spinup_mc.montecarlo.aggregation import aggregate_run
+    from spinup_mc.montecarlo.aggregation import aggregate_run, run_settings
     from spinup_mc.montecarlo.rundir import case_inputs, recreate_cases
     from spinup_mc.reporting.dictionary import write_table
 
     rows = recreate_cases(run_dir, case_ids)
+    plan = run_settings(run_dir).plan
     written = []
     for case_id, row in rows.iterrows():
         out = run_dir / "rerun" / f"case-{case_id:06d}"
         out.mkdir(parents=True, exist_ok=True)
-        frame = trajectories(case_inputs(row), points, rtol)
+        frame = trajectories(case_inputs(row, plan.inputs), points, rtol, plan.sequence)
         write_table(frame, out / "trajectory.parquet")
         figure(
             frame,

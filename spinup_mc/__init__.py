@@ -34,6 +34,7 @@ _one_cpu_device_per_core()
 from . import analysis  # noqa: E402  (sm.analysis: verdicts, linear covariance, budgets, Sobol)
 from .model.columns import INPUTS, METHODS, OPTIONAL_INPUTS, OUTPUTS, REQUIRED_INPUTS, VALIDITY  # noqa: E402
 from .model.longuski import Layout, rates_and_angles  # noqa: E402
+from .model.sequence import SINGLE_BURN, Phase, Sequence  # noqa: E402
 from .model.validation import ValidityLimits, as_columns  # noqa: E402
 from .montecarlo.rundir import read_run  # noqa: E402
 from .propagation.api import final_state, trajectory  # noqa: E402
@@ -46,6 +47,9 @@ __all__ = [
     "propagate",
     "rates_and_angles",
     "Layout",
+    "Sequence",
+    "Phase",
+    "SINGLE_BURN",
     "as_columns",
     "ValidityLimits",
     "read_run",

@@ -20,12 +20,13 @@ _PANELS = (  # (columns, label, scale to the plotted unit)
 )
 
 
-def trajectories(case: dict, points: int, rtol: float) -> pd.DataFrame:
-    """Columns ``t`` and ``<output>_<method>`` for the closed form and the truth, 0 to t_f."""
+def trajectories(case: dict, points: int, rtol: float, sequence=sm.SINGLE_BURN) -> pd.DataFrame:
+    """Columns ``t`` and ``<output>_<method>`` for the closed form and the truth, 0 to t_f (through
+    every phase of a ``sequence``)."""
     t = np.linspace(0.0, case["t_f"], points)
     frame = pd.DataFrame({"t": t})
     for method in METHODS:
-        hist = sm.trajectory(case, t, method=method, rtol=rtol)
+        hist = sm.trajectory(case, t, method=method, rtol=rtol, sequence=sequence)
         for name in sm.OUTPUTS + ("phi_xy_max",):
             frame[f"{name}_{method}"] = hist[name].to_numpy()
     return frame

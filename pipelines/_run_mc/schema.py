@@ -38,12 +38,25 @@ class SpacecraftConf:
 
 
 @dataclass
+class PhaseConf:
+    name: str = MISSING  # outputs at its end: <output>_at_<name>; its inputs: duration_<name>, thrust_scale_<name>
+    kind: str = MISSING  # "final_spin" (a burn to wz_final), "duration" (a burn of `duration` s) or "coast"
+    wz_final: float | None = None  # rad/s
+    duration: float | None = None  # s
+    cutoff: str = "timer"  # "timer": its duration from the nominal; "spin_rate" (or "rate"): each case stops at wz_final
+    thrusters: list[str] | None = None  # torque_model=thrusters: the thrusters that fire (default all)
+    torque: list[float] | None = None  # the torques models: its own [Mx, My, Mz] (N m; default the spacecraft's)
+    thrust_scale: float = 1.0  # scales its thrust, and so its torque
+
+
+@dataclass
 class ManeuverConf:
     name: str = MISSING
     kind: str = "final_spin"  # "final_spin": to wz_final; "duration": for `duration` seconds
     wz_final: float | None = None  # rad/s
     duration: float | None = None  # s
-    cutoff: str = "timer"  # "timer": t_f from the nominal; "spin_rate": each case stops at wz_final
+    cutoff: str = "timer"  # "timer": t_f from the nominal; "spin_rate" (or "rate"): each case stops at wz_final
+    phases: list[PhaseConf] = field(default_factory=list)  # a sequence of phases instead of one burn
 
 
 @dataclass

@@ -19,8 +19,7 @@ import numpy as np
 import pandas as pd
 import scipy.stats
 
-from ..dispersions.sampling import Plan, kernel_inputs, sample
-from ..model.columns import INPUTS, OUTPUTS
+from ..dispersions.sampling import Plan, sample, to_kernel
 from ..propagation.screening import closed_form, refined
 from .linear import input_covariance, jacobian
 from .requirements import Requirement, verify_all
@@ -91,17 +90,18 @@ def screened_model(plan: Plan, run, variables):
     which raise ``OutsideModel``."""
 
     def model(values):
-        cols = kernel_inputs(values, plan.torque_model, plan.wz_final, plan.thrusters)
-        cols = {k: np.asarray(cols[k], dtype=np.float64) for k in INPUTS}
+        cols = to_kernel(plan, values)
+        cols = {k: np.asarray(cols[k], dtype=np.float64) for k in plan.inputs}
         n, size = len(cols["Ix"]), run.chunk_size
         kept, drawn, rejected, cases, truth = {v: [] for v in variables}, 0, 0, 0, 0
         for start in range(0, n, size):
             ids = np.arange(start, start + size)
             take = np.minimum(ids, n - 1)
             chunk, real = {k: v[take] for k, v in cols.items()}, ids < n
-            keep, safe, out, counts = closed_form(chunk, real, plan.nominal_dict, run)
+            keep, safe, out, counts = closed_form(chunk, real, plan.nominal_dict, run, plan.sequence)
             try:
-                out = refined(safe, out, keep, run, n_cases=cases + int(keep.sum()), n_truth_before=truth)
+                n_cases, sequence = cases + int(keep.sum()), plan.sequence
+                out = refined(safe, out, keep, run, n_cases=n_cases, n_truth_before=truth, sequence=sequence)
             except RuntimeError as err:
                 raise OutsideModel("max_truth_fraction") from err
             drawn, rejected = drawn + int(real.sum()), rejected + sum(counts.values())
@@ -127,7 +127,7 @@ def linear_prediction(plan: Plan, names, requirements, n_samples: int) -> tuple[
     (linear mean +- k linear std) of a requirement meets its threshold; ``(nan, None)`` when no
     requirement is on an output of the linearisation."""
     inputs, sigma = input_covariance(plan)
-    outputs = sorted({r.variable for r in requirements} & set(OUTPUTS))
+    outputs = sorted({r.variable for r in requirements} & set(plan.outputs))
     if not outputs:
         return float("nan"), None
     mean, jac = jacobian(
@@ -137,6 +137,7 @@ def linear_prediction(plan: Plan, names, requirements, n_samples: int) -> tuple[
         wz_final=plan.wz_final,
         thrusters=plan.thrusters,
         outputs=tuple(outputs),
+        phases=plan.phases,
     )
     in_group = np.array([name in names for name in inputs])
     best, limiting = float("inf"), None

@@ -16,9 +16,11 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
+from ..dispersions.phases import sequence_of
 from ..dispersions.sampling import Plan, kernel_inputs, variance
-from ..model.columns import INPUTS, OUTPUTS
+from ..model.columns import OUTPUTS
 from ..model.longuski import case_layouts
+from ..model.sequence import phase_layouts
 from ..model.validation import as_columns
 from ..propagation import kernels
 from ..propagation.programs import Program
@@ -71,24 +73,26 @@ def input_covariance(plan: Plan) -> tuple[list[str], np.ndarray]:
     return names, cov
 
 
-def _nominal_inputs(nominal, torque_model, wz_final, thrusters):
+def _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases):
     values = {k: float(v) for k, v in nominal.items()}
     if torque_model == "misalignment":
         values.setdefault("Mt", float(np.hypot(values["Mx"], values["My"])))
         values.setdefault("theta", float(np.arctan2(values["My"], values["Mx"])))
     if wz_final is not None:
         values.setdefault("t_f", 0.0)  # replaced by kernel_inputs
-    cols = kernel_inputs({k: np.array([v]) for k, v in values.items()}, torque_model, wz_final, thrusters)
-    return values, as_columns({k: np.asarray(cols[k]) for k in INPUTS if k in cols})
+    cols = kernel_inputs({k: np.array([v]) for k, v in values.items()}, torque_model, wz_final, thrusters, phases)
+    sequence = sequence_of(phases)
+    return values, as_columns({k: np.asarray(cols[k]) for k in sequence.inputs if k in cols}, sequence)
 
 
-def _kernel_jacobian(x, layout):
-    """Outputs and their Jacobian with respect to the kernel inputs ``INPUTS`` (one case, stacked in
-    ``x``), through the case's own layout: one program per layout, whatever is dispersed."""
+def _kernel_jacobian(x, layout, sequence):
+    """Outputs and their Jacobian with respect to the kernel inputs ``sequence.inputs`` (one case,
+    stacked in ``x``), through the case's own layout: one program per layout, whatever is dispersed."""
 
     def f(v):
-        out = kernels.final_case(dict(zip(INPUTS, v)), method="analytic", checkpoints=1, layout=layout)
-        return jnp.stack([out[k] for k in OUTPUTS])
+        p = dict(zip(sequence.inputs, v))
+        out = kernels.final_case(p, method="analytic", checkpoints=1, layout=layout, sequence=sequence)
+        return jnp.stack([out[k] for k in sequence.outputs])
 
     return f(x), jax.jacfwd(f)(x)
 
@@ -96,34 +100,49 @@ def _kernel_jacobian(x, layout):
 _JACOBIAN = Program(_kernel_jacobian)  # traced once per machine
 
 
-def jacobian(nominal, names, *, torque_model="components", wz_final=None, thrusters=(), outputs=OUTPUTS):
+def _sequence_jacobian(x, layout, sequence):
+    """``_kernel_jacobian`` of a sequence, phase by phase (``kernels.phase_chain_outputs``)."""
+
+    def f(v):
+        out = kernels.phase_chain_outputs(dict(zip(sequence.inputs, v)), sequence, layout)
+        return jnp.stack([out[k] for k in sequence.outputs])
+
+    return f(x), jax.jacfwd(f)(x)
+
+
+def jacobian(nominal, names, *, torque_model="components", wz_final=None, thrusters=(), outputs=OUTPUTS, phases=()):
     """``(mean, J)``: the outputs at the nominal and their derivatives with respect to ``names``
-    (forward mode through the closed form, chained with the sampler's map ``kernel_inputs``).
-    ``nominal``: the variables' nominal values (the kernel inputs, plus ``Mt``, ``theta`` for a
-    misalignment torque; the thrusters' inputs and the cg for ``thrusters``)."""
-    values, cols = _nominal_inputs(nominal, torque_model, wz_final, thrusters)
+    (forward mode through the closed form, chained with the sampler's map ``kernel_inputs``; through
+    every phase of a sequence of ``phases``). ``nominal``: the variables' nominal values (the kernel
+    inputs, plus ``Mt``, ``theta`` for a misalignment torque; the thrusters' inputs and the cg for
+    ``thrusters``; each phase's inputs)."""
+    values, cols = _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases)
+    sequence = sequence_of(phases)
     names = list(names)
-    unknown = [n for n in names if n not in values and n not in INPUTS]
+    unknown = [n for n in names if n not in values and n not in sequence.inputs]
     if unknown:
         raise ValueError(f"names: {unknown} are not inputs of the model")
     base = {**{k: float(v[0]) for k, v in cols.items()}, **values}
 
     def to_inputs(x):
         p = {**base, **{name: x[i] for i, name in enumerate(names)}}
-        p = kernel_inputs(p, torque_model, wz_final, thrusters)
-        return jnp.stack([jnp.asarray(p[k], dtype=jnp.float64) for k in INPUTS])
+        p = kernel_inputs(p, torque_model, wz_final, thrusters, phases)
+        return jnp.stack([jnp.asarray(p[k], dtype=jnp.float64) for k in sequence.inputs])
 
     x0 = jnp.asarray([base[n] for n in names])
-    codes, layouts = case_layouts(cols)
-    y, j_kernel = _JACOBIAN(to_inputs(x0), layout=layouts[codes[0]])
+    codes, layouts = case_layouts(cols) if sequence.single else phase_layouts(cols, sequence)
+    if sequence.single:
+        y, j_kernel = _JACOBIAN(to_inputs(x0), layout=layouts[codes[0]], sequence=sequence)
+    else:
+        y, j_kernel = _sequence_jacobian(to_inputs(x0), layouts[codes[0]], sequence)
     j = np.asarray(j_kernel) @ np.asarray(jax.jacfwd(to_inputs)(x0))
-    rows = [OUTPUTS.index(k) for k in outputs]
+    rows = [sequence.outputs.index(k) for k in outputs]
     mean = pd.Series(np.asarray(y)[rows], index=list(outputs))
     return mean, pd.DataFrame(j[rows], index=list(outputs), columns=names)
 
 
 def linear_covariance(
-    nominal, input_cov, names, *, torque_model="components", wz_final=None, thrusters=(), outputs=OUTPUTS
+    nominal, input_cov, names, *, torque_model="components", wz_final=None, thrusters=(), outputs=OUTPUTS, phases=()
 ) -> LinearCovariance:
     """Output covariance ``J Sigma J^T`` at the nominal. ``input_cov``: the covariance of the
     variables ``names`` (absolute units); ``nominal``: a mapping of the variables' nominal values."""
@@ -135,16 +154,15 @@ def linear_covariance(
         raise ValueError(f"input_cov: must be {len(names)}x{len(names)} for names {names}, got {sigma.shape}")
     if not np.allclose(sigma, sigma.T) or np.linalg.eigvalsh(sigma).min() < -1e-12 * max(np.abs(sigma).max(), 1):
         raise ValueError("input_cov: must be symmetric positive semi-definite")
-    mean, jac = jacobian(
-        nominal, names, torque_model=torque_model, wz_final=wz_final, thrusters=thrusters, outputs=outputs
-    )
+    options = dict(torque_model=torque_model, wz_final=wz_final, thrusters=thrusters, outputs=outputs, phases=phases)
+    mean, jac = jacobian(nominal, names, **options)
     j = jac.to_numpy()
     cov = pd.DataFrame(j @ sigma @ j.T, index=list(outputs), columns=list(outputs))
     return LinearCovariance(mean, jac, cov)
 
 
 def plan_linear_covariance(plan: Plan, outputs=OUTPUTS) -> LinearCovariance:
-    """``linear_covariance`` of a sampling plan's dispersions at its nominal."""
+    """``linear_covariance`` of a sampling plan's dispersions at its nominal (through its phases)."""
     names, sigma = input_covariance(plan)
     return linear_covariance(
         plan.nominal_dict,
@@ -154,6 +172,7 @@ def plan_linear_covariance(plan: Plan, outputs=OUTPUTS) -> LinearCovariance:
         wz_final=plan.wz_final,
         thrusters=plan.thrusters,
         outputs=outputs,
+        phases=plan.phases,
     )
 
 

@@ -13,8 +13,7 @@ import numpy as np
 import pandas as pd
 from jax.scipy.special import ndtri
 
-from ..dispersions.sampling import Plan, inverse_cdf, kernel_inputs
-from ..model.columns import INPUTS, OUTPUTS
+from ..dispersions.sampling import Plan, inverse_cdf, to_kernel
 from ..model.validation import physics_violations
 from ..propagation.buckets import propagate_columns
 
@@ -58,15 +57,17 @@ def unit_to_values(plan: Plan, u: np.ndarray) -> dict[str, np.ndarray]:
     return values
 
 
-def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=16384, rtol=1e-10, outputs=OUTPUTS):
-    """``values -> outputs`` through ``propagation.buckets.propagate_columns`` (the Monte Carlo's chunked kernel;
-    fewer cases than a chunk are padded to one chunk, and the options are passed as the Monte Carlo
-    passes them, so its compiled kernel is reused)."""
+def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=16384, rtol=1e-10, outputs=None):
+    """``values -> outputs`` (default the plan's) through ``propagation.buckets.propagate_columns`` (the
+    Monte Carlo's chunked kernel; fewer cases than a chunk are padded to one chunk, and the options
+    are passed as the Monte Carlo passes them, so its compiled kernel is reused)."""
+    outputs = plan.outputs if outputs is None else outputs
+    sequence = plan.sequence
 
     def model(values):
-        cols = kernel_inputs(values, plan.torque_model, plan.wz_final, plan.thrusters)
-        cols = {k: np.asarray(cols[k], dtype=np.float64) for k in INPUTS}
-        for rule, (field, mask) in physics_violations(cols).items():
+        cols = to_kernel(plan, values)
+        cols = {k: np.asarray(cols[k], dtype=np.float64) for k in plan.inputs}
+        for rule, (field, mask) in physics_violations(cols, sequence).items():
             if mask.any():
                 raise ValueError(
                     f"analysis.sobol: {int(mask.sum())} samples break the model's rule "
@@ -75,7 +76,8 @@ def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=163
         n = len(cols["Ix"])
         pad = max(chunk_size - n, 0)
         cols = {k: np.concatenate([v, np.repeat(v[-1:], pad)]) for k, v in cols.items()}
-        out = propagate_columns(cols, chunk_size=chunk_size, method=method, checkpoints=checkpoints, rtol=rtol)
+        options = dict(method=method, checkpoints=checkpoints, rtol=rtol, sequence=sequence)
+        out = propagate_columns(cols, chunk_size=chunk_size, **options)
         return {k: out[k][:n] for k in outputs}
 
     return model

@@ -52,11 +52,11 @@ class CaseFile:
         cols.update({name: np.full(n, value) for name, value in self.filled})
         plan = self.plan
         if plan is not None:
-            cols.update(kernel_inputs(cols, plan.torque_model, self.wz_final, plan.thrusters))
+            cols.update(kernel_inputs(cols, plan.torque_model, self.wz_final, plan.thrusters, plan.phases))
         elif self.wz_final is not None:
             cols["t_f"] = (self.wz_final - cols["wz0"]) * cols["Iz"] / cols["Mz"]
         ids = _ids(table, first, self.path) if CASE_ID in table.column_names else np.arange(first, first + n)
-        names = INPUTS + (physical_inputs(plan) if plan is not None else ())
+        names = plan.inputs + physical_inputs(plan) if plan is not None else INPUTS
         return ids, {k: np.asarray(cols[k], dtype=np.float64) for k in names}
 
 
@@ -133,8 +133,8 @@ def _ids(table: pa.Table, first: int, path: str) -> np.ndarray:
     return values.astype(np.int64)
 
 
-def _check_rows(cols: dict, first: int, path: str) -> None:
-    for rule, (field, bad) in physics_violations(cols).items():
+def _check_rows(cols: dict, first: int, path: str, sequence) -> None:
+    for rule, (field, bad) in physics_violations(cols, sequence).items():
         if np.any(bad):
             row = int(np.flatnonzero(bad)[0])
             raise _row_error(path, first + row, field, rule.partition(": ")[2], float(cols[field][row]))
@@ -157,7 +157,7 @@ def open_cases(path, plan: Plan, wz_final: float | None = None) -> CaseFile:
         raise ValueError(f"uncertainty.path: {path}: no such file")
     names = _names(path)
     derived = derived_inputs(plan)
-    allowed = [n for n in INPUTS + physical_inputs(plan) if n not in derived]
+    allowed = [n for n in plan.inputs + physical_inputs(plan) if n not in derived]
     unknown = [n for n in names if n not in allowed + [CASE_ID]]
     if unknown:
         rule = f"derived from {physical_inputs(plan)}" if unknown[0] in derived else "unknown column"
@@ -172,7 +172,7 @@ def open_cases(path, plan: Plan, wz_final: float | None = None) -> CaseFile:
     ids, n = [], 0
     for first, table in _tables(path, _SCAN_ROWS):
         chunk_ids, cols = case_file.inputs(table, first)
-        _check_rows(cols, first, path)
+        _check_rows(cols, first, path, plan.sequence)
         ids.append(chunk_ids)
         n += table.num_rows
     if n == 0:

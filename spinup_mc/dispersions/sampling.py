@@ -30,7 +30,9 @@ from jax.scipy.special import ndtr, ndtri
 
 from ..model import thrusters as thr
 from ..model.columns import INPUTS
+from ..model.sequence import Sequence
 from ..model.validation import check_physics
+from .phases import PhaseSpec, check_names, dispersible, parse_phases, sequence_inputs, sequence_of
 
 VARIABLES = (
     "Ix",
@@ -85,10 +87,25 @@ class Plan:
     torque_model: str
     wz_final: float | None  # set when t_f follows each case's spin rate (cutoff: spin_rate)
     thrusters: tuple[thr.Thruster, ...] = ()  # torque_model: thrusters
+    phases: tuple[PhaseSpec, ...] = ()  # maneuver.phases; () for a single burn
 
     @property
     def nominal_dict(self):
         return dict(self.nominal)
+
+    @property
+    def sequence(self) -> Sequence:
+        return sequence_of(self.phases)
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """The kernel's input columns (``INPUTS`` for a single burn)."""
+        return self.sequence.inputs
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """The output columns: ``OUTPUTS``, and ``<output>_at_<phase>`` for a sequence."""
+        return self.sequence.outputs
 
     @property
     def dispersed(self) -> tuple[str, ...]:
@@ -249,19 +266,16 @@ def _torque(spacecraft, model):
     return {**spacecraft, **torque}, thrusters, values
 
 
-def make_plan(spacecraft, maneuver, uncertainty) -> Plan:
-    """Validate the three config groups (plain dicts) and build the sampling plan."""
-    model = spacecraft.get("torque_model", "components")
-    if model not in TORQUE_MODELS:
-        _fail("spacecraft.torque_model", f"must be one of {TORQUE_MODELS}, got {model!r}")
-    spacecraft, thrusters, thruster_nominal = _torque(spacecraft, model)
+def _single_burn(spacecraft, maneuver, model, thruster_nominal):
+    """``(nominal, allowed, wz_final, phases)`` of a one-burn maneuver (no ``phases``)."""
     nominal = nominal_inputs(spacecraft, maneuver)
     nominal.update(thruster_nominal)
-    nominal["Mt"] = float(np.hypot(nominal["Mx"], nominal["My"]))
-    nominal["theta"] = float(np.arctan2(nominal["My"], nominal["Mx"]))
+    _misalignment(nominal)
     cutoff = maneuver.get("cutoff", "timer")
+    if cutoff == "rate":
+        cutoff = "spin_rate"
     if cutoff not in ("timer", "spin_rate") or (cutoff == "spin_rate" and maneuver.get("kind") == "duration"):
-        _fail("maneuver.cutoff", "must be 'timer', or 'spin_rate' with kind 'final_spin'")
+        _fail("maneuver.cutoff", "must be 'timer', or 'spin_rate' (also 'rate') with kind 'final_spin'")
     # the torque's other parametrisations are derived, never dispersed
     unused = {
         "components": ("Mt", "theta"),
@@ -271,20 +285,60 @@ def make_plan(spacecraft, maneuver, uncertainty) -> Plan:
     if cutoff == "spin_rate":
         unused = unused + ("t_f",)
     allowed = [v for v in VARIABLES if v not in unused] + list(thruster_nominal)
+    return nominal, allowed, float(maneuver["wz_final"]) if cutoff == "spin_rate" else None, ()
+
+
+def _misalignment(nominal):
+    nominal["Mt"] = float(np.hypot(nominal["Mx"], nominal["My"]))
+    nominal["theta"] = float(np.arctan2(nominal["My"], nominal["Mx"]))
+
+
+_BODY = ("Ix", "Iy", "Iz", "wx0", "wy0", "wz0", "phi_x0", "phi_y0", "phi_z0")
+
+
+def _sequence(spacecraft, maneuver, model, thrusters, thruster_nominal):
+    """``(nominal, allowed, None, phases)`` of a maneuver with ``phases``."""
+    nominal = {k: float(spacecraft.get(k, 0.0)) for k in _BODY + ("Mx", "My", "Mz")}
+    nominal.update(thruster_nominal)
+    _misalignment(nominal)
+    phases, values = parse_phases(maneuver, nominal, model, thrusters)
+    nominal.update(values)
+    allowed = list(_BODY) + dispersible(phases, model, thrusters)
+    check_names(phases, allowed)
+    cols = sequence_inputs({k: np.array([v]) for k, v in nominal.items()}, phases, thrusters)
+    sequence = sequence_of(phases)
+    try:
+        check_physics({k: np.asarray(cols[k]) for k in sequence.inputs}, sequence)
+    except ValueError as err:
+        raise ValueError(f"spacecraft and maneuver (nominal): {err}") from None
+    nominal.update({k: float(cols[k][0]) for k in sequence.inputs})  # the derived torques and t_f too
+    return nominal, allowed, None, phases
+
+
+def make_plan(spacecraft, maneuver, uncertainty) -> Plan:
+    """Validate the three config groups (plain dicts) and build the sampling plan."""
+    model = spacecraft.get("torque_model", "components")
+    if model not in TORQUE_MODELS:
+        _fail("spacecraft.torque_model", f"must be one of {TORQUE_MODELS}, got {model!r}")
+    spacecraft, thrusters, thruster_nominal = _torque(spacecraft, model)
+    if maneuver.get("phases"):
+        nominal, allowed, wz_final, phases = _sequence(spacecraft, maneuver, model, thrusters, thruster_nominal)
+    else:
+        nominal, allowed, wz_final, phases = _single_burn(spacecraft, maneuver, model, thruster_nominal)
     disp_specs = dict(uncertainty.get("dispersions") or {})
     group_specs = list(uncertainty.get("correlated") or [])
     seen = []
     for name in list(disp_specs) + [n for g in group_specs for n in g["names"]]:
         if name not in allowed:
-            _fail(f"uncertainty: {name}", f"cannot be dispersed here; allowed: {allowed}")
+            what = "is not an input of this maneuver" if phases else "cannot be dispersed here"
+            _fail(f"uncertainty: {name}", f"{what}; allowed: {allowed}")
         if name in seen:
             _fail(f"uncertainty: {name}", "is dispersed twice")
         if disp_specs.get(name, {}).get("dist") != "fixed":
             seen.append(name)
     dispersions = tuple(_dispersion(k, v, nominal[k]) for k, v in disp_specs.items())
     groups = tuple(_group(i, g, nominal) for i, g in enumerate(group_specs))
-    wz_final = float(maneuver["wz_final"]) if cutoff == "spin_rate" else None
-    return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final, thrusters)
+    return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final, thrusters, phases)
 
 
 def _draw_one(d: Dispersion, key, nominal):
@@ -335,17 +389,25 @@ def _draw_case(plan: Plan, base_key, case_id):
         delta = jnp.asarray(g.factor) @ z
         for j, name in enumerate(g.names):
             values[name] = values[name] + delta[j]
-    return kernel_inputs(values, plan.torque_model, plan.wz_final, plan.thrusters)
+    return to_kernel(plan, values)
 
 
-def kernel_inputs(values, torque_model="components", wz_final=None, thrusters=()):
+def to_kernel(plan: Plan, values):
+    """``kernel_inputs`` of ``plan``."""
+    return kernel_inputs(values, plan.torque_model, plan.wz_final, plan.thrusters, plan.phases)
+
+
+def kernel_inputs(values, torque_model="components", wz_final=None, thrusters=(), phases=()):
     """The kernel's inputs from the sampled variables (shared by the sampler, the linearisation and
     the Sobol samples): the torque components of a misalignment or of the thrusters, and t_f when
-    the burn ends at the target spin rate instead of at the nominal time."""
+    the burn ends at the target spin rate instead of at the nominal time; for a sequence of
+    ``phases``, every phase's torque and duration (``phases.sequence_inputs``)."""
     values = dict(values)
     if torque_model == "misalignment":
         values["Mx"] = values["Mt"] * jnp.cos(values["theta"])
         values["My"] = values["Mt"] * jnp.sin(values["theta"])
+    if phases:
+        return sequence_inputs(values, phases, thrusters)
     if torque_model == "thrusters":
         values["Mx"], values["My"], values["Mz"] = thr.torque(values, thrusters)
     if wz_final is not None:  # burn until the spin rate reaches wz_final
@@ -361,11 +423,16 @@ def _draw(plan: Plan, seed, case_ids):
 
 def derived_inputs(plan: Plan) -> tuple[str, ...]:
     """The torques ``kernel_inputs`` computes from the physical inputs (never sampled or read)."""
+    if plan.phases:
+        derived = [c for p in plan.phases if p.kind == "burn" for c in p.applied]
+        return tuple(derived + [p.duration for p in plan.phases if p.wz_final is not None] + ["t_f"])
     return {"components": (), "misalignment": ("Mx", "My"), "thrusters": ("Mx", "My", "Mz")}[plan.torque_model]
 
 
 def physical_inputs(plan: Plan) -> tuple[str, ...]:
     """The sampled variables the kernel inputs are derived from (kept in the parts beside them)."""
+    if plan.phases:
+        return tuple(v for v in dispersible(plan.phases, plan.torque_model, plan.thrusters) if v not in plan.inputs)
     if plan.torque_model == "misalignment":
         return ("Mt", "theta")
     if plan.torque_model == "thrusters":
@@ -374,8 +441,8 @@ def physical_inputs(plan: Plan) -> tuple[str, ...]:
 
 
 def sample(plan: Plan, seed: int, case_ids) -> dict[str, np.ndarray]:
-    """Inputs (``INPUTS`` and the ``physical_inputs``) for the given case ids, as NumPy columns."""
+    """Inputs (``plan.inputs`` and the ``physical_inputs``) for the given case ids, as NumPy columns."""
     ids = jnp.asarray(np.asarray(case_ids, dtype=np.uint32))
     out = _draw(plan, jnp.uint32(seed), ids)
-    names = INPUTS + physical_inputs(plan)
+    names = plan.inputs + physical_inputs(plan)
     return {k: np.asarray(out[k]) for k in names}

@@ -107,3 +107,8 @@ def merged_layouts(layouts) -> tuple:
     for other in layouts[1:]:
         out = [a if a is None else a.merge(b) for a, b in zip(out, other)]
     return tuple(out)
+
+
+def outputs_among(names) -> tuple[str, ...]:
+    """The output columns among ``names`` (``OUTPUTS`` and ``<output>_at_<phase>``), in their order."""
+    return tuple(n for n in names if n in OUTPUTS or any(n.startswith(f"{o}_at_") for o in OUTPUTS))

@@ -17,7 +17,7 @@ import yaml
 
 from ..analysis.moments import PERCENTILES, covariance_table, exact_percentiles, sensitivity_table, summary
 from ..analysis.requirements import Requirement, order_statistic_index, tolerance_bound, verdict
-from ..model.columns import INPUTS, OUTPUTS
+from ..model.sequence import SINGLE_BURN, outputs_among
 from ..propagation.buckets import propagate_columns
 from ..reporting.dictionary import SUMMARY, unit, write_table
 from ..reporting.report import write_report
@@ -126,21 +126,26 @@ def _counts(data: RunData) -> dict:
     return counts
 
 
-def truth_check(rows: pd.DataFrame | None, rtol: float, checkpoints: int) -> pd.DataFrame | None:
-    """Re-propagate ``rows`` (the truth check's cases) with the numerical truth; one row per case and output."""
+def truth_check(rows: pd.DataFrame | None, rtol: float, checkpoints: int, sequence=SINGLE_BURN) -> pd.DataFrame | None:
+    """Re-propagate ``rows`` (the truth check's cases) with the numerical truth, phase by phase through
+    ``sequence``; one row per case, with each output's closed-form, numerical and error columns."""
     if rows is None or len(rows) == 0:
         return None
     rows = rows.sort_values("case_id").reset_index(drop=True)
-    cols = {k: rows[k].to_numpy(dtype=np.float64) for k in INPUTS}
-    truth = propagate_columns(cols, method="numerical", checkpoints=checkpoints, rtol=rtol)
+    cols = {k: rows[k].to_numpy(dtype=np.float64) for k in sequence.inputs}
+    truth = propagate_columns(cols, method="numerical", checkpoints=checkpoints, rtol=rtol, sequence=sequence)
     out = pd.DataFrame({"case_id": rows["case_id"]})
-    for name in OUTPUTS:
+    for name in sequence.outputs:
         out[f"{name}_analytic"] = rows[name].to_numpy()
         out[f"{name}_numerical"] = np.asarray(truth[name])
         out[f"{name}_error"] = out[f"{name}_analytic"] - out[f"{name}_numerical"]
     h = ["hx", "hy", "hz"]
     dot = np.sum(rows[h].to_numpy() * np.stack([np.asarray(truth[k]) for k in h], axis=1), axis=1)
     out["h_direction_error"] = np.arccos(np.clip(dot, -1.0, 1.0))
+    for phase in sequence.phases[:-1]:
+        h = [f"{k}_at_{phase.name}" for k in ("hx", "hy", "hz")]
+        dot = np.sum(rows[h].to_numpy() * np.stack([np.asarray(truth[k]) for k in h], axis=1), axis=1)
+        out[f"h_direction_error_at_{phase.name}"] = np.arccos(np.clip(dot, -1.0, 1.0))
     return out
 
 
@@ -153,13 +158,14 @@ def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None, data: RunDat
     moments = data.stats.moments()
     counts = _counts(data)
     table = summary(moments, data.percentiles)
-    inputs = [name for name in moments.names if name not in OUTPUTS]
+    outputs = outputs_among(moments.names)
+    inputs = [name for name in moments.names if name not in outputs]
     analysis = _analysis(run_dir, table, data, moments.n)  # adds std_linear to the table
     table.insert(1, "unit", [unit(name) for name in table["variable"]])
     write_table(table, run_dir / "summary.parquet", entries=SUMMARY)
     table.to_csv(run_dir / "summary.csv", index=False)
-    covariance_table(moments, OUTPUTS).to_parquet(run_dir / "covariance.parquet", index=False)
-    sensitivity_table(moments, inputs, OUTPUTS).to_parquet(run_dir / "sensitivity.parquet", index=False)
+    covariance_table(moments, outputs).to_parquet(run_dir / "covariance.parquet", index=False)
+    sensitivity_table(moments, inputs, outputs).to_parquet(run_dir / "sensitivity.parquet", index=False)
     truth_path = run_dir / "truth_check.parquet"
     if truth is not None:
         truth.to_parquet(truth_path, index=False)
@@ -183,10 +189,11 @@ def finish_run(run_dir: Path) -> dict:
     data = RunData(run_dir)
     truth = None  # aggregate_run keeps an existing truth_check.parquet
     if manifest(run_dir) is not None and not (run_dir / "truth_check.parquet").exists():
-        s = run_settings(run_dir).run
+        settings = run_settings(run_dir)
+        s = settings.run
         if s.method != "numerical" and data.kept is not None:
             rows = data.kept[data.kept["position"].isin(truth_positions(s))]
-            truth = truth_check(rows, s.truth_rtol, s.checkpoints)
+            truth = truth_check(rows, s.truth_rtol, s.checkpoints, settings.plan.sequence)
     return aggregate_run(run_dir, truth, data)
 
 

@@ -15,7 +15,6 @@ from ..analysis.budget import combined_budget, linear_budget, linear_holds, sobo
 from ..analysis.linear import covariance_long, plan_linear_covariance, sources
 from ..analysis.requirements import requirements_table
 from ..analysis.sobol import kernel_model, sobol_indices
-from ..model.columns import OUTPUTS
 from ..settings import AnalysisSettings, Settings
 
 
@@ -43,12 +42,12 @@ def analyse_run(run_dir: Path, settings: Settings, table: pd.DataFrame, verify) 
     stats = table.set_index("variable")
     linear_rows = None
     if s.linear and plan.dispersed:
-        res.linear = plan_linear_covariance(plan)
+        res.linear = plan_linear_covariance(plan, plan.outputs)
         cov = res.linear.covariance
         covariance_long(cov).to_parquet(run_dir / "linear_covariance.parquet", index=False)
         std_linear = res.linear.std
         table["std_linear"] = table["variable"].map(std_linear).astype(float)
-        mc = stats.loc[list(OUTPUTS)]
+        mc = stats.loc[list(plan.outputs)]
         res.ratio = std_linear / mc["std"]
         # an output fixed by the maneuver (wz at a spin-rate cutoff) varies by rounding only: nothing to check
         tiny = 1e-12 * np.maximum(mc["mean"].abs(), 1.0)

@@ -29,7 +29,7 @@ from tqdm import tqdm
 from ..analysis.requirements import parse_requirements
 from ..dispersions.casefile import CaseFile
 from ..dispersions.sampling import Plan, sample
-from ..model.columns import METHOD_USED, OUTPUTS, VALIDITY
+from ..model.columns import METHOD_USED, VALIDITY
 from ..propagation.compilation import CompileTimer
 from ..propagation.screening import closed_form, refined
 from ..reporting.dictionary import write_table
@@ -138,7 +138,7 @@ def _closed_form_chunk(source, plan: Plan, s: RunSettings, chunk: int):
     """Draw or read, reject and propagate one chunk with the kernel (for ``method=auto`` the
     analytic pass); needs nothing of the chunks before, so it may run ahead in a thread."""
     ids, cols, real = source.chunk(chunk)
-    keep, safe, out, counts = closed_form(cols, real, plan.nominal_dict, s)
+    keep, safe, out, counts = closed_form(cols, real, plan.nominal_dict, s, plan.sequence)
     return ids, cols, real, keep, safe, out, counts
 
 
@@ -147,9 +147,10 @@ def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), co
     cases: ``computed`` (``_closed_form_chunk``'s result, or computed here), refined by the truth for
     ``method=auto``. ``done``: (cases, truth cases) of the chunks before, for the ``max_truth_fraction`` stop."""
     ids, cols, real, keep, safe, out, counts = computed or _closed_form_chunk(source, plan, s, chunk)
-    out = refined(safe, out, keep, s, n_cases=done[0] + int(keep.sum()), n_truth_before=done[1])
+    n_cases = done[0] + int(keep.sum())
+    out = refined(safe, out, keep, s, n_cases=n_cases, n_truth_before=done[1], sequence=plan.sequence)
     frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
-    for name in OUTPUTS + VALIDITY + (METHOD_USED,):
+    for name in plan.outputs + VALIDITY + (METHOD_USED,):
         frame[name] = out[name][keep]
     positions = chunk * s.chunk_size + np.flatnonzero(keep)
     return frame, positions, counts, int(real.sum())
@@ -277,8 +278,8 @@ def _config_requirements(config_yaml: str):
     return parse_requirements(entries)
 
 
-def _new_statistics(source, s: RunSettings, requirements) -> RunStatistics:
-    names = varying_inputs(source) + OUTPUTS
+def _new_statistics(source, s: RunSettings, requirements, outputs) -> RunStatistics:
+    names = varying_inputs(source) + outputs
     r = s.retention
     return RunStatistics(names, requirements, r.quantile_accuracy, r.worst, s.n_samples, kept_positions(s), r.rows)
 
@@ -323,7 +324,7 @@ def run_cases(
     name = shard_name(*shard)
     if requirements is None:
         requirements = _config_requirements(config_yaml)
-    stats = _resumed(out_dir, name, meta) or _new_statistics(source, s, requirements)
+    stats = _resumed(out_dir, name, meta) or _new_statistics(source, s, requirements, plan.outputs)
     rows = s.retention.rows == "all"
     mine = list(range(s.n_chunks) if chunks is None else chunks)
     paths = {chunk: out_dir / "cases" / f"part-{chunk:05d}.parquet" for chunk in mine}

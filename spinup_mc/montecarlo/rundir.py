@@ -148,5 +148,6 @@ def recreate_cases(run_dir, case_ids) -> pd.DataFrame:
     return rows
 
 
-def case_inputs(row: pd.Series) -> dict[str, float]:
-    return {k: float(row[k]) for k in INPUTS}
+def case_inputs(row: pd.Series, inputs=INPUTS) -> dict[str, float]:
+    """The kernel inputs of one row (``inputs``: the plan's, ``plan.inputs``)."""
+    return {k: float(row[k]) for k in inputs}

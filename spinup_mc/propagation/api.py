@@ -10,7 +10,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ..model.columns import KERNEL_METHODS, METHOD_USED, OUTPUTS, VALIDITY
 from ..model.longuski import needs_core
-from ..model.sequence import SINGLE_BURN, Sequence
+from ..model.sequence import BURN, SINGLE_BURN, Sequence, start_spins
 from ..model.truth import DEFAULT_RTOL
 from ..model.validation import ValidityLimits, as_columns, check_method
 from . import auto, kernels
@@ -90,21 +90,39 @@ def _one_case(case):
     return {k: np.atleast_1d(np.asarray(v, dtype=np.float64)) for k, v in dict(case).items()}
 
 
-def trajectory(case, t, method="analytic", *, rtol=DEFAULT_RTOL, limits=ValidityLimits()):
+def trajectory(case, t, method="analytic", *, rtol=DEFAULT_RTOL, limits=ValidityLimits(), sequence=SINGLE_BURN):
     """Outputs of one case at the times ``t`` (s, increasing, >= 0): columns ``t``, ``OUTPUTS``,
-    ``VALIDITY`` (``phi_xy_max`` is the running maximum). ``t_f`` may be omitted from ``case``."""
+    ``VALIDITY`` (``phi_xy_max`` is the running maximum). ``t_f`` may be omitted from ``case``; a
+    case of a ``sequence`` of phases gives their durations, and ``t`` runs to their total at most."""
     check_method(method, KERNEL_METHODS)
     t = np.asarray(t, dtype=np.float64)
     if t.ndim != 1 or t.size == 0:
         raise ValueError(f"t: must be a non-empty 1-D array of times, got shape {t.shape}")
     if not np.all(np.isfinite(t)) or t[0] < 0 or np.any(np.diff(t) <= 0):
         raise ValueError("t: times must be finite, >= 0 and strictly increasing")
+    if not sequence.single:
+        return _sequence_trajectory(case, t, method, rtol, limits, sequence)
     raw = _one_case(case)
     raw["t_f"] = np.atleast_1d(t[-1] if t[-1] > 0 else 1.0)
     cols = as_columns(raw)
     general = needs_core(cols["wz0"], cols["Mz"] / cols["Iz"], np.array([t[-1]]))
     params = {k: jnp.asarray(v[0]) for k, v in cols.items()}
     out = kernels.history(params, jnp.asarray(t), method=method, general=general, rtol=rtol, limits=limits)
+    frame = _to_frame(out)
+    frame.insert(0, "t", t)
+    return frame
+
+
+def _sequence_trajectory(case, t, method, rtol, limits, sequence):
+    cols = as_columns({k: v for k, v in _one_case(case).items() if k != "t_f"}, sequence)
+    if t[-1] > cols["t_f"][0] * (1 + 1e-12):
+        raise ValueError(f"t: runs past the end of the sequence (t_f = {cols['t_f'][0]!r} s)")
+    generals = tuple(
+        phase.kind == BURN and needs_core(spin, cols[phase.torque[2]] / cols["Iz"], cols[phase.duration])
+        for phase, spin in zip(sequence.phases, start_spins(cols, sequence))
+    )
+    params = {k: jnp.asarray(v[0]) for k, v in cols.items()}
+    out = kernels.sequence_history(params, jnp.asarray(t), method, sequence, generals, rtol, limits)
     frame = _to_frame(out)
     frame.insert(0, "t", t)
     return frame

@@ -204,6 +204,75 @@ def propagate(
 propagate_program = Program(propagate, over_cases=True)  # ``propagate``, traced once per machine
 
 
+@partial(jax.jit, static_argnames=("phase", "layout"))
+def _phase_end(p, state, phase, layout):
+    return _closed_form_phase(p, phase, layout, state, jnp.zeros(0), False, True)[0]
+
+
+@jax.jit
+def _end_outputs(p, row):
+    return _state_outputs(p, row)
+
+
+def phase_chain_outputs(p, sequence, layouts):
+    """The closed form's outputs of one case (a dict of scalars) through ``sequence``, each phase a
+    program of its own chained here, op by op: differentiated (``jax.jacfwd``), every phase compiles
+    on its own, where one program of the whole chain takes XLA minutes."""
+    k = body_constants(p["Ix"], p["Iy"], p["Iz"], 0.0, 0.0, 0.0).k
+    state, out = _start(p, k), {}
+    for phase, layout in zip(sequence.phases, layouts):
+        state = _phase_end(p, state, phase, layout)
+        ends = _end_outputs(p, _rows(state, k))
+        out.update(ends if phase == sequence.phases[-1] else {at(n, phase.name): v for n, v in ends.items()})
+    return out
+
+
+def _phase_starts(p, sequence):
+    durations = [p[phase.duration] for phase in sequence.phases]
+    return [sum(durations[:i], 0.0) for i in range(len(durations))], durations
+
+
+def _closed_form_sequence_history(p, ts, sequence, generals, symmetric):
+    """Rows at the times ``ts`` of a sequence: each the chain of every phase cut at its time."""
+    k = body_constants(*_inertia(p, symmetric), 0.0, 0.0, 0.0).k
+    starts, durations = _phase_starts(p, sequence)
+
+    def one(t):
+        state = _start(p, k)
+        for phase, general, start, duration in zip(sequence.phases, generals, starts, durations):
+            cut = {**p, phase.duration: jnp.clip(t - start, 0.0, duration)}
+            layout = None if phase.kind == COAST else Layout(general) if general else Layout(False)
+            state = _closed_form_phase(cut, phase, layout, state, jnp.zeros(0), symmetric, True)[0]
+        return _rows(state, k)
+
+    return jax.vmap(one)(ts)
+
+
+def _truth_sequence_history(p, ts, sequence, rtol):
+    """Rows at the times ``ts`` of a sequence by the truth, integrated phase by phase."""
+    inertia = jnp.stack([p["Ix"], p["Iy"], p["Iz"]])
+    w, phi = jnp.stack([p["wx0"], p["wy0"], p["wz0"]]), jnp.stack([p["phi_x0"], p["phi_y0"], p["phi_z0"]])
+    starts, durations = _phase_starts(p, sequence)
+    rows = None
+    for phase, start, duration in zip(sequence.phases, starts, durations):
+        local = jnp.concatenate([jnp.clip(ts - start, 0.0, duration), duration[None]])
+        hist = truth.integrate(inertia, jnp.stack(_torque(p, phase)), w, phi, local, rtol=rtol)
+        rows = hist[:-1] if rows is None else jnp.where((ts > start)[:, None], hist[:-1], rows)
+        w, phi = hist[-1, :3], hist[-1, 3:]
+    return rows
+
+
+@partial(jax.jit, static_argnames=("method", "sequence", "generals", "rtol", "limits"))
+def sequence_history(params, ts, method, sequence, generals, rtol=truth.DEFAULT_RTOL, limits=ValidityLimits()):
+    """Outputs of one case (scalar params) of a ``sequence`` at the increasing times ``ts``;
+    ``generals``: per phase, whether a burn comes near zero spin (``longuski.needs_core``)."""
+    if method == "numerical":
+        hist = _truth_sequence_history(params, ts, sequence, rtol)
+    else:
+        hist = _closed_form_sequence_history(params, ts, sequence, generals, method == "bodewadt")
+    return jax.vmap(partial(_outputs, params, limits=limits))(hist, _running_tilt(params, hist))
+
+
 @partial(jax.jit, static_argnames=("method", "general", "rtol", "limits"))
 def history(params, ts, method="analytic", general=True, rtol=truth.DEFAULT_RTOL, limits=ValidityLimits()):
     """Outputs of one case (scalar params) at the increasing times ``ts``."""

@@ -25,7 +25,7 @@ COLUMNS = {
     "wx0": ("rad/s", "initial body rate about x"),
     "wy0": ("rad/s", "initial body rate about y"),
     "wz0": ("rad/s", "initial spin rate about z"),
-    "t_f": ("s", "burn time: the final state is at t = t_f"),
+    "t_f": ("s", "burn time (a sequence: the total of its phases' durations): the final state is at t = t_f"),
     "phi_x0": ("rad", "initial 3-1-2 angle phi_x (second rotation, about x)"),
     "phi_y0": ("rad", "initial 3-1-2 angle phi_y (third rotation, about y)"),
     "phi_z0": ("rad", "initial 3-1-2 angle phi_z (first rotation, about z)"),
@@ -66,8 +66,13 @@ SUMMARY = {
 }
 
 
-# the inputs of torque_model=thrusters, one set per thruster name
+# the inputs of a maneuver's phases (maneuver.phases), one set per phase name, and of
+# torque_model=thrusters, one set per thruster name (thrust_scale_ before thrust_: the longer prefix first)
 PATTERNS = {
+    "thrust_scale_": ("-", "factor on the thrust, and so the torque, of phase {}"),
+    "duration_": ("s", "duration of phase {}"),
+    **{f"torque_{a}_": ("N m", f"torque about body {a} applied in phase {{}} (thrust_scale included)") for a in "xyz"},
+    **{f"M{a}_": ("N m", f"phase {{}}'s own body-fixed torque about {a} (at thrust_scale 1)") for a in "xyz"},
     "thrust_": ("N", "thrust of thruster {}"),
     "tilt_": ("rad", "tilt of thruster {} from its nominal direction"),
     "azimuth_": ("rad", "direction of thruster {}'s tilt, from u = unit(e_z x d0) towards v = d0 x u"),
@@ -83,6 +88,10 @@ def unit(name: str) -> str:
 def _entry(name: str, entries: dict):
     if name in entries:
         return entries[name]
+    output, _, phase = name.partition("_at_")  # a phase's end: <output>_at_<phase>
+    if entries is COLUMNS and phase and output in COLUMNS:
+        u, text = COLUMNS[output]
+        return u, f"{text.replace('final ', '')}, at the end of phase {phase}"
     for prefix, (u, text) in PATTERNS.items():
         if entries is COLUMNS and name.startswith(prefix) and len(name) > len(prefix):
             return u, text.format(name[len(prefix) :])
@@ -137,6 +146,7 @@ def markdown() -> str:
             "|---|---|---|",
             *rows(COLUMNS),
             *rows({f"{prefix}<name>": (u, text.format("<name>")) for prefix, (u, text) in PATTERNS.items()}),
+            "| `<output>_at_<phase>` | the output's | the output at the end of phase `<phase>` (every phase but the last) |",
             "",
             "| summary column | unit | description |",
             "|---|---|---|",

@@ -157,11 +157,10 @@ class Settings:
         return OmegaConf.to_yaml(OmegaConf.create(self.identity))
 
 
-def analysis_settings(cfg: dict) -> AnalysisSettings:
-    """The ``requirements`` and ``analysis`` config groups; errors name the field."""
-    reqs = parse_requirements(
-        (cfg.get("requirements") or {}).get("entries"), "requirements.entries", REQUIREMENT_VARIABLES
-    )
+def analysis_settings(cfg: dict, variables=REQUIREMENT_VARIABLES) -> AnalysisSettings:
+    """The ``requirements`` and ``analysis`` config groups; errors name the field. ``variables``: what a
+    requirement may name (a sequence's plan adds ``<output>_at_<phase>``)."""
+    reqs = parse_requirements((cfg.get("requirements") or {}).get("entries"), "requirements.entries", variables)
     a = cfg.get("analysis") or {}
     sob = a.get("sobol") or {}
     tol = float(a.get("linear_tolerance", 0.1))
@@ -222,7 +221,7 @@ def _plan(cfg: dict, run: RunSettings) -> tuple[Plan, RunSettings]:
     if uncertainty.get("dispersions") or uncertainty.get("correlated"):
         raise ValueError("uncertainty.path: cases from a file take no dispersions or correlated groups")
     plan = make_plan(cfg["spacecraft"], cfg["maneuver"], {})
-    spin_cutoff = cfg["maneuver"].get("cutoff", "timer") == "spin_rate"
+    spin_cutoff = cfg["maneuver"].get("cutoff", "timer") in ("spin_rate", "rate")
     cases = open_cases(uncertainty["path"], plan, plan.wz_final if spin_cutoff else None)
     return plan, replace(run, n_samples=cases.n_rows, cases=cases)
 
@@ -234,8 +233,8 @@ def load_settings(cfg: dict | DictConfig) -> Settings:
     plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
     shard = Shard(**(plain.get("shard") or {})).check()
     run = _run_settings(plain)
-    analysis = analysis_settings(plain)  # requirements fail here too, before any case is drawn
     plan, run = _plan(plain, run)
+    analysis = analysis_settings(plain, plan.outputs + ("phi_xy_max",))  # before any case is drawn
     cache = plain.get("compilation_cache") or {}
     identity = {k: v for k, v in plain.items() if k not in _NOT_IDENTITY}
     if "shard" in identity:
