@@ -43,7 +43,7 @@ class PhaseConf:
     kind: str = MISSING  # "final_spin" (a burn to wz_final), "duration" (a burn of `duration` s) or "coast"
     wz_final: float | None = None  # rad/s
     duration: float | None = None  # s
-    cutoff: str = "timer"  # "timer": its duration from the nominal; "spin_rate" (or "rate"): each case stops at wz_final
+    cutoff: str = "timer"  # "timer": duration from the nominal; "spin_rate" (or "rate"): each case stops at wz_final
     thrusters: list[str] | None = None  # torque_model=thrusters: the thrusters that fire (default all)
     torque: list[float] | None = None  # the torques models: its own [Mx, My, Mz] (N m; default the spacecraft's)
     thrust_scale: float = 1.0  # scales its thrust, and so its torque

@@ -146,7 +146,7 @@ def markdown() -> str:
             "|---|---|---|",
             *rows(COLUMNS),
             *rows({f"{prefix}<name>": (u, text.format("<name>")) for prefix, (u, text) in PATTERNS.items()}),
-            "| `<output>_at_<phase>` | the output's | the output at the end of phase `<phase>` (every phase but the last) |",
+            "| `<output>_at_<phase>` | the output's | the output at the end of phase `<phase>` (all but the last) |",
             "",
             "| summary column | unit | description |",
             "|---|---|---|",
