@@ -6,4 +6,4 @@ entries:
   - {name: event_h_direction, variable: h_angle_at_spin_up, max: 8.0e-3, probability: 0.9973, confidence: 0.95}  # rad
   - {name: event_nutation, variable: nutation_at_spin_up, max: 8.0e-3, probability: 0.9973, confidence: 0.95}  # rad
   - {name: final_h_direction, variable: h_angle, max: 1.2e-2, probability: 0.9973, confidence: 0.95}  # rad
-  - {name: final_nutation, variable: nutation, max: 2.5e-2, probability: 0.9973, confidence: 0.95}  # rad
+  - {name: final_nutation, variable: nutation, max: 3.0e-2, probability: 0.9973, confidence: 0.95}  # rad

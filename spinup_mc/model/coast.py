@@ -12,6 +12,19 @@ import jax.numpy as jnp
 from . import spin
 
 
+def coast_tilt(body, state, duration):
+    """An upper bound on ``|psi|`` (so on ``|phi_x|``, ``|phi_y|``) over a coast, with no special
+    function: ``|centre| + |A z0 / ((1 + sigma) wz)| + |B z0 / ((1 - sigma) wz)|`` (the coning circles
+    about the centre), or ``|psi0| + (|A| + |B|) |z0| t`` where that is smaller (slow spin)."""
+    z, psi, x, _ = state
+    spinning = jnp.abs(x) > 0
+    xs = jnp.where(spinning, x, 1.0)
+    free = (body.a * z / ((1.0 + body.sigma) * xs), body.b * jnp.conj(z) / ((1.0 - body.sigma) * xs))
+    circles = jnp.abs(psi + 1j * (free[0] + free[1])) + jnp.abs(free[0]) + jnp.abs(free[1])
+    drift = jnp.abs(psi) + (jnp.abs(body.a) + jnp.abs(body.b)) * jnp.abs(z) * duration
+    return jnp.where(spinning, jnp.minimum(circles, drift), drift)
+
+
 def coast(body, state, duration, second_order=True):
     """``(z, psi, wz, phi_z)`` after ``duration`` s of torque-free spin from ``state`` (identity at 0);
     ``second_order=False``: without the terms of ``spin`` (constant spin, phi_z = wz t)."""

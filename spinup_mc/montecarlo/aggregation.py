@@ -134,19 +134,16 @@ def truth_check(rows: pd.DataFrame | None, rtol: float, checkpoints: int, sequen
     rows = rows.sort_values("case_id").reset_index(drop=True)
     cols = {k: rows[k].to_numpy(dtype=np.float64) for k in sequence.inputs}
     truth = propagate_columns(cols, method="numerical", checkpoints=checkpoints, rtol=rtol, sequence=sequence)
-    out = pd.DataFrame({"case_id": rows["case_id"]})
+    out = {"case_id": rows["case_id"].to_numpy()}
     for name in sequence.outputs:
         out[f"{name}_analytic"] = rows[name].to_numpy()
         out[f"{name}_numerical"] = np.asarray(truth[name])
         out[f"{name}_error"] = out[f"{name}_analytic"] - out[f"{name}_numerical"]
-    h = ["hx", "hy", "hz"]
-    dot = np.sum(rows[h].to_numpy() * np.stack([np.asarray(truth[k]) for k in h], axis=1), axis=1)
-    out["h_direction_error"] = np.arccos(np.clip(dot, -1.0, 1.0))
-    for phase in sequence.phases[:-1]:
-        h = [f"{k}_at_{phase.name}" for k in ("hx", "hy", "hz")]
+    for suffix in [""] + [f"_at_{phase.name}" for phase in sequence.phases[:-1]]:
+        h = [f"{k}{suffix}" for k in ("hx", "hy", "hz")]
         dot = np.sum(rows[h].to_numpy() * np.stack([np.asarray(truth[k]) for k in h], axis=1), axis=1)
-        out[f"h_direction_error_at_{phase.name}"] = np.arccos(np.clip(dot, -1.0, 1.0))
-    return out
+        out[f"h_direction_error{suffix}"] = np.arccos(np.clip(dot, -1.0, 1.0))
+    return pd.DataFrame(out)
 
 
 def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None, data: RunData | None = None) -> dict:

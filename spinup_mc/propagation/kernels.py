@@ -13,7 +13,7 @@ import jax.numpy as jnp
 
 from ..model import truth
 from ..model.attitude import momentum_outputs
-from ..model.coast import coast
+from ..model.coast import coast, coast_tilt
 from ..model.longuski import Layout, body_constants, far_states, general_states, rates_and_angles, start_state
 from ..model.sequence import BURN, COAST, SINGLE_BURN, at
 from ..model.validation import ValidityLimits
@@ -56,16 +56,18 @@ def _closed_form_history(p, ts, layout, symmetric, second_order=True):
 
 
 def _closed_form_phase(p, phase, layout, state, ts, symmetric, second_order):
-    """The state at the end of ``phase`` from ``state`` (exact), and at the tilt checkpoints ``ts``
-    (times from its start; approximate), each segment's start computed once for both."""
+    """The state at the end of ``phase`` from ``state`` (exact), and the largest tilt inside it: at
+    the tilt checkpoints ``ts`` of a burn (times from its start; approximate evaluations, each
+    segment's start computed once for them and the end), the bound ``coast_tilt`` in a coast."""
     body = _body(p, phase, symmetric)
     duration = p[phase.duration]
     if phase.kind == COAST:
-        return coast(body, state, duration, second_order), jax.vmap(lambda t: coast(body, state, t, False))(ts)
+        return coast(body, state, duration, second_order), coast_tilt(body, state, duration)
     general, series, fall, rise = layout
-    if general:
-        return general_states(body, state, duration, ts, fall, rise, series, second_order)
-    return far_states(body, state, duration, ts, series, second_order)
+    states = general_states if general else far_states
+    options = (fall, rise, series) if general else (series,)
+    end, inner = states(body, state, duration, ts, *options, second_order)
+    return end, jnp.max(_tilt(_rows(inner, body.k)), initial=0.0)
 
 
 def _closed_form_ends(p, sequence, layouts, checkpoints, symmetric, second_order):
@@ -75,11 +77,9 @@ def _closed_form_ends(p, sequence, layouts, checkpoints, symmetric, second_order
     fractions = jnp.arange(1, checkpoints) / checkpoints  # interior tilt samples: a diagnostic,
     for phase, layout in zip(sequence.phases, layouts):  # so cheaper evaluations will do
         ts = p[phase.duration] * fractions
-        state, inner = _closed_form_phase(p, phase, layout, state, ts, symmetric, second_order)
+        state, inside = _closed_form_phase(p, phase, layout, state, ts, symmetric, second_order)
         ends.append(_rows(state, k))
-        tilt = jnp.maximum(tilt, _tilt(ends[-1]))
-        if checkpoints > 1:
-            tilt = jnp.maximum(tilt, jnp.max(_tilt(_rows(inner, k))))
+        tilt = jnp.maximum(tilt, jnp.maximum(_tilt(ends[-1]), inside))
     return ends, tilt
 
 

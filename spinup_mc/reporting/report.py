@@ -78,7 +78,10 @@ def _convergence(path, n, std):
 def _truth_section(truth: pd.DataFrame | None) -> list[str]:
     if truth is None:
         return ["## Truth check", "", "Disabled (truth_check.n_cases = 0) or not applicable.", ""]
-    cols = ["h_direction_error", "h_angle_error", "nutation_error", "wx_error", "wy_error", "phi_x_error"]
+    cols = ["h_direction_error", "h_angle_error", "nutation_error", "wx_error", "wy_error", "wz_error", "phi_x_error"]
+    phases = [c.removeprefix("h_direction_error_at_") for c in truth.columns if c.startswith("h_direction_error_at_")]
+    for p in phases:  # a sequence: every phase's end too
+        cols += [f"h_direction_error_at_{p}", f"nutation_at_{p}_error", f"wz_at_{p}_error"]
     rows = []
     for c in cols:
         err = np.abs(truth[c].to_numpy())
@@ -94,7 +97,8 @@ def _truth_section(truth: pd.DataFrame | None) -> list[str]:
     return [
         "## Truth check",
         "",
-        f"{len(truth)} random cases propagated again with the numerical truth (diffrax); "
+        f"{len(truth)} random cases propagated again with the numerical truth (diffrax"
+        f"{', phase by phase through ' + ', '.join(phases + ['the last phase']) if phases else ''}); "
         f"analytic minus numerical (rad, rad/s). Median h_angle is {scale:.4g} rad, so the "
         f"largest H-direction error is {truth['h_direction_error'].max() / scale:.3%} of it.",
         "",
