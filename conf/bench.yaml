@@ -20,6 +20,8 @@ presets:
     retention_none_samples: [100000000]     # ... and rows=none only
     retention_ray: true                     # ... a 2-worker Ray run at the largest retention_samples
     e2e_samples: 1000000                    # section 10: run_mc.py on its defaults, then aggregate.py
+    n_sequences: 131072                     # section 11: cases per maneuver sequence (8 pieces of 16,384: one shape)
+    sequence_repeats: 9                     # ... steady rounds over the sequences (ratios: median over rounds)
   tiny:
     n_list: [1000]
     repeats: 2
@@ -35,6 +37,8 @@ presets:
     retention_none_samples: []
     retention_ray: false
     e2e_samples: 300
+    n_sequences: 1024
+    sequence_repeats: 2
 n_list: null
 repeats: null
 n_diffrax: null
@@ -49,8 +53,10 @@ retention_samples: null
 retention_none_samples: null
 retention_ray: null
 e2e_samples: null
+n_sequences: null
+sequence_repeats: null
 
-sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile, retention, endtoend]  # peak RSS (4) always
+sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile, retention, endtoend, sequences]  # peak RSS (4) always
 out_dir: results/bench  # relative to the repository root (not Hydra's run dir) unless absolute
 seed: 0                 # of the dispersed Galileo cases
 repeat_budget_s: 60     # stop repeating a measurement once its steady calls took this long (>= 1 call)

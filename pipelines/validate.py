@@ -15,7 +15,7 @@ from omegaconf import DictConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # sibling modules, whatever the cwd
 
-from _validate import accuracy, figures, readme, regions  # noqa: E402  (the package beside this file)
+from _validate import accuracy, figures, readme, regions, sequence  # noqa: E402  (the package beside this file)
 
 from spinup_mc.galileo import GALILEO  # noqa: E402
 from spinup_mc.model.validation import ValidityLimits  # noqa: E402
@@ -57,7 +57,9 @@ def main(cfg: DictConfig) -> None:
     regions.to_frame(maps).to_csv(out / "validity_regions.csv", index=False)
     shown.append("fig7_validity_regions.png")
 
-    text = readme.section(table, maps, shown, r.error_level)
+    chained = sequence.accuracy_table(cfg.rtol)
+    chained.to_csv(out / "sequence_accuracy.csv", index=False)
+    text = readme.section(table, maps, shown, r.error_level) + readme.sequence_section(sequence.markdown(chained))
     (out / "README_SECTION.md").write_text(text)
     if out == REPO / readme.FIGURE_DIR:  # the committed figures: their page follows them
         write_generated(REPO / "docs" / "paper.md", "paper", text)

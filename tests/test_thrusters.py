@@ -83,6 +83,7 @@ def test_the_jacobian_through_the_torque_map_matches_central_differences():
         return sm.final_state({k: np.asarray(cols[k], dtype=float) for k in sm.INPUTS}, checkpoints=1)
 
     x0 = np.array([nominal[n] for n in names])
+    f0 = np.abs(outputs(x0)[list(sm.OUTPUTS)].to_numpy()[0])
     for i, name in enumerate(names):
         h = 1e-6 * max(abs(x0[i]), 1e-2)
         up, down = x0.copy(), x0.copy()
@@ -90,8 +91,9 @@ def test_the_jacobian_through_the_torque_map_matches_central_differences():
         down[i] -= h
         fd = (outputs(up)[list(sm.OUTPUTS)].to_numpy() - outputs(down)[list(sm.OUTPUTS)].to_numpy())[0] / (2 * h)
         got = jac[name].loc[list(sm.OUTPUTS)].to_numpy()
-        # atol: the differences' rounding, eps |f| / h, about 1e-8 for hz ~ 1
-        np.testing.assert_allclose(got, fd, rtol=2e-4, atol=max(1e-6 * np.abs(got).max(), 1e-7), err_msg=name)
+        # atol: the differences' rounding, a few eps |f| / h (1e-8 for hz ~ 1, 1e-5 for phi_z ~ 150 rad)
+        atol = np.maximum(max(1e-6 * np.abs(got).max(), 1e-7), 30 * np.finfo(float).eps * f0 / h)
+        np.testing.assert_allclose(got, fd, rtol=2e-4, atol=atol, err_msg=name)
 
 
 @pytest.mark.parametrize(

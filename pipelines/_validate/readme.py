@@ -72,3 +72,18 @@ case itself the spin axis of exp(U) is off by {pct("spin_axis_exp_u")} of the ti
 
 {images}
 """
+
+
+def sequence_section(table_md: str) -> str:
+    """Markdown: the closed form chained through maneuver sequences against the truth (``sequence``)."""
+    return f"""
+## Beyond the paper: maneuver sequences
+
+The closed form chained through a spin-up, a coast and a despin (`sm.Sequence`; `_validate/sequence.py`),
+against the numerical truth integrated phase by phase, at every phase end (`sequence_accuracy.csv`). Without
+the spin's second-order terms (eq. 4 as it stands) the spin-up ends 4.2e-5 rad/s fast, the spin phase
+drifts through the coast and the despin's body-fixed torque is turned the wrong way; with them
+(`spinup_mc/model/spin.py`) every phase end keeps the single burn's accuracy.
+
+{table_md}
+"""

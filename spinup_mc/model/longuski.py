@@ -140,11 +140,8 @@ def _core_nodes(state, duration, body):
     slow_z = z_s + body.force * _cumulative(half, u)
     z = jnp.conj(u) * slow_z
     turn = jnp.exp(1j * gamma)
-    dq = turn * (body.a * z + body.b * jnp.conj(z))
-    slow_psi = psi_s + _cumulative(half, dq)
-    weights = jnp.asarray(_CORE_CUMSUM[-1])
-    second = (*spin.core(body, z, weights, duration, s), spin.area_core(slow_psi, dq, weights, duration))
-    return s, slow_z, slow_psi, second
+    slow_psi = psi_s + _cumulative(half, turn * (body.a * z + body.b * jnp.conj(z)))
+    return s, slow_z, slow_psi, spin.core(body, z, jnp.asarray(_CORE_CUMSUM[-1]), duration, s)
 
 
 def _core_segment(state, duration, body, second_order=True):
@@ -153,18 +150,15 @@ def _core_segment(state, duration, body, second_order=True):
     return _core_state(state, slow_z[-1], slow_psi[-1], duration, body, *(second if second_order else ()))
 
 
-def _core_state(start, slow_z, slow_psi, s, body, d_wz=None, d_gamma=0.0, area=None):
-    """The state ``s`` s into the core from ``Z`` and ``P`` there; with the second-order terms of the
-    whole core (``d_wz`` given) at its end."""
+def _core_state(start, slow_z, slow_psi, s, body, d_wz=0.0, d_gamma=0.0):
+    """The state ``s`` s into the core from ``Z`` and ``P`` there; with the second-order spin terms of
+    the whole core (``spin.core``) at its end. The 3-1-2 twist of ``spin.twist_far`` is left out here:
+    within 12 rad of phase of zero spin the tilt grows fast and is not small against it (kept, it
+    moved the H direction of a spin reversal by 3e-4 rad where the truth's error is 9e-5)."""
     x_s, phi_z = start[2], start[3]
     gamma = x_s * s + 0.5 * body.wz_dot * s**2 + d_gamma
     z = jnp.exp(1j * body.sigma * gamma) * slow_z
-    psi, wz = jnp.exp(-1j * gamma) * slow_psi, x_s + body.wz_dot * s
-    if d_wz is None:
-        return z, psi, wz, phi_z + gamma
-    twist = area + spin.product_twist(start[1], psi)
-    psi = jnp.exp(-1j * gamma) * spin.twisted(slow_psi, start[1], twist)  # the core's centre: its start
-    return z, psi, wz + d_wz, phi_z + gamma + twist
+    return z, jnp.exp(-1j * gamma) * slow_psi, x_s + body.wz_dot * s + d_wz, phi_z + gamma
 
 
 def _core_at(nodes, start, s, body):

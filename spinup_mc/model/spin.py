@@ -125,12 +125,6 @@ def _log1p_over(v):
     return jnp.log1p(v) / v
 
 
-def area_core(q, dq, weights, duration):
-    """The area term of ``phi_z - Gamma`` over the core from ``Q`` and ``dQ/dt`` at its Chebyshev points
-    (add ``product_twist`` of its ends)."""
-    return 0.25 * duration * jnp.sum(weights * (jnp.conj(q) * dq).imag)
-
-
 def twist_coast(body, z0, x, duration, psi_s, q_e, psi_e):
     """``(phi_z - Gamma gained, the centre of Q)`` over a coast at spin ``x`` (leading terms, as
     ``twist_far`` with F = 0)."""

@@ -51,6 +51,8 @@ def propagate_columns(cols, *, chunk_size=16384, layout=None, sequence=SINGLE_BU
     codes, layouts = _layouts(cols, layout, sequence, options.get("method"))
     if not sequence.single:
         options["sequence"] = sequence
+    if options.get("method") == "numerical":  # the truth has no second order: one program, whoever asks
+        options.pop("second_order", None)
     out, pending = {}, None
     for rows, piece_layout in _pieces(codes, layouts, chunk_size):
         size = bucket_size(len(rows), chunk_size)
