@@ -1,11 +1,13 @@
 """Benchmark spinup_mc: analytic throughput, speed at known accuracy against diffrax and scipy, cost
 against spin revolutions, peak RSS, the Monte Carlo pipeline end to end, the speed in every regime
 (near zero spin included), the compile time with a cold and a warm persistent cache, where a
-Galileo case's time goes (ablations of the kernel), and runs at any scale in each retention mode.
+Galileo case's time goes (ablations of the kernel), runs at any scale in each retention mode, what a
+user waits for end to end, and maneuver sequences (spin-up, coast, despin) against the single burn.
 
     python pipelines/bench.py                                # full size, writes results/bench/
     python pipelines/bench.py size=tiny out_dir=/tmp/bench   # seconds
     python pipelines/bench.py sections=[throughput]          # a subset (peak RSS is always reported)
+    python pipelines/bench.py sections=[sequences] out_dir=/tmp/bench  # section 11 alone
 """
 
 import logging
@@ -31,6 +33,7 @@ from _bench.profile import profile  # noqa: E402
 from _bench.regimes import compile_cache, regime_table  # noqa: E402
 from _bench.retention import extrapolation, retention  # noqa: E402
 from _bench.revolutions import revolution_accuracy, revolution_cost  # noqa: E402
+from _bench.sequences import sequence_table  # noqa: E402
 from _bench.throughput import throughput  # noqa: E402
 from _bench.timing import PeakRSS, environment, free_memory_mb, process_peak_rss_mb  # noqa: E402
 
@@ -50,6 +53,7 @@ RUNNERS = {
     "profile": lambda s: {"profile": profile(s)},
     "retention": lambda s: _retention(s),
     "endtoend": lambda s: {"endtoend": end_to_end(REPO, s)},
+    "sequences": lambda s: {"sequences": sequence_table(s)},
 }
 
 
@@ -67,6 +71,8 @@ POSITIVE = (
     "n_regimes",
     "n_compile",
     "e2e_samples",
+    "n_sequences",
+    "sequence_repeats",
 )
 
 

@@ -30,6 +30,7 @@ TABLES = {
     "montecarlo": ["n_samples", "wall_s", "cases_per_s_reported", "kernel_cases_per_s", "peak_rss_mb"],
     "regimes": ["regime", "cases_per_s", "vs_galileo", "core_cases"],
     "profile": ["variant", "cases_per_s", "share_of_whole"],
+    "sequences": ["variant", "phases", "cases_per_s", "compile_s", "vs_single", "ratio", "target", "meets"],
 }
 
 
@@ -49,7 +50,7 @@ def test_burn_time_gives_the_revolutions():
 def test_bench_tiny(tmp_path):
     out = tmp_path / "bench"
     # every section but the compile-cache one (three fresh processes, each compiling: the full run's)
-    sections = "sections=[throughput,accuracy,revolutions,montecarlo,regimes,profile]"
+    sections = "sections=[throughput,accuracy,revolutions,montecarlo,regimes,profile,sequences]"
     cmd = [
         sys.executable,
         "pipelines/bench.py",
@@ -94,3 +95,11 @@ def test_bench_tiny(tmp_path):
     assert 0 < regimes.core_cases.iloc[5] < 100  # about 1 % from rest
     profile = tables["profile"]
     assert len(profile) == 4 and (profile.cases_per_s > 0).all() and profile.share_of_whole.iloc[0] == 0
+    seq = tables["sequences"]
+    rates, ratios = seq[seq.ratio.isna()], seq[seq.ratio.notna()]
+    assert list(rates.phases) == [1, 1, 1, 2, 3] and set(rates.n) == {1024} and set(rates.layouts) == {1}
+    assert (rates.cases_per_s > 0).all() and (rates.flops_per_case > 0).all() and rates.vs_single.iloc[0] == 1
+    assert list(rates.outputs) == [15, 15, 15, 26, 37]  # <output>_at_<phase> for every phase but the last
+    assert (rates.kernel_cpu_us_per_case > 0).all()  # the kernel alone, timed beside (timings: never asserted)
+    assert len(ratios) == 4 and ratios.ratio.iloc[0] > 0 and set(ratios.target) == {">= 0.4", "<= 0.2"}
+    assert "## 11. Maneuver sequences" in (out / "summary.md").read_text()

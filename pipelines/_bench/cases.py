@@ -71,3 +71,26 @@ def regimes(n, seed):
         ),
         "Galileo batch with 1 % of its cases starting from rest": _with(base, wz0=np.where(at_rest, 0.0, base["wz0"])),
     }
+
+
+DESPIN_TORQUE = (-1.494, 1.253, -13.5)  # N m, conf/maneuver/galileo_up_coast_down.yaml's despin
+COAST_S = 1800.0
+
+
+def galileo_up_coast_down(n, seed):
+    """``galileo_like``'s cases as a three-phase plan: spin-up on their own torque and burn time,
+    a ``COAST_S`` coast at 1.047 rad/s, and a despin of the same length on ``DESPIN_TORQUE`` (its
+    transverse parts dispersed like the spin-up's) back to about 0.33 rad/s. Columns of phases
+    ``spin_up``, ``coast`` and ``despin`` (``model.sequence``); no ``t_f`` (each sequence derives its own)."""
+    up = galileo_like(n, seed)
+    rng = np.random.default_rng(seed + 1)
+    cols = {name: up[name].to_numpy() for name in ("Ix", "Iy", "Iz", "wx0", "wy0", "wz0")}
+    for axis, name in zip("xyz", ("Mx", "My", "Mz")):
+        cols[f"torque_{axis}_spin_up"] = up[name].to_numpy()
+    cols["duration_spin_up"] = up["t_f"].to_numpy()
+    cols["duration_coast"] = np.full(n, COAST_S)
+    cols["torque_x_despin"] = DESPIN_TORQUE[0] + rng.normal(0.0, TORQUE_SIGMA, n)
+    cols["torque_y_despin"] = DESPIN_TORQUE[1] + rng.normal(0.0, TORQUE_SIGMA, n)
+    cols["torque_z_despin"] = np.full(n, DESPIN_TORQUE[2])
+    cols["duration_despin"] = np.full(n, GALILEO["t_f"])  # |Mz| as the spin-up's: back to ~0.33 rad/s
+    return pd.DataFrame(cols)

@@ -92,6 +92,30 @@ COLUMNS = {
         "aggregate_s",
         "aggregate_peak_rss_mb",
     ],
+    "sequences": [
+        "variant",
+        "phases",
+        "n",
+        "layouts",
+        "outputs",
+        "cases_per_s",
+        "cases_per_s_best",
+        "us_per_case_best",
+        "cpu_us_per_case",
+        "kernel_cpu_us_per_case",
+        "layouts_cpu_us_per_case",
+        "vs_single",
+        "compile_s",
+        "repeats",
+        "flops_per_case",
+        "transcendentals_per_case",
+        "ratio",
+        "ratio_kernel",
+        "ratio_wall_rounds",
+        "ratio_wall_best",
+        "target",
+        "meets",
+    ],
     "retention_extrapolation": [
         "rows",
         "n_cases",
@@ -177,6 +201,13 @@ TITLES = {
     "covariance, Sobol), then `aggregate.py` on the warm run (new processes; kernel: `final_state` in this process)",
     "retention_extrapolation": "9b. Extrapolated from section 9: 1e9 cases on 100 workers (the slope between "
     "the two largest runs of each mode)",
+    "sequences": "11. Maneuver sequences through `propagate_columns` (Galileo-like cases; coast at 1.047 rad/s; "
+    "steady calls round robin in one process; vs_single from the best calls; each ratio computed within each "
+    "round, the median kept: ratio from the process CPU time (judged against the target), ratio_kernel from the "
+    "CPU time of the compiled program alone, ratio_wall_rounds from the wall time, ratio_wall_best from each "
+    "variant's best call; cpu_us_per_case: median CPU time (kernel: the program alone; layouts: the host-side "
+    "layout search); flops and "
+    "transcendentals per case from XLA's cost analysis of each compiled program)",
 }
 
 
@@ -253,6 +284,7 @@ def _findings(tables):
             f"cache ({w.iloc[0]:.1f} s with an empty one); aggregate.py on it {w.iloc[2]:.1f} s."
         )
     out += _retention_findings(tables.get("retention"))
+    out += _sequence_findings(tables.get("sequences"))
     if mc is not None and len(mc) > 1:
         out.append(
             f"Monte Carlo peak RSS at n_samples={int(mc.n_samples.iloc[-1]):,}: {mc.rss_ratio.iloc[-1]:.2f}x "
@@ -286,6 +318,26 @@ def _retention_findings(ret) -> list[str]:
                 f"{marginal:,.0f} cases/s = {marginal / b.kernel_cases_per_s:.0%} of final_state's."
             )
     return out
+
+
+def _sequence_findings(seq) -> list[str]:
+    if seq is None or "ratio" not in seq or not len(seq):
+        return []
+    rates, ratios = seq[seq.ratio.isna()], seq[seq.ratio.notna()]
+    three, single = rates.iloc[-1], rates.iloc[0]
+    parts = "; ".join(
+        f"{r.variant.split(':')[0]} {r.ratio:.2f} (target {r.target}: {'met' if r.meets else 'missed'}; "
+        f"kernel alone {r.ratio_kernel:.2f})"
+        for r in ratios.iloc[1:].itertuples()
+    )
+    first = ratios.iloc[0]
+    return [
+        f"Sequences: {three.variant} {three.cases_per_s_best:,.0f} cases/s against the single spin-up's "
+        f"{single.cases_per_s_best:,.0f} (best calls); in CPU time {first.ratio:.2f}x its rate (target "
+        f"{first.target}: {'met' if first.meets else 'missed'}; wall {first.ratio_wall_rounds:.2f}, kernel alone "
+        f"{first.ratio_kernel:.2f}); {parts}; "
+        f"compile {three.compile_s:.1f} s (three phases) and {single.compile_s:.1f} s (single burn)."
+    ]
 
 
 def headline(tables, env, command) -> list[str]:

@@ -4,7 +4,8 @@ The accuracy reference evaluates the small-angle solution by brute force (NumPy)
 Gauss-Legendre panels that follow the oscillations of
 ``z(t) = exp(i sigma G) [z0 + F int_0^t exp(-i sigma G)]`` (``z = wx + i k wy``) and
 ``psi(T) = exp(-i G(T)) [psi0 + int_0^T exp(i G) (wx + i wy)]``, with ``G(t) = wz0 t + wz_dot t^2 / 2``;
-its own convergence is checked by doubling the panels.
+its own convergence is checked by doubling the panels. It is first order in the spin (eqs. 4-5,
+68-69), so the closed form is taken the same way (``second_order=False``).
 """
 
 import jax
@@ -60,7 +61,7 @@ def revolution_accuracy(revolutions_list):
     for revolutions in revolutions_list:
         for name, c in nominal_revolution_cases(revolutions).items():
             ref, self_check = _reference(c, revolutions)
-            out = sm.final_state({k: [v] for k, v in c.items()}).iloc[0]
+            out = sm.final_state({k: [v] for k, v in c.items()}, second_order=False).iloc[0]
             psi = out.phi_x + 1j * out.phi_y
             rows.append(
                 {

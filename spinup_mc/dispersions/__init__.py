@@ -1,4 +1,5 @@
-"""The cases of a Monte Carlo run: the dispersion plan of the inputs (``sampling.make_plan``), each
+"""The cases of a Monte Carlo run: the dispersion plan of the inputs (``sampling.make_plan``; a
+maneuver's phases and the inputs they add, ``phases``), each
 case's draw from ``(seed, case_id)`` alone, the inverse CDFs and variances the analysis uses, and
 cases read from a Parquet or CSV file (``casefile``), validated before any work.
 

@@ -95,9 +95,18 @@ def phase_layouts(c, sequence: Sequence):
             continue
         cols = {"Ix": c["Ix"], "Iy": c["Iy"], "Iz": c["Iz"], "Mz": c[p.torque[2]], "wz0": spin, "t_f": c[p.duration]}
         per_phase.append(case_layouts(cols))
-    stacked = np.stack([codes for codes, _ in per_phase], axis=1)
-    keys, codes = np.unique(stacked, axis=0, return_inverse=True)
-    layouts = [tuple(per_phase[j][1][key[j]] for j in range(len(per_phase))) for key in keys]
+    radix = [max(len(layouts), 1) for _, layouts in per_phase]  # one integer key per case (a row-wise unique is slow)
+    key = np.zeros(len(per_phase[0][0]), dtype=np.int64)
+    for (codes, _), r in zip(per_phase, radix):
+        key = key * r + codes
+    keys, codes = np.unique(key, return_inverse=True)
+    layouts = []
+    for k in keys:
+        digits = []
+        for r in reversed(radix):
+            k, d = divmod(int(k), r)
+            digits.append(d)
+        layouts.append(tuple(layouts_p[d] for (_, layouts_p), d in zip(per_phase, reversed(digits))))
     return codes.reshape(-1), layouts
 
 
