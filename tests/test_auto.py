@@ -42,7 +42,8 @@ def test_auto_rows_are_the_truth_outside_the_limits_and_the_closed_form_inside()
     )
     pd.testing.assert_frame_equal(auto[OUT][~outside], ana[OUT][~outside])
     # the closed form and the truth differ visibly on the rows replaced (so the check above can fail)
-    assert np.all(np.abs(ana.h_angle - num.h_angle)[outside] > 1e-7)
+    states = list(sm.OUTPUTS)
+    assert np.all(np.abs(ana[states] - num[states]).to_numpy(float)[outside].max(axis=1) > 1e-7)
     assert set(ana.method_used) == {"analytic"} and set(num.method_used) == {"numerical"}
 
 

@@ -1,0 +1,73 @@
+"""An independent reference for maneuver sequences: Euler's equations and the exact 3-1-2 kinematics
+integrated phase by phase by Hairer's DOP853 (``scipy.integrate.ode``'s ``dop853``, the Fortran code
+that ``solve_ivp``'s DOP853 re-implements), restarted at every phase boundary where the torque jumps.
+
+Nothing here comes from ``spinup_mc``: the attitude matrix and the angular momentum are written out
+from the conventions of ``shared/paper/NOTES.md`` (``C_BN = R2(phi_y) R1(phi_x) R3(phi_z)``,
+``H_N = C_BN^T diag(I) w``).
+"""
+
+import math
+
+import numpy as np
+from scipy.integrate import ode
+
+RTOL, ATOL = 1e-12, 1e-15
+
+
+def _rhs(inertia, torque):
+    ix, iy, iz = inertia
+    mx, my, mz = (m / i for m, i in zip(torque, inertia))
+    ax, ay, az = (iy - iz) / ix, (iz - ix) / iy, (ix - iy) / iz
+    cos, sin = math.cos, math.sin
+
+    def rhs(_, y):
+        wx, wy, wz, px, py, _ = y
+        cy, sy = cos(py), sin(py)
+        dpz = (cy * wz - sy * wx) / cos(px)
+        return [mx + ax * wy * wz, my + ay * wz * wx, mz + az * wx * wy, cy * wx + sy * wz, wy - sin(px) * dpz, dpz]
+
+    return rhs
+
+
+def phase_ends(inertia, phases, y0, rtol=RTOL, atol=ATOL):
+    """The state ``(wx, wy, wz, phi_x, phi_y, phi_z)`` at the end of each of ``phases``, a list of
+    ``(torque (3,), duration)`` (a coast has torque 0), from ``y0``; a phase of duration 0 is skipped."""
+    y, ends = np.asarray(y0, dtype=float), []
+    for torque, duration in phases:
+        if duration > 0:
+            solver = ode(_rhs(inertia, torque)).set_integrator("dop853", rtol=rtol, atol=atol, nsteps=10**8)
+            solver.set_initial_value(y, 0.0)
+            y = solver.integrate(duration)
+            if not solver.successful():
+                raise RuntimeError(f"DOP853 failed in a phase of {duration} s")
+        ends.append(np.array(y))
+    return ends
+
+
+def dcm_312(phi_x, phi_y, phi_z):
+    """``C_BN = R2(phi_y) R1(phi_x) R3(phi_z)``: frame rotations about 3, then 1, then 2."""
+
+    def frame(axis, a):
+        c, s = math.cos(a), math.sin(a)
+        i, j = [(1, 2), (2, 0), (0, 1)][axis]
+        m = np.eye(3)
+        m[i, i], m[i, j], m[j, i], m[j, j] = c, s, -s, c
+        return m
+
+    return frame(1, phi_y) @ frame(0, phi_x) @ frame(2, phi_z)
+
+
+def momentum(inertia, y):
+    """``H_N`` (N m s) of the state ``y``."""
+    return dcm_312(*y[3:6]).T @ (np.asarray(inertia) * np.asarray(y[:3]))
+
+
+def direction(v):
+    v = np.asarray(v, dtype=float)
+    return v / np.linalg.norm(v)
+
+
+def angle(u, v):
+    """The angle between two vectors (rad), accurate when it is small."""
+    return math.atan2(np.linalg.norm(np.cross(u, v)), np.dot(u, v))
