@@ -47,7 +47,7 @@ def test_constant_spin_matches_matrix_exponential():
     """Mz = 0: the linear model has constant coefficients; its exact solution is expm."""
     cases = random_cases(6, seed=7)
     cases["Mz"] = np.zeros(6)
-    out = sm.final_state(cases)
+    out = sm.final_state(cases, second_order=False)  # the linear model is first order in the spin
     for i in range(6):
         c = _row(cases, i)
         lam1, lam2, wz = (c["Iz"] - c["Iy"]) / c["Ix"], (c["Iz"] - c["Ix"]) / c["Iy"], c["wz0"]
@@ -77,7 +77,8 @@ def test_small_mz_tends_to_constant_spin():
     ids=["spin-up", "spin-down-through-zero", "start-in-core", "from-rest", "reversal", "prolate", "prolate-down"],
 )
 def test_closed_form_solves_its_linear_model(galileo, change):
-    """The integrals are exact: eqs. (5), (68)-(69) against DOP853 on the same linear equations."""
+    """The integrals are exact: eqs. (5), (68)-(69) against DOP853 on the same linear equations (first
+    order in the spin, ``second_order=False``)."""
     c = {**galileo, "wx0": 0.004, "wy0": -0.003, "phi_x0": 0.01, "phi_y0": -0.02, "t_f": 200.0, **change}
     sol = solve_ivp(
         _linear_model_rhs(c),
@@ -88,6 +89,7 @@ def test_closed_form_solves_its_linear_model(galileo, change):
         atol=1e-16,
     )
     ref = sol.y[:, -1]
-    got = sm.final_state({k: [v] for k, v in c.items()}).loc[0, ["wx", "wy", "phi_x", "phi_y"]].to_numpy(float)
+    cases = {k: [v] for k, v in c.items()}
+    got = sm.final_state(cases, second_order=False).loc[0, ["wx", "wy", "phi_x", "phi_y"]].to_numpy(float)
     np.testing.assert_allclose(got[:2], ref[:2], rtol=0, atol=1e-10 * np.max(np.abs(ref[:2])))
     np.testing.assert_allclose(got[2:], ref[2:], rtol=0, atol=1e-10 * np.max(np.abs(ref[2:])))

@@ -124,18 +124,19 @@ def test_the_jacobian_through_a_sequence_matches_central_differences():
 
 def test_the_allocation_finds_how_well_the_despin_thrusters_must_be_aligned():
     plan, _ = plan_and_run(_plain(*UPDOWN, "analysis.linear=false"))
-    req = Requirement("final_h", "h_angle", "max", 1.0e-2, 0.9, 0.9)
     run = RunSettings(n_samples=512, seed=1, chunk_size=512, method="analytic")
     model = allocation.screened_model(plan, run, ["h_angle"])  # the job's own (no linear start: a compile less)
+    base = allocation.sample(plan, run.seed, np.arange(run.n_samples))
+    # the despin's alignment moves the final H a little: a threshold 2 % above today's 90 %/90 % bound
+    threshold = 1.02 * _kth_smallest_bound(model(base)["h_angle"], 0.9, 0.9)
+    req = Requirement("final_h", "h_angle", "max", threshold, 0.9, 0.9)
     result = allocation.allocate(plan, [req], [["tilt_c", "tilt_d"]], run, model=model, rtol=0.05)
     row = result.table.iloc[0]
-    assert row.status == "ok" and row.limiting_requirement == "final_h"
+    assert row.status == "ok" and row.limiting_requirement == "final_h" and 1.0 < row.scale_max < 100.0
     # at the factor found the requirement passes, 6 % above it it does not: judged on the same cases
-    base = allocation.sample(plan, run.seed, np.arange(run.n_samples))
     for factor, passes in ((row.scale_max, True), (row.scale_max * 1.06, False)):
-        values = allocation.scaled_values(plan, base, ("tilt_c", "tilt_d"), factor)
-        h = model(values)["h_angle"]
-        lower = scipy.stats.beta.ppf(0.1, np.sum(h <= 1e-2), np.sum(h > 1e-2) + 1)
+        h = model(allocation.scaled_values(plan, base, ("tilt_c", "tilt_d"), factor))["h_angle"]
+        lower = scipy.stats.beta.ppf(0.1, np.sum(h <= threshold), np.sum(h > threshold) + 1)
         assert (lower >= 0.9) == passes, factor
 
 

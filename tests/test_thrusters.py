@@ -93,7 +93,7 @@ def test_the_jacobian_through_the_torque_map_matches_central_differences():
         got = jac[name].loc[list(sm.OUTPUTS)].to_numpy()
         # atol: the differences' rounding, a few eps |f| / h (1e-8 for hz ~ 1, 1e-5 for phi_z ~ 150 rad)
         atol = np.maximum(max(1e-6 * np.abs(got).max(), 1e-7), 30 * np.finfo(float).eps * f0 / h)
-        np.testing.assert_allclose(got, fd, rtol=2e-4, atol=atol, err_msg=name)
+        assert np.all(np.abs(got - fd) <= atol + 2e-4 * np.abs(fd)), (name, got, fd)
 
 
 @pytest.mark.parametrize(
