@@ -379,7 +379,8 @@ def rates_and_angles(
         state = _far_segment(state, t_a, body, series=(series[0], False), usable=t_a > 0, second_order=second_order)
     state = _core_segment(state, t_b - t_a, body, second_order)
     if rise:
-        state = _far_segment(state, t - t_b, body, (False, series[1]), usable=t > t_b, second_order=second_order)
+        rising = dict(series=(False, series[1]), usable=t > t_b, second_order=second_order)
+        state = _far_segment(state, t - t_b, body, **rising)
     return state
 
 
