@@ -108,7 +108,9 @@ def test_jacfwd_through_misalignment_torque_and_spin_rate_cutoff():
     fd = _central_difference(cases_of, np.array([nominal[n] for n in names]), names)
     scale = np.maximum(np.abs(fd).max(axis=1, keepdims=True), 1e-9)
     assert np.max(np.abs(jac.to_numpy() - fd) / scale) < 1e-5
-    assert np.abs(jac.loc["wz", "wz0"]) < 1e-9  # the burn ends at wz_final whatever wz0
+    # the burn ends at wz_final whatever wz0 to first order (eq. 4 sets the cutoff); Euler's wx wy term
+    # (model.spin) leaves d wz / d wz0 = 1.6e-4, the derivative of its 4.2e-5 rad/s shortfall
+    assert 1e-5 < np.abs(jac.loc["wz", "wz0"]) < 1e-3
 
 
 def test_exact_input_variances_against_the_sampler():
