@@ -83,6 +83,6 @@ def test_validate_pipeline_low_resolution(tmp_path):
     t = np.linspace(0.0, GALILEO["t_f"], N_TIMES)
     wx_true = scipy_wx(GALILEO, t)
     for method, row in (("analytic", "wx_eq5"), ("bodewadt", "wx_bodewadt")):
-        wx = sm.trajectory(GALILEO, t, method=method)["wx"].to_numpy()
+        wx = sm.trajectory(GALILEO, t, method=method, second_order=False)["wx"].to_numpy()  # the paper's form
         expected = np.abs(wx_true - wx).max() / np.abs(wx_true).max()
         assert abs(err[row] - expected) < 1e-3 * expected, (row, err[row], expected)

@@ -59,7 +59,9 @@ def _angle(u, v):
 def histories(case, n_times, rtol):
     """All time histories on ``n_times`` samples of ``[0, t_f]`` (dict of frames and arrays)."""
     t = np.linspace(0.0, case["t_f"], n_times)
-    h = {m: sm.trajectory(case, t, method=m, rtol=rtol) for m in ("numerical", "analytic", "bodewadt")}
+    # the paper's closed form: eqs. (4)-(5), (68)-(70) as printed (the second-order spin: sequence.py)
+    paper = dict(rtol=rtol, second_order=False)
+    h = {m: sm.trajectory(case, t, method=m, **paper) for m in ("numerical", "analytic", "bodewadt")}
     h["model"] = approximate_model(case, t, case["Ix"], case["Iy"], exact_kinematics=False)
     h["model_exact_kinematics"] = approximate_model(case, t, case["Ix"], case["Iy"], exact_kinematics=True)
     i_t = np.sqrt(case["Ix"] * case["Iy"])  # eq. (15)

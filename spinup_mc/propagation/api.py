@@ -90,10 +90,13 @@ def _one_case(case):
     return {k: np.atleast_1d(np.asarray(v, dtype=np.float64)) for k, v in dict(case).items()}
 
 
-def trajectory(case, t, method="analytic", *, rtol=DEFAULT_RTOL, limits=ValidityLimits(), sequence=SINGLE_BURN):
+def trajectory(
+    case, t, method="analytic", *, rtol=DEFAULT_RTOL, limits=ValidityLimits(), sequence=SINGLE_BURN, second_order=True
+):
     """Outputs of one case at the times ``t`` (s, increasing, >= 0): columns ``t``, ``OUTPUTS``,
     ``VALIDITY`` (``phi_xy_max`` is the running maximum). ``t_f`` may be omitted from ``case``; a
-    case of a ``sequence`` of phases gives their durations, and ``t`` runs to their total at most."""
+    case of a ``sequence`` of phases gives their durations, and ``t`` runs to their total at most.
+    ``second_order=False`` (a single burn): eqs. (4)-(5), (68)-(70) as they stand."""
     check_method(method, KERNEL_METHODS)
     t = np.asarray(t, dtype=np.float64)
     if t.ndim != 1 or t.size == 0:
@@ -107,7 +110,8 @@ def trajectory(case, t, method="analytic", *, rtol=DEFAULT_RTOL, limits=Validity
     cols = as_columns(raw)
     general = needs_core(cols["wz0"], cols["Mz"] / cols["Iz"], np.array([t[-1]]))
     params = {k: jnp.asarray(v[0]) for k, v in cols.items()}
-    out = kernels.history(params, jnp.asarray(t), method=method, general=general, rtol=rtol, limits=limits)
+    options = dict(method=method, general=general, rtol=rtol, limits=limits, second_order=second_order)
+    out = kernels.history(params, jnp.asarray(t), **options)
     frame = _to_frame(out)
     frame.insert(0, "t", t)
     return frame

@@ -98,13 +98,13 @@ def _truth_ends(p, sequence, checkpoints, rtol):
     return ends, tilt
 
 
-def _history(p, ts, method, layout, rtol):
+def _history(p, ts, method, layout, rtol, second_order=True):
     if method == "numerical":
         inertia = jnp.stack([p["Ix"], p["Iy"], p["Iz"]])
         torque = jnp.stack([p["Mx"], p["My"], p["Mz"]])
         w0, phi0 = jnp.stack([p["wx0"], p["wy0"], p["wz0"]]), jnp.stack([p["phi_x0"], p["phi_y0"], p["phi_z0"]])
         return truth.integrate(inertia, torque, w0, phi0, ts, rtol=rtol)
-    return _closed_form_history(p, ts, layout, method == "bodewadt")
+    return _closed_form_history(p, ts, layout, method == "bodewadt", second_order)
 
 
 def _state_outputs(p, row):
@@ -273,8 +273,10 @@ def sequence_history(params, ts, method, sequence, generals, rtol=truth.DEFAULT_
     return jax.vmap(partial(_outputs, params, limits=limits))(hist, _running_tilt(params, hist))
 
 
-@partial(jax.jit, static_argnames=("method", "general", "rtol", "limits"))
-def history(params, ts, method="analytic", general=True, rtol=truth.DEFAULT_RTOL, limits=ValidityLimits()):
+@partial(jax.jit, static_argnames=("method", "general", "rtol", "limits", "second_order"))
+def history(
+    params, ts, method="analytic", general=True, rtol=truth.DEFAULT_RTOL, limits=ValidityLimits(), second_order=True
+):
     """Outputs of one case (scalar params) at the increasing times ``ts``."""
-    hist = _history(params, ts, method, Layout(general), rtol)
+    hist = _history(params, ts, method, Layout(general), rtol, second_order)
     return jax.vmap(partial(_outputs, params, limits=limits))(hist, _running_tilt(params, hist))
