@@ -17,6 +17,7 @@ import numpy as np
 
 from ..model import thrusters as thr
 from ..model.sequence import BURN, COAST, SINGLE_BURN, Sequence
+from .checks import check_mapping, fail
 
 PHASE_KINDS = ("final_spin", "duration", "coast")
 _KEYS = ("name", "kind", "wz_final", "duration", "cutoff", "thrusters", "torque", "thrust_scale")
@@ -55,8 +56,7 @@ def sequence_of(specs) -> Sequence:
     return Sequence.of(*((s.name, s.kind) for s in specs)) if specs else SINGLE_BURN
 
 
-def _fail(field, rule):
-    raise ValueError(f"{field}: {rule}")
+_fail = fail
 
 
 def _number(value, field, rule_ok, rule):
@@ -72,11 +72,7 @@ def _number(value, field, rule_ok, rule):
 
 
 def _check_keys(entry, field, kind):
-    if not isinstance(entry, dict):
-        _fail(field, f"must be a mapping with keys {_KEYS}, got {entry!r}")
-    unknown = sorted(set(entry) - set(_KEYS))
-    if unknown:
-        _fail(field, f"unknown keys {unknown}; allowed {_KEYS}")
+    check_mapping(entry, field, _KEYS)
     given = {k for k, v in entry.items() if v is not None}
     banned = {"coast": ("wz_final", "thrusters", "torque"), "duration": ("wz_final",), "final_spin": ("duration",)}
     for key in banned[kind]:

@@ -32,6 +32,7 @@ from ..model import thrusters as thr
 from ..model.columns import INPUTS
 from ..model.sequence import Sequence
 from ..model.validation import check_physics
+from .checks import check_mapping, fail
 from .phases import PhaseSpec, check_names, dispersible, parse_phases, sequence_inputs, sequence_of
 
 VARIABLES = (
@@ -113,8 +114,7 @@ class Plan:
         return tuple(names + [n for g in self.groups for n in g.names])
 
 
-def _fail(field, rule):
-    raise ValueError(f"{field}: {rule}")
+_fail, _mapping = fail, check_mapping
 
 
 def nominal_inputs(spacecraft, maneuver):
@@ -143,14 +143,6 @@ def nominal_inputs(spacecraft, maneuver):
 
 
 _DISPERSION_KEYS = ("dist", "scale", "relative", "low", "high")
-
-
-def _mapping(spec, field, keys):
-    if not isinstance(spec, dict):
-        _fail(field, f"must be a mapping with keys {keys}, got {spec!r}")
-    unknown = sorted(set(spec) - set(keys))
-    if unknown:
-        _fail(field, f"unknown keys {unknown}; allowed {keys}")
 
 
 def _dispersion(name, spec, nominal):
