@@ -20,19 +20,23 @@ from _run_mc.workers import grant_xla_devices  # noqa: E402
 @hydra.main(config_path="../conf", config_name="aggregate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     grant_xla_devices()
+    from spinup_mc.montecarlo import timings
     from spinup_mc.montecarlo.aggregation import aggregate_sweep, finish_run
-    from spinup_mc.montecarlo.shards import IncompleteRunError
+    from spinup_mc.montecarlo.shards import IncompleteRunError, record_timings
     from spinup_mc.propagation.compilation import use_compilation_cache
 
     use_compilation_cache(cfg.compilation_cache.enabled, cfg.compilation_cache.dir)
 
     target = Path(hydra.utils.to_absolute_path(cfg.dir))
     if (target / "stats").is_dir() or (target / "cases").is_dir():
-        try:
-            finish_run(target)
-        except IncompleteRunError as gaps:
-            sys.exit(f"spinup_mc: {gaps}")
-        print(f"spinup_mc: aggregated {target}")
+        with timings.record() as recording:
+            try:
+                finish_run(target)
+            except IncompleteRunError as gaps:
+                sys.exit(f"spinup_mc: {gaps}")
+        table = recording.table()
+        record_timings(target, "aggregate", table)
+        print(f"spinup_mc: aggregated {target}\n{timings.log_table(table)}")
     else:
         frame = aggregate_sweep(target)
         print(f"spinup_mc: {len(frame)} jobs summarised in {target / 'sweep_summary.parquet'}")

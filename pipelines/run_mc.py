@@ -31,15 +31,31 @@ log = logging.getLogger("run_mc")
 
 def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_cfg=None) -> dict | None:
     """Compute this job's shard of the run in ``run_dir``; aggregate when the run is complete
-    (in a multirun of shards the end-of-multirun callback aggregates instead)."""
+    (in a multirun of shards the end-of-multirun callback aggregates instead). The seconds of
+    every stage go into ``run.json`` and the log."""
     grant_xla_devices(launcher_cfg)
     logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # also in launcher workers
+    from spinup_mc.montecarlo import timings  # imports JAX: not before the launcher forks
+
+    with timings.record() as recording:
+        result, name = _run(cfg, run_dir, overrides, multirun)
+    if name is not None:
+        from spinup_mc.montecarlo.shards import record_timings
+
+        table = recording.table()
+        record_timings(run_dir, name, table)
+        log.info("spinup_mc: where the time went (run.json 'timings')\n" + timings.log_table(table))
+    return result
+
+
+def _run(cfg, run_dir, overrides, multirun):
+    """``(result or None, the name of this job's timings)``."""
     # Imported here: Hydra's launcher processes start before JAX does (JAX must not be forked).
     import jax
 
     from spinup_mc.montecarlo.aggregation import finish_run
     from spinup_mc.montecarlo.chunks import run_cases
-    from spinup_mc.montecarlo.shards import IncompleteRunError, claim
+    from spinup_mc.montecarlo.shards import IncompleteRunError, claim, shard_label
     from spinup_mc.propagation.compilation import use_compilation_cache
     from spinup_mc.settings import load_settings
 
@@ -47,6 +63,7 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     use_compilation_cache(settings.cache.enabled, settings.cache.dir)
     s, shard = settings.run, settings.shard
     claim(run_dir, settings.config_yaml, s.n_chunks, shard.count, list(overrides))
+    name = shard_label(shard.index, shard.count)
     chunks = shard.chunks(s.n_chunks)
     info = run_cases(
         settings.plan,
@@ -68,12 +85,12 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
         f"{info['seconds']:.1f} s in all, on {jax.device_count()} XLA devices{auto}) in {run_dir}"
     )
     if multirun and shard.count > 1:
-        return None
+        return None, name
     try:
         result = finish_run(run_dir)
     except IncompleteRunError as gaps:  # this shard is done, others are not (yet)
         print(f"spinup_mc: {gaps}")
-        return None
+        return None, name
     print(f"spinup_mc: outputs in {run_dir}")
     analysis = result.get("analysis")
     if analysis is not None and analysis.sobol_info:
@@ -82,7 +99,7 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
             f"{analysis.sobol_info['seconds']:.1f} s"
         )
     print(f"spinup_mc: report {run_dir / 'report.md'}")
-    return result
+    return result, name
 
 
 def job_run_dir(cfg: DictConfig, hc) -> Path:

@@ -9,6 +9,7 @@ Subpackages, each importing only those below it (the import contract in ``pyproj
 ``dispersions`` > ``propagation`` > ``model``; ``galileo`` holds Table 1.
 """
 
+import importlib
 import os
 
 import jax
@@ -31,15 +32,19 @@ def _one_cpu_device_per_core():
 
 _one_cpu_device_per_core()
 
-from . import analysis  # noqa: E402  (sm.analysis: verdicts, linear covariance, budgets, Sobol)
-from .model.columns import INPUTS, METHODS, OPTIONAL_INPUTS, OUTPUTS, REQUIRED_INPUTS, VALIDITY  # noqa: E402
-from .model.longuski import Layout, rates_and_angles  # noqa: E402
-from .model.sequence import SINGLE_BURN, Phase, Sequence  # noqa: E402
-from .model.validation import ValidityLimits, as_columns  # noqa: E402
-from .montecarlo.rundir import read_run  # noqa: E402
-from .propagation.api import final_state, trajectory  # noqa: E402
-from .propagation.compilation import enable_compilation_cache  # noqa: E402
-from .propagation.kernels import propagate  # noqa: E402
+# The public names, imported on first use (PEP 562): ``import spinup_mc`` costs JAX's import and no
+# more, and each command pays only for what its stages use. Module -> the names it defines.
+_MODULES = {
+    ".model.columns": ("INPUTS", "METHODS", "OPTIONAL_INPUTS", "OUTPUTS", "REQUIRED_INPUTS", "VALIDITY"),
+    ".model.longuski": ("Layout", "rates_and_angles"),
+    ".model.sequence": ("SINGLE_BURN", "Phase", "Sequence"),
+    ".model.validation": ("ValidityLimits", "as_columns"),
+    ".montecarlo.rundir": ("read_run",),
+    ".propagation.api": ("final_state", "trajectory"),
+    ".propagation.compilation": ("enable_compilation_cache",),
+    ".propagation.kernels": ("propagate",),
+}
+_LAZY = {name: module for module, names in _MODULES.items() for name in names}
 
 __all__ = [
     "final_state",
@@ -62,3 +67,17 @@ __all__ = [
     "VALIDITY",
     "METHODS",
 ]
+
+
+def __getattr__(name):
+    if name == "analysis":  # sm.analysis: verdicts, linear covariance, budgets, Sobol
+        return importlib.import_module(".analysis", __name__)
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value  # later look-ups skip this function
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -1,10 +1,11 @@
-"""Sobol indices through SALib: exact linear model, Ishigami, determinism, Galileo against the linear budget."""
+"""Sobol indices: exact linear model, Ishigami, determinism, Galileo against the linear budget, and the
+vectorised sampler and estimator against SALib's (the independent reference)."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from spinup_mc.analysis import budget, linear, sobol
+from spinup_mc.analysis import budget, linear, sobol, sobol_estimators
 from spinup_mc.dispersions import sampling
 from spinup_mc.dispersions.sampling import CorrelatedGroup, Dispersion, Plan
 
@@ -160,3 +161,40 @@ def test_sobol_budget_shows_no_negative_share_and_marks_unresolved_ones():
     assert rows.loc["a", "std_contribution"] == np.sqrt(0.6 * 4.0)
     assert list(rows["significant"]) == [True, False, False, True]  # c: 0.01 +- 0.02 contains zero
     assert rows.loc["interactions", "variance_fraction"] == pytest.approx(1.0 - 0.6 - 0.01)
+
+
+def _salib_problem(groups):
+    names = [f"x{i}" for i in range(len(groups))]
+    return {"num_vars": len(names), "names": names, "bounds": [[0.0, 1.0]] * len(names), "groups": groups}
+
+
+@pytest.mark.parametrize("groups", [["a", "b", "c", "d"], ["a", "g", "b", "g", "h", "h", "h"]])
+def test_sampler_and_estimator_equal_salibs(groups):
+    from SALib.analyze import sobol as salib_analyze
+    from SALib.sample import sobol as salib_sample
+
+    prob = _salib_problem(groups)
+    u = sobol_estimators.sample(groups, 128, seed=5)
+    assert u.tobytes() == salib_sample.sample(prob, 128, calc_second_order=False, scramble=True, seed=5).tobytes()
+    w = np.arange(1.0, len(groups) + 1)
+    y = np.stack([np.sin(u @ w), u[:, 0] * u[:, -1] + 0.1 * u[:, 1] ** 3], axis=1)
+    n_src = len(dict.fromkeys(groups))
+    got = sobol_estimators.first_total(y, n_src, num_resamples=50, conf_level=0.9, seed=11)
+    other = sobol_estimators.first_total(y, n_src, num_resamples=50, conf_level=0.9, seed=12)
+    for k in range(y.shape[1]):
+        ref = salib_analyze.analyze(prob, y[:, k], calc_second_order=False, num_resamples=50, conf_level=0.9, seed=11)
+        for key in ("S1", "S1_conf", "ST", "ST_conf"):
+            assert got[key].shape == (n_src, 2)
+            np.testing.assert_allclose(got[key][:, k], ref[key], rtol=1e-12, atol=1e-15)
+        for key in ("S1_conf", "ST_conf"):  # the comparison can fail: another seed's intervals differ
+            assert not np.allclose(other[key][:, k], ref[key], rtol=1e-3)
+
+
+def test_a_lone_correlated_group_is_one_source():
+    # SALib's sampler ignores a single group and cross-samples its factors one by one, which its
+    # estimator then misreads (an error, or S1 ~ 0.1 here); the vectorised sampler keeps the group
+    names = ("p", "q", "r", "s")
+    plan = _plan(dict.fromkeys(names, 1.0), [], [CorrelatedGroup(names, tuple(map(tuple, np.eye(4))))])
+    table, info = sobol.sobol_indices(plan, lambda v: {"y": v["p"] + 2 * v["q"] - v["r"] + v["s"]}, 1024, seed=1)
+    assert info["cases"] == 1024 * 3 and list(table.source) == ["p,q,r,s"]
+    np.testing.assert_allclose(table[["S1", "ST"]].to_numpy(), 1.0, atol=0.05)

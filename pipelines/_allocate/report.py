@@ -1,14 +1,11 @@
 """allocation.md and allocation.png: the allocation table, each input's allowed scale, and for each group
 the lower confidence bound of its limiting requirement against the factor."""
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from spinup_mc.reporting.dictionary import unit  # noqa: E402
-from spinup_mc.reporting.markdown import markdown_table  # noqa: E402
+from spinup_mc.reporting.dictionary import unit
+from spinup_mc.reporting.markdown import markdown_table
+from spinup_mc.reporting.plotting import pyplot
 
 ENGINEERING = {"rad": ("deg", 180.0 / np.pi), "m": ("mm", 1e3)}  # what a tolerance is quoted in
 
@@ -26,6 +23,7 @@ def figure(result, path) -> bool:
     table, evals = result.table, result.evaluations
     if table.empty:
         return False
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(table), figsize=(3.6 * len(table), 3.4), squeeze=False)
     for ax, row in zip(axes[0], table.itertuples()):
         rows = evals[(evals.group == row.group) & (evals.requirement == row.limiting_requirement)]

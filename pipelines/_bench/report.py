@@ -1,11 +1,9 @@
 """The benchmark's figure and ``summary.md`` (Markdown tables of the CSVs)."""
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+from spinup_mc.reporting.plotting import pyplot
 
 
 def _cell(v):
@@ -132,6 +130,7 @@ def figure(tables, path, dpi):
     panels = [name for name in ("throughput", "revolutions", "montecarlo") if name in tables]
     if not panels:
         return False
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.2), squeeze=False)
     for ax, name in zip(axes[0], panels):
         PLOTS[name](ax, tables[name])

@@ -2,14 +2,11 @@
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-import spinup_mc as sm  # noqa: E402
+import spinup_mc as sm
+from spinup_mc.reporting.plotting import pyplot
 
 METHODS = ("analytic", "numerical")
 _PANELS = (  # (columns, label, scale to the plotted unit)
@@ -33,6 +30,7 @@ def trajectories(case: dict, points: int, rtol: float, sequence=sm.SINGLE_BURN) 
 
 
 def figure(frame: pd.DataFrame, path: Path, title: str) -> None:
+    plt = pyplot()
     fig, axes = plt.subplots(len(_PANELS), 1, figsize=(7, 9), sharex=True)
     for ax, (names, label, scale) in zip(axes, _PANELS):
         for i, name in enumerate(names):

@@ -46,7 +46,13 @@ class AggregateWhenDone(Callback):
         sweep_dir = absolute(config.hydra.sweep.dir, config.hydra.runtime.cwd)
         if config.shard.count > 1:
             run_dir = absolute(config.run_dir, config.hydra.runtime.cwd) if config.run_dir else sweep_dir
-            finish_run(run_dir)  # IncompleteRunError names the missing shards and the command
+            from spinup_mc.montecarlo import timings
+            from spinup_mc.montecarlo.shards import record_timings
+
+            with timings.record() as recording:
+                finish_run(run_dir)  # IncompleteRunError names the missing shards and the command
+            record_timings(run_dir, "aggregate", recording.table())
+            log.info(timings.log_table(recording.table()))
             print(f"spinup_mc: all {config.shard.count} shards done; report {run_dir / 'report.md'}")
         else:
             frame = aggregate_sweep(sweep_dir)

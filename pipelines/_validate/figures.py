@@ -1,22 +1,22 @@
 """Figures 1-4 of Longuski (1984) for the Galileo case, their wy / phi_y twins, the phi_z error,
 the H direction and Bodewadt's exp(U) spin axis (PNG, Agg backend)."""
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from spinup_mc.reporting.plotting import pyplot
 
 CASE = "Galileo spin-up, Table 1"
 
 
 def _save(fig, path, dpi):
+    plt = pyplot()
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
 
 
 def _lines(path, dpi, t, series, ylabel, title, logy=False):
     """One line plot; ``logy`` also cuts the axis at 1e-9 (the truth's tolerance level)."""
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.2), constrained_layout=True)
     for label, y, style in series:
         ax.plot(t, y, style, label=label, lw=1.2)
@@ -34,6 +34,7 @@ def _lines(path, dpi, t, series, ylabel, title, logy=False):
 
 def paper_figures(h, out, dpi):
     """Write the figures to ``out`` (a Path); returns their file names in order."""
+    plt = pyplot()
     t, num, ana, bod = h["t"], h["numerical"], h["analytic"], h["bodewadt"]
     names = []
 

@@ -11,30 +11,37 @@ Owns every statistic of a run; writes no file. May import ``dispersions``, ``pro
 >>> lin = sm.analysis.linear_covariance(GALILEO, sigma, ["Mx", "My"])   # lin.covariance, lin.jacobian
 """
 
-from .allocation import Allocation, OutsideModel, allocate
-from .budget import combined_budget, linear_budget, linear_holds, one_at_a_time, sobol_budget
-from .linear import (
-    LinearCovariance,
-    Source,
-    input_covariance,
-    jacobian,
-    linear_covariance,
-    plan_linear_covariance,
-    sources,
-)
-from .quantiles import QuantileSketch
-from .requirements import (
-    Requirement,
-    cases_needed,
-    clopper_pearson,
-    order_statistic_index,
-    parse_requirements,
-    tolerance_bound,
-    verdict,
-    verify,
-    verify_all,
-)
-from .sobol import kernel_model, problem, sobol_indices, unit_to_values
+import importlib
+
+# Each name imported on first use (PEP 562): the allocation (and whatever Sobol needs) loads only in
+# the commands that use them. Module -> the names it defines.
+_MODULES = {
+    ".allocation": ("Allocation", "OutsideModel", "allocate"),
+    ".budget": ("combined_budget", "linear_budget", "linear_holds", "one_at_a_time", "sobol_budget"),
+    ".linear": (
+        "LinearCovariance",
+        "Source",
+        "input_covariance",
+        "jacobian",
+        "linear_covariance",
+        "plan_linear_covariance",
+        "sources",
+    ),
+    ".quantiles": ("QuantileSketch",),
+    ".requirements": (
+        "Requirement",
+        "cases_needed",
+        "clopper_pearson",
+        "order_statistic_index",
+        "parse_requirements",
+        "tolerance_bound",
+        "verdict",
+        "verify",
+        "verify_all",
+    ),
+    ".sobol": ("kernel_model", "problem", "sobol_indices", "unit_to_values"),
+}
+_LAZY = {name: module for module, names in _MODULES.items() for name in names}
 
 __all__ = [
     "allocate",
@@ -67,3 +74,15 @@ __all__ = [
     "unit_to_values",
     "kernel_model",
 ]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value  # later look-ups skip this function
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-import scipy.stats
+from scipy.special import nctdtrit, ndtri  # scipy.stats' norm.ppf and nct.ppf, without its import
 
 from ..dispersions.sampling import Plan, sample, to_kernel
 from ..propagation.screening import closed_form, refined
@@ -118,8 +118,8 @@ def screened_model(plan: Plan, run, variables):
 def _tolerance_factor(n: int, probability: float, confidence: float) -> float:
     """One-sided normal tolerance factor: mean + k std bounds ``probability`` of a normal population
     with ``confidence`` from ``n`` samples (the noncentral t quantile)."""
-    z = scipy.stats.norm.ppf(probability)
-    return float(scipy.stats.nct.ppf(confidence, n - 1, z * math.sqrt(n)) / math.sqrt(n))
+    z = ndtri(probability)
+    return float(nctdtrit(n - 1, z * math.sqrt(n), confidence) / math.sqrt(n))
 
 
 def linear_prediction(plan: Plan, names, requirements, n_samples: int) -> tuple[float, str | None]:

@@ -129,13 +129,15 @@ def jacobian(nominal, names, *, torque_model="components", wz_final=None, thrust
         p = kernel_inputs(p, torque_model, wz_final, thrusters, phases)
         return jnp.stack([jnp.asarray(p[k], dtype=jnp.float64) for k in sequence.inputs])
 
-    x0 = jnp.asarray([base[n] for n in names])
+    x0 = np.asarray([base[n] for n in names], dtype=np.float64)
+    # the map and its Jacobian as one program: op by op, every operation is a dispatch of its own
+    inputs, j_inputs = jax.jit(lambda x: (to_inputs(x), jax.jacfwd(to_inputs)(x)))(x0)
     codes, layouts = case_layouts(cols) if sequence.single else phase_layouts(cols, sequence)
     if sequence.single:
-        y, j_kernel = _JACOBIAN(to_inputs(x0), layout=layouts[codes[0]], sequence=sequence)
+        y, j_kernel = _JACOBIAN(inputs, layout=layouts[codes[0]], sequence=sequence)
     else:
-        y, j_kernel = _sequence_jacobian(to_inputs(x0), layouts[codes[0]], sequence)
-    j = np.asarray(j_kernel) @ np.asarray(jax.jacfwd(to_inputs)(x0))
+        y, j_kernel = _sequence_jacobian(inputs, layouts[codes[0]], sequence)
+    j = np.asarray(j_kernel) @ np.asarray(j_inputs)
     rows = [sequence.outputs.index(k) for k in outputs]
     mean = pd.Series(np.asarray(y)[rows], index=list(outputs))
     return mean, pd.DataFrame(j[rows], index=list(outputs), columns=names)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-import scipy.stats
+from scipy.special import bdtrik, betaincc, betaincinv  # not scipy.stats: a second to import
 
 COLUMNS = (
     "name",
@@ -98,8 +98,8 @@ def clopper_pearson(successes, n, confidence) -> tuple[float, float]:
     """One-sided Clopper-Pearson bounds ``(lower, upper)`` on a binomial probability, each holding
     with probability ``confidence``. Accepts a non-integer ``successes`` (the beta form)."""
     failures = n - successes
-    lower = scipy.stats.beta.ppf(1 - confidence, successes, failures + 1) if successes > 0 else 0.0
-    upper = scipy.stats.beta.ppf(confidence, successes + 1, failures) if failures > 0 else 1.0
+    lower = betaincinv(successes, failures + 1, 1 - confidence) if successes > 0 else 0.0
+    upper = betaincinv(successes + 1, failures, confidence) if failures > 0 else 1.0
     return float(lower), float(upper)
 
 
@@ -134,12 +134,13 @@ def order_statistic_index(n, probability, confidence) -> int | None:
     """The smallest k (1-based) such that the k-th smallest of n cases is at least the
     ``probability`` quantile with probability ``confidence``: P(Binomial(n, p) <= k - 1) >= c.
     ``None`` when even the largest case is not enough (n too small)."""
-    j = int(scipy.stats.binom.ppf(confidence, n, probability))  # the smallest j with cdf(j) >= c, up to rounding
-    while j > 0 and scipy.stats.binom.cdf(j - 1, n, probability) >= confidence:
+    cdf = lambda k: betaincc(k + 1, n - k, probability) if k < n else 1.0  # P(Binomial(n, p) <= k)
+    j = int(np.clip(np.nan_to_num(np.ceil(bdtrik(confidence, n, probability))), 0, n))  # cdf's inverse, up to rounding
+    while j > 0 and cdf(j - 1) >= confidence:
         j -= 1
-    while j < n and scipy.stats.binom.cdf(j, n, probability) < confidence:
+    while j < n and cdf(j) < confidence:
         j += 1
-    return j + 1 if j < n and scipy.stats.binom.cdf(j, n, probability) >= confidence else None
+    return j + 1 if j < n and cdf(j) >= confidence else None
 
 
 def tolerance_bound(values, probability, confidence, bound="max") -> float:

@@ -1,14 +1,19 @@
-"""Variance-based (Sobol) sensitivity with SALib: Sobol sampling in the unit cube, mapped through
-each dispersion's inverse CDF, propagated through the chunked kernel, and SALib's estimator
-(Saltelli 2010 first-order and Jansen total indices, bootstrap confidence intervals).
+"""Variance-based (Sobol) sensitivity: Saltelli's Sobol sample in the unit cube, mapped through
+each dispersion's inverse CDF, propagated through the chunked kernel, and first-order (Saltelli
+2010) and total (Jansen) indices with bootstrap confidence intervals, by ``sobol_estimators``
+(SALib's sampler and estimator, vectorised and equal to them bit for bit; SALib itself is only
+the tests' reference).
 
-A correlated group enters as one SALib group of its independent standard normal factors ``z``
-(the variables are ``nominal + L z``), so its indices are those of the group as one source.
+A correlated group enters as one source of its independent standard normal factors ``z`` (the
+variables are ``nominal + L z``), so its indices are those of the group as one source.
 The cost is ``n_base * (number of sources + 2)`` cases.
 """
 
 import time
+from functools import partial
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 from jax.scipy.special import ndtri
@@ -16,13 +21,15 @@ from jax.scipy.special import ndtri
 from ..dispersions.sampling import Plan, inverse_cdf, to_kernel
 from ..model.validation import physics_violations
 from ..propagation.buckets import propagate_columns
+from . import sobol_estimators
 
 COLUMNS = ("variable", "source", "S1", "S1_conf", "ST", "ST_conf")
 _U_EPS = 1e-12  # keeps the inverse CDFs finite at the cube's faces
 
 
 def problem(plan: Plan) -> dict:
-    """SALib's problem: one factor per dispersed variable, a group of factors per correlated group."""
+    """The problem in SALib's format (the tests' reference takes it): one factor per dispersed
+    variable, a group of factors per correlated group; ``groups`` names each factor's source."""
     names, groups = [], []
     for d in plan.dispersions:
         if d.dist != "fixed":
@@ -39,22 +46,29 @@ def unit_to_values(plan: Plan, u: np.ndarray) -> dict[str, np.ndarray]:
     """The plan's variables (every one, fixed ones at their nominal) for points ``u`` of the cube,
     columns in the order of ``problem(plan)``."""
     u = np.clip(np.asarray(u, dtype=np.float64), _U_EPS, 1 - _U_EPS)
-    n = len(u)
+    return {k: np.asarray(v) for k, v in _unit_values(plan, u).items()}
+
+
+@partial(jax.jit, static_argnames="plan")
+def _unit_values(plan: Plan, u):
+    """``unit_to_values`` as one program (op by op, each special function is a dispatch of its own)."""
     nominal = plan.nominal_dict
-    values = {k: np.full(n, v) for k, v in nominal.items()}
+    values = {k: jnp.full(len(u), v) for k, v in nominal.items()}
     col = 0
     for d in plan.dispersions:
         if d.dist != "fixed":
-            values[d.name] = np.asarray(inverse_cdf(d, u[:, col], nominal[d.name]))
+            values[d.name] = inverse_cdf(d, u[:, col], nominal[d.name])
             col += 1
     for g in plan.groups:
         m = len(g.names)
-        z = np.asarray(ndtri(u[:, col : col + m]))
-        delta = z @ np.asarray(g.factor).T
+        delta = ndtri(u[:, col : col + m]) @ jnp.asarray(g.factor).T
         for j, name in enumerate(g.names):
             values[name] = nominal[name] + delta[:, j]
         col += m
     return values
+
+
+_to_kernel = jax.jit(to_kernel, static_argnames="plan")  # the torque maps as one program
 
 
 def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=16384, rtol=1e-10, outputs=None):
@@ -65,7 +79,7 @@ def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=163
     sequence = plan.sequence
 
     def model(values):
-        cols = to_kernel(plan, values)
+        cols = _to_kernel(plan, values)
         cols = {k: np.asarray(cols[k], dtype=np.float64) for k in plan.inputs}
         for rule, (field, mask) in physics_violations(cols, sequence).items():
             if mask.any():
@@ -83,46 +97,45 @@ def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=163
     return model
 
 
+def _finite(name, y) -> np.ndarray:
+    y = np.asarray(y, dtype=np.float64)
+    if not np.all(np.isfinite(y)):
+        raise ValueError(f"analysis.sobol: output {name!r} is not finite in {int((~np.isfinite(y)).sum())} samples")
+    return y
+
+
+def _rows(name, srcs, est=None, col=None) -> list[dict]:
+    """The table's rows of one output: its indices in column ``col`` of ``est``, NaN without."""
+    keys = ("S1", "S1_conf", "ST", "ST_conf")
+    return [
+        {"variable": name, "source": src} | {k: np.nan if est is None else est[k][i, col] for k in keys}
+        for i, src in enumerate(srcs)
+    ]
+
+
 def sobol_indices(plan: Plan, model, n_base: int, seed: int, *, num_resamples=100, conf_level=0.95):
     """``(table, info)``: ``sobol.parquet``'s rows (``COLUMNS``, one per output and source) and
     ``{"cases", "seconds"}`` of the propagation. ``model(values)`` maps the variables' columns to a
     dict of output columns. Deterministic for a given ``seed``."""
-    from SALib.analyze import sobol as analyze
-    from SALib.sample import sobol as sample
-
     prob = problem(plan)
     if prob["num_vars"] == 0:
         return pd.DataFrame(columns=list(COLUMNS)), {"cases": 0, "seconds": 0.0}
-    u = sample.sample(prob, n_base, calc_second_order=False, scramble=True, seed=seed)
+    u = sobol_estimators.sample(prob["groups"], n_base, seed)
     start = time.perf_counter()
-    outputs = model(unit_to_values(plan, u))
+    raw = model(unit_to_values(plan, u))
     info = {"cases": len(u), "seconds": time.perf_counter() - start}
-    # SALib seeds its bootstrap only for a truthy seed (0 would give random intervals): derive one
-    boot_seed = int(np.random.SeedSequence([seed, 0x50B]).generate_state(1)[0]) or 1
-    rows = []
-    for name, y in outputs.items():
-        y = np.asarray(y, dtype=np.float64)
-        if not np.all(np.isfinite(y)):
-            raise ValueError(f"analysis.sobol: output {name!r} is not finite in {int((~np.isfinite(y)).sum())} samples")
-        if np.ptp(y) == 0:  # no variance to share out
-            rows += [
-                {"variable": name, "source": src, "S1": np.nan, "S1_conf": np.nan, "ST": np.nan, "ST_conf": np.nan}
-                for src in dict.fromkeys(prob["groups"])
-            ]
-            continue
-        si = analyze.analyze(
-            prob, y, calc_second_order=False, num_resamples=num_resamples, conf_level=conf_level, seed=boot_seed
+    outputs = {name: _finite(name, y) for name, y in raw.items()}
+    srcs = sobol_estimators.sources(prob["groups"])
+    varied = {name: i for i, name in enumerate(n for n, y in outputs.items() if np.ptp(y) > 0)}
+    est = None  # a constant output has no variance to share out: NaN rows
+    if varied:
+        # the seed SALib's bootstrap had here (it seeded only a truthy one), so the intervals stay the same
+        boot_seed = int(np.random.SeedSequence([seed, 0x50B]).generate_state(1)[0]) or 1
+        y = np.stack([outputs[name] for name in varied], axis=1)
+        est = sobol_estimators.first_total(
+            y, len(srcs), num_resamples=num_resamples, conf_level=conf_level, seed=boot_seed
         )
-        total, first = si.to_df()
-        for src in first.index:
-            rows.append(
-                {
-                    "variable": name,
-                    "source": src,
-                    "S1": first.loc[src, "S1"],
-                    "S1_conf": first.loc[src, "S1_conf"],
-                    "ST": total.loc[src, "ST"],
-                    "ST_conf": total.loc[src, "ST_conf"],
-                }
-            )
+    rows = []
+    for name in outputs:
+        rows += _rows(name, srcs, est, varied[name]) if name in varied else _rows(name, srcs)
     return pd.DataFrame(rows, columns=list(COLUMNS)), info

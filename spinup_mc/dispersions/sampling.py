@@ -25,7 +25,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy.stats
+import scipy.special
 from jax.scipy.special import ndtr, ndtri
 
 from ..model import thrusters as thr
@@ -356,6 +356,22 @@ def inverse_cdf(d: Dispersion, u, nominal):
     return nominal * jnp.exp(d.scale * z) if d.dist == "lognormal" else nominal + d.scale * z
 
 
+def _truncnorm_variance(a: float, b: float) -> float:
+    """The variance of N(0, 1) truncated to ``[a, b]``, either bound possibly infinite: scipy.stats'
+    ``truncnorm.var`` by the same steps (the same bits for bounds across 0), without importing
+    scipy.stats (a second)."""
+    sp = scipy.special
+    lo, hi = (-b, -a) if a > 0 else (a, b)  # an upper tail's mass from its mirror image: no cancellation
+    if hi <= 0:  # in the lower tail: in logs
+        log_mass = sp.log_ndtr(hi) + np.log1p(-np.exp(sp.log_ndtr(lo) - sp.log_ndtr(hi)))
+    else:  # across 0: one minus both tails
+        log_mass = sp.log1p(-sp.ndtr(lo) - sp.ndtr(-hi))
+    ends = np.array([a, b])  # one array, as scipy has them: NumPy's exp of an array and of a scalar may differ
+    pdf = np.exp(-(ends**2) / 2.0 - np.log(np.sqrt(2 * np.pi)) - log_mass)
+    offsets = np.where(pdf != 0, ends - (pdf[0] - pdf[1]), 0.0)  # 0 at an infinite bound, not inf * 0
+    return float(1.0 + np.sum(pdf * np.array([1.0, -1.0]) * offsets))
+
+
 def variance(d: Dispersion, nominal) -> float:
     """The exact variance of a dispersion."""
     if d.dist == "fixed":
@@ -363,7 +379,7 @@ def variance(d: Dispersion, nominal) -> float:
     if d.dist == "uniform":
         return d.scale**2 / 3.0
     if d.dist == "truncnormal":
-        return d.scale**2 * float(scipy.stats.truncnorm(d.low, d.high).var())
+        return d.scale**2 * _truncnorm_variance(d.low, d.high)
     if d.dist == "lognormal":
         return nominal**2 * float(np.expm1(d.scale**2) * np.exp(d.scale**2))
     return d.scale**2

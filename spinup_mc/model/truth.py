@@ -1,6 +1,5 @@
 """Numerical truth: Euler's equations (1)-(3) with the exact 3-1-2 kinematics, by diffrax."""
 
-import diffrax
 import jax
 import jax.numpy as jnp
 
@@ -29,6 +28,8 @@ def solve(rhs, y0, args, ts, rtol=DEFAULT_RTOL, atol=None, max_steps=2**20):
     there are no checks of save times, which diffrax makes with host callbacks, and the program
     can be stored (``propagation.programs``). A failed segment (``max_steps`` reached) gives NaN,
     and the segments after it take no steps."""
+    import diffrax  # ~1 s to import: only where a truth is traced (a truth check, method=auto or numerical)
+
     atol = 1e-3 * rtol if atol is None else atol
     term, solver = diffrax.ODETerm(rhs), diffrax.Dopri8()
     controller = diffrax.PIDController(rtol=rtol, atol=atol)

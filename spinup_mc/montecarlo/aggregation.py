@@ -28,6 +28,7 @@ from .chunks import META_PREFIX, parts, run_config
 from .retention import truth_positions
 from .shards import manifest, require_complete
 from .statfiles import load_run, read_parquet
+from .timings import stage
 
 KEY_OUTPUTS = ("h_angle", "nutation", "hx", "hy", "wx", "wy", "wz")
 
@@ -168,7 +169,8 @@ def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None, data: RunDat
         truth.to_parquet(truth_path, index=False)
     elif truth_path.exists():
         truth = pd.read_parquet(truth_path)
-    write_report(run_dir, table, counts, truth, data, moments, analysis)
+    with stage("report"):
+        write_report(run_dir, table, counts, truth, data, moments, analysis)
     return {"summary": table, "counts": counts, "analysis": analysis}
 
 
@@ -182,16 +184,18 @@ def _analysis(run_dir: Path, table: pd.DataFrame, data: RunData, n: int):
 def finish_run(run_dir: Path) -> dict:
     """Check completeness, run the truth check if the run has none yet, write the aggregate files."""
     run_dir = Path(run_dir)
-    require_complete(run_dir)
-    data = RunData(run_dir)
-    truth = None  # aggregate_run keeps an existing truth_check.parquet
-    if manifest(run_dir) is not None and not (run_dir / "truth_check.parquet").exists():
-        settings = run_settings(run_dir)
-        s = settings.run
-        if s.method != "numerical" and data.kept is not None:
-            rows = data.kept[data.kept["position"].isin(truth_positions(s))]
-            truth = truth_check(rows, s.truth_rtol, s.checkpoints, settings.plan.sequence)
-    return aggregate_run(run_dir, truth, data)
+    with stage("aggregate"):
+        require_complete(run_dir)
+        data = RunData(run_dir)
+        truth = None  # aggregate_run keeps an existing truth_check.parquet
+        if manifest(run_dir) is not None and not (run_dir / "truth_check.parquet").exists():
+            settings = run_settings(run_dir)
+            s = settings.run
+            if s.method != "numerical" and data.kept is not None:
+                rows = data.kept[data.kept["position"].isin(truth_positions(s))]
+                with stage("truth_check"):
+                    truth = truth_check(rows, s.truth_rtol, s.checkpoints, settings.plan.sequence)
+        return aggregate_run(run_dir, truth, data)
 
 
 def _overrides(job_dir: Path) -> dict:

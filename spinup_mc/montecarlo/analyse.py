@@ -16,6 +16,7 @@ from ..analysis.linear import covariance_long, plan_linear_covariance, sources
 from ..analysis.requirements import requirements_table
 from ..analysis.sobol import kernel_model, sobol_indices
 from ..settings import AnalysisSettings, Settings
+from .timings import stage
 
 
 @dataclass
@@ -42,7 +43,8 @@ def analyse_run(run_dir: Path, settings: Settings, table: pd.DataFrame, verify) 
     stats = table.set_index("variable")
     linear_rows = None
     if s.linear and plan.dispersed:
-        res.linear = plan_linear_covariance(plan, plan.outputs)
+        with stage("linear"):
+            res.linear = plan_linear_covariance(plan, plan.outputs)
         cov = res.linear.covariance
         covariance_long(cov).to_parquet(run_dir / "linear_covariance.parquet", index=False)
         std_linear = res.linear.std
@@ -59,9 +61,10 @@ def analyse_run(run_dir: Path, settings: Settings, table: pd.DataFrame, verify) 
         model = kernel_model(
             plan, method=method, checkpoints=run.checkpoints, chunk_size=run.chunk_size, rtol=run.truth_rtol
         )
-        res.sobol, res.sobol_info = sobol_indices(
-            plan, model, s.sobol_n_base, run.seed, num_resamples=s.sobol_resamples, conf_level=s.sobol_conf_level
-        )
+        with stage("sobol"):
+            res.sobol, res.sobol_info = sobol_indices(
+                plan, model, s.sobol_n_base, run.seed, num_resamples=s.sobol_resamples, conf_level=s.sobol_conf_level
+            )
         res.sobol.to_parquet(run_dir / "sobol.parquet", index=False)
     sobol_rows = sobol_budget(res.sobol, stats["var"]) if res.sobol is not None else None
     if linear_rows is not None:

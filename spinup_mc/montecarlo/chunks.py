@@ -34,6 +34,7 @@ from ..propagation.compilation import CompileTimer
 from ..propagation.screening import closed_form, refined
 from ..reporting.dictionary import write_table
 from ..settings import RunSettings
+from . import timings
 from .retention import kept_positions
 from .statfiles import CorruptFileError, generations, load, metadata, read_parquet, save, shard_name
 from .statistics import RunStatistics
@@ -137,27 +138,37 @@ def varying_inputs(source) -> tuple[str, ...]:
 def _closed_form_chunk(source, plan: Plan, s: RunSettings, chunk: int):
     """Draw or read, reject and propagate one chunk with the kernel (for ``method=auto`` the
     analytic pass); needs nothing of the chunks before, so it may run ahead in a thread."""
-    ids, cols, real = source.chunk(chunk)
-    keep, safe, out, counts = closed_form(cols, real, plan.nominal_dict, s, plan.sequence)
+    with timings.stage("sample"):
+        ids, cols, real = source.chunk(chunk)
+    with timings.stage("propagate"):
+        keep, safe, out, counts = closed_form(cols, real, plan.nominal_dict, s, plan.sequence)
     return ids, cols, real, keep, safe, out, counts
 
 
-def _chunk_frame(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), computed=None):
-    """One chunk's accepted rows, their positions in the run, its counts and its number of real
-    cases: ``computed`` (``_closed_form_chunk``'s result, or computed here), refined by the truth for
-    ``method=auto``. ``done``: (cases, truth cases) of the chunks before, for the ``max_truth_fraction`` stop."""
+def chunk_rows(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), computed=None):
+    """One chunk's accepted rows (column arrays, straight from the kernel: no DataFrame), their
+    positions in the run, its counts and its number of real cases: ``computed``
+    (``_closed_form_chunk``'s result, or computed here), refined by the truth for ``method=auto``.
+    ``done``: (cases, truth cases) of the chunks before, for the ``max_truth_fraction`` stop."""
     ids, cols, real, keep, safe, out, counts = computed or _closed_form_chunk(source, plan, s, chunk)
     n_cases = done[0] + int(keep.sum())
-    out = refined(safe, out, keep, s, n_cases=n_cases, n_truth_before=done[1], sequence=plan.sequence)
-    frame = pd.DataFrame({"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}})
+    with timings.stage("truth_auto"):
+        out = refined(safe, out, keep, s, n_cases=n_cases, n_truth_before=done[1], sequence=plan.sequence)
+    rows = {"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}}
     for name in plan.outputs + VALIDITY + (METHOD_USED,):
-        frame[name] = out[name][keep]
+        rows[name] = out[name][keep]
     positions = chunk * s.chunk_size + np.flatnonzero(keep)
-    return frame, positions, counts, int(real.sum())
+    return rows, positions, counts, int(real.sum())
 
 
-def _write_part(path: Path, frame: pd.DataFrame, meta: dict[str, str]):
-    write_table(frame, path, meta)  # with each column's unit and description (hidden temp file, renamed)
+def _write_part(path: Path, rows: dict, meta: dict[str, str]):
+    with timings.stage("write"):  # with each column's unit and description (hidden temp file, renamed)
+        write_table(pd.DataFrame(rows), path, meta)
+
+
+def _update(stats: RunStatistics, *args):
+    with timings.stage("statistics"):
+        stats.update(*args)
 
 
 def part_info(path: Path) -> dict | None:
@@ -325,13 +336,13 @@ def run_cases(
     if requirements is None:
         requirements = _config_requirements(config_yaml)
     stats = _resumed(out_dir, name, meta) or _new_statistics(source, s, requirements, plan.outputs)
-    rows = s.retention.rows == "all"
+    all_rows = s.retention.rows == "all"
     mine = list(range(s.n_chunks) if chunks is None else chunks)
     paths = {chunk: out_dir / "cases" / f"part-{chunk:05d}.parquet" for chunk in mine}
-    if rows:
+    if all_rows:
         (out_dir / "cases").mkdir(parents=True, exist_ok=True)
-    part_done = {chunk: rows and _part_ok(paths[chunk], meta) for chunk in mine}
-    todo = [chunk for chunk in mine if chunk not in stats.chunks or (rows and not part_done[chunk])]
+    part_done = {chunk: all_rows and _part_ok(paths[chunk], meta) for chunk in mine}
+    todo = [chunk for chunk in mine if chunk not in stats.chunks or (all_rows and not part_done[chunk])]
     pending = set(todo)
     # the closed form runs a chunk ahead; method=auto's truth pass stays here, in order (its stop
     # rule counts the truth cases of the chunks before)
@@ -346,18 +357,18 @@ def run_cases(
                 if chunk not in pending:
                     counts = stats.chunks[chunk]
                 else:
-                    frame, positions, rules, n_real = _chunk_frame(
+                    rows, positions, rules, n_real = chunk_rows(
                         source, plan, s, chunk, (drawn - rejected, truth), next(ahead)
                     )
-                    n_truth = int((frame[METHOD_USED] == "numerical").sum()) if s.method == "auto" else 0
+                    n_truth = int(np.sum(rows[METHOD_USED] == "numerical")) if s.method == "auto" else 0
                     counts = {"drawn": n_real, "rejected": rules, "truth": n_truth}
-                    if rows and not part_done[chunk]:
+                    if all_rows and not part_done[chunk]:
                         writer.submit(
-                            _write_part, paths[chunk], frame, {**meta, f"{META_PREFIX}chunk": json.dumps(counts)}
+                            _write_part, paths[chunk], rows, {**meta, f"{META_PREFIX}chunk": json.dumps(counts)}
                         )
                     if chunk not in stats.chunks:
                         first, end = chunk * s.chunk_size, min((chunk + 1) * s.chunk_size, s.n_samples)
-                        writer.submit(stats.update, chunk, first, end, frame, positions, dict(counts))
+                        writer.submit(_update, stats, chunk, first, end, rows, positions, dict(counts))
                         writer.submit(saver.maybe, stats)
                     computed += n_real
                 drawn += counts["drawn"]

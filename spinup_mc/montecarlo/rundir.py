@@ -15,7 +15,7 @@ import yaml
 
 from ..model.columns import INPUTS, OUTPUTS
 from ..settings import load_settings
-from .chunks import META_PREFIX, _chunk_frame, case_source, parts, run_config, run_metadata_of
+from .chunks import META_PREFIX, case_source, chunk_rows, parts, run_config, run_metadata_of
 from .statfiles import load_run
 from .statistics import RunStatistics
 
@@ -130,7 +130,7 @@ def recreate_cases(run_dir, case_ids) -> pd.DataFrame:
     out = {}
     for chunk in sorted(set(int(c) for c in chunks.values())):
         # every case takes its own layout, so the chunk's cases alone reproduce it
-        frame = _chunk_frame(source, plan, s, chunk)[0].set_index("case_id")
+        frame = pd.DataFrame(chunk_rows(source, plan, s, chunk)[0]).set_index("case_id")
         for case_id in [i for i, c in chunks.items() if c == chunk]:
             expected = list(stored.drop(columns="chunk").loc[case_id].items()) if case_id in stored.index else []
             expected += list(worst[worst["case_id"] == case_id].set_index("output")["value"].items())

@@ -8,6 +8,7 @@ the number of chunks and shards, the overrides that rebuild it), claimed by the 
 atomic link, so a job of another configuration is refused before it computes anything.
 """
 
+import fcntl
 import json
 import os
 import shlex
@@ -51,6 +52,26 @@ def claim(run_dir: Path, config_yaml: str, n_chunks: int, count: int, overrides:
             "or its parts' metadata); choose another run_dir (or hydra.run.dir / hydra.sweep.dir)"
         )
     return held
+
+
+def shard_label(index: int, count: int) -> str:
+    """The name of a job's entry in ``run.json``'s timings: ``run``, or ``shard i of k``."""
+    return "run" if count == 1 else f"shard {index} of {count}"
+
+
+def record_timings(run_dir: Path, name: str, seconds: dict[str, float]) -> None:
+    """Store ``seconds`` (``timings.Timings.table``) as ``run.json``'s ``timings[name]`` (a shard's
+    job, or an aggregation): under a lock, as shards finish together; replaced atomically."""
+    path = Path(run_dir) / MANIFEST
+    if not path.exists():
+        return
+    with open(path.with_name(f".{MANIFEST}.lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        held = json.loads(path.read_text())
+        held.setdefault("timings", {})[name] = seconds
+        tmp = path.with_name(f".{MANIFEST}.{uuid.uuid4().hex}.tmp")
+        tmp.write_text(json.dumps(held, indent=1))
+        os.replace(tmp, path)
 
 
 def _parts_config(run_dir: Path) -> str | None:

@@ -117,17 +117,14 @@ class RunStatistics:
         self.violations = {r.name: 0 for r in self.requirements}
         self.worst = Worst(worst)
 
-    def update(self, chunk: int, first: int, end: int, frame: pd.DataFrame, positions, counts: dict) -> None:
-        """Add chunk ``chunk``: its positions ``[first, end)``, its accepted rows ``frame`` at
-        ``positions`` (ascending) and its counts (drawn, rejected per rule, truth)."""
-        ids = frame["case_id"].to_numpy(np.int64)
+    def update(self, chunk: int, first: int, end: int, rows, positions, counts: dict) -> None:
+        """Add chunk ``chunk``: its positions ``[first, end)``, its accepted rows ``rows`` (a mapping
+        of column arrays: the kernel's, no DataFrame) at ``positions`` (ascending) and its counts
+        (drawn, rejected per rule, truth)."""
+        ids = np.asarray(rows["case_id"], np.int64)
         positions = np.asarray(positions, np.int64)
-        self.chunks[chunk] = {
-            **counts,
-            "accepted": len(frame),
-            "valid": int(frame["valid"].sum()),
-        }
-        columns = {name: frame[name].to_numpy(np.float64) for name in self.sketched}  # once: pandas indexing is slow
+        self.chunks[chunk] = {**counts, "accepted": len(ids), "valid": int(np.sum(rows["valid"]))}
+        columns = {name: np.asarray(rows[name], np.float64) for name in self.sketched}
         x = np.stack([columns[name] for name in self.names], axis=1)
         self._blocks(x, positions, first, end)
         for name, sketch in self.sketches.items():
@@ -141,8 +138,9 @@ class RunStatistics:
                 for side in ("max", "min"):
                     self.worst.update(name, side, columns[name], ids, chunk_of, ascending)
         kept = np.isin(positions, self.keep, assume_unique=True)
-        if kept.any():
-            self.rows.append(frame[kept].assign(chunk=chunk_of[kept], position=positions[kept]))
+        if kept.any():  # a few rows: the sample, the truth check's cases
+            frame = pd.DataFrame({name: np.asarray(v)[kept] for name, v in rows.items()})
+            self.rows.append(frame.assign(chunk=chunk_of[kept], position=positions[kept]))
 
     def _blocks(self, x, positions, first, end):
         for block, lo, hi in _block_runs(positions):

@@ -1,6 +1,7 @@
-"""What a run shows: ``report.md`` and its figures (``report``, ``analysis_sections``), Markdown
-tables, and the data dictionary (``dictionary``: the unit and description of every column, written
-into the Parquet field metadata of every file a run writes).
+"""What a run shows: ``report.md`` and its figures (``report``, ``analysis_sections``; Matplotlib
+loads with the first figure, ``plotting``), Markdown tables, and the data dictionary
+(``dictionary``: the unit and description of every column, written into the Parquet field
+metadata of every file a run writes).
 
 Owns presentation; computes no statistic. May import ``analysis`` and ``model``.
 """

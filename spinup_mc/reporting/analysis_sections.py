@@ -2,14 +2,11 @@
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from .markdown import markdown_table  # noqa: E402
+from .markdown import markdown_table
+from .plotting import pyplot
 
 BUDGET_PLOT_OUTPUTS = ("h_angle", "hx", "hy", "nutation")
 
@@ -91,6 +88,7 @@ def _budget_figure(path: Path, budget: pd.DataFrame) -> bool:
     shown = [v for v in BUDGET_PLOT_OUTPUTS if v in set(budget["variable"])]
     if not shown:
         return False
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(shown), figsize=(3.2 * len(shown), 3.6), sharey=False)
     for ax, name in zip(np.atleast_1d(axes), shown):
         rows = budget[budget["variable"] == name]

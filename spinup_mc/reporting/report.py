@@ -2,15 +2,12 @@
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from .analysis_sections import analysis_sections, linear_h_direction, requirement_section  # noqa: E402
-from .markdown import markdown_table  # noqa: E402
+from .analysis_sections import analysis_sections, linear_h_direction, requirement_section
+from .markdown import markdown_table
+from .plotting import pyplot
 
 _SCATTER_POINTS = 5000
 
@@ -25,6 +22,7 @@ def _ellipse(mean, cov, k):
 
 def _h_direction(path, hx, hy, mean, cov, linear=None):
     """The kept cases (none for retention.rows=none) and the ellipses of every case's moments."""
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 5))
     if hx is not None:
         ax.plot(hx[:_SCATTER_POINTS] * 1e3, hy[:_SCATTER_POINTS] * 1e3, ".", ms=2, alpha=0.4, label="cases")
@@ -47,6 +45,7 @@ def _h_direction(path, hx, hy, mean, cov, linear=None):
 
 
 def _histogram(path, values, label, title, weights=None):
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.5))
     ax.hist(values, bins=60, weights=weights)
     ax.set(xlabel=label, ylabel="cases", title=title)
@@ -63,6 +62,7 @@ def _running_std(values):
 
 
 def _convergence(path, n, std):
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.5))
     ax.semilogx(n, std * 1e3, ".-" if len(n) < 50 else "-")
     ax.set(

@@ -3,14 +3,11 @@ threshold drawn, the points marked by verdict; a 2-D sweep as a map of the margi
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from .markdown import markdown_table  # noqa: E402
+from .markdown import markdown_table
+from .plotting import pyplot
 
 VERDICT_STYLE = {"pass": ("o", "C2"), "undecided": ("s", "C1"), "fail": ("x", "C3")}
 
@@ -41,6 +38,7 @@ def _line(ax, frame, name, param, threshold):
 
 
 def _map(ax, frame, name, px, py):
+    plt = pyplot()
     margin = frame[f"{name}_margin"].to_numpy(dtype=float)
     lim = np.nanmax(np.abs(margin)) if np.isfinite(margin).any() else 1.0
     points = ax.scatter(
@@ -67,6 +65,7 @@ def write_sweep_report(sweep_dir: Path, frame: pd.DataFrame, overrides, threshol
     for name in requirement_names(frame):
         if not params or name not in thresholds:
             continue
+        plt = pyplot()
         if len(params) == 2:
             fig, ax = plt.subplots(figsize=(6, 4.5))
             _map(ax, frame, name, *params)

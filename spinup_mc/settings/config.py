@@ -9,7 +9,6 @@ from typing import NamedTuple
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from ..analysis.allocation import check_options
 from ..analysis.quantiles import bins_per_octave
 from ..analysis.requirements import Requirement, parse_requirements
 from ..dispersions.casefile import CaseFile, open_cases
@@ -185,7 +184,9 @@ def allocate_settings(cfg: dict, plan: Plan, analysis: AnalysisSettings) -> Allo
     out = AllocateSettings(
         groups, float(a.get("rtol", 0.01)), float(a.get("scale_low", 0.01)), float(a.get("scale_high", 100.0))
     )
-    if groups:
+    if groups:  # only allocate.py's config has groups: the allocation module loads only for it
+        from ..analysis.allocation import check_options
+
         check_options(plan, analysis.requirements, groups, out.rtol, out.scale_low, out.scale_high)
     return out
 
