@@ -12,7 +12,12 @@ Subpackages, each importing only those below it (the import contract in ``pyproj
 import importlib
 import os
 
-import jax
+# One OpenBLAS thread (unless the user says otherwise; in effect only before NumPy's first import):
+# the statistics' small products (a block's comoments) run 10x faster on one thread than on threads
+# that contend with XLA's, and the bits do not depend on the machine's core count.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)  # float64 physics everywhere, set once for the package
 

@@ -16,11 +16,19 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from spinup_mc.galileo import GALILEO  # noqa: E402
-from spinup_mc.propagation.compilation import default_cache_dir  # noqa: E402
+from spinup_mc.propagation.compilation import default_cache_dir, enable_compilation_cache  # noqa: E402
 
-# The pipelines' persistent compilation cache: the pipelines the tests start (and the benchmark smoke
-# run) share their kernels through it; the test processes themselves compile in memory.
+# The pipelines' persistent compilation cache, shared by the test processes (both xdist workers) and
+# the pipelines they start: a kernel of one shape and layout compiles once per machine, not once per
+# process. The tests of the cache itself use directories of their own and call ``use_shared_cache``.
 PIPELINE_CACHE = default_cache_dir()
+
+
+def use_shared_cache():
+    enable_compilation_cache(PIPELINE_CACHE)
+
+
+use_shared_cache()
 
 
 @pytest.fixture

@@ -5,6 +5,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 from conftest import plan_and_run
 from hydra import compose, initialize_config_dir
@@ -129,3 +131,18 @@ def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):
     aggregate_run(out)
     for name, frame in saved.items():
         pd.testing.assert_frame_equal(pd.read_parquet(out / name), frame)
+    # a second aggregation reads sobol.parquet back instead of propagating its cases again; a file
+    # from another config or code (its key differs) is computed again
+    sobol_bytes = (out / "sobol.parquet").read_bytes()
+    before = kernels.propagate_program.cache_size()
+    assert "when the run was aggregated first" not in (out / "report.md").read_text()
+    aggregate_run(out)
+    assert (out / "sobol.parquet").read_bytes() == sobol_bytes
+    assert "when the run was aggregated first" in (out / "report.md").read_text()
+    stale = pq.read_table(out / "sobol.parquet")
+    stale = stale.replace_schema_metadata({**stale.schema.metadata, b"spinup_mc.sobol_key": b"other"})
+    stale = stale.set_column(2, "S1", pa.array(np.zeros(len(stale))))
+    pq.write_table(stale, out / "sobol.parquet")
+    aggregate_run(out)
+    assert (out / "sobol.parquet").read_bytes() == sobol_bytes
+    assert kernels.propagate_program.cache_size() == before  # the same kernels, as the run's

@@ -1,5 +1,6 @@
 """The Monte Carlo job: config composition, determinism, resume, rejection, outputs, the CLI."""
 
+import json
 import os
 import subprocess
 import sys
@@ -10,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from conftest import plan_and_run
+from conftest import PIPELINE_CACHE, plan_and_run
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
@@ -151,12 +152,13 @@ def _cli(*args, cwd=ROOT):
 
 
 def test_cli_smoke_run(tmp_path):
-    out, cache = tmp_path / "run", tmp_path / "jax_cache"
-    stdout = _cli(
-        "pipelines/run_mc.py", "experiment=ci_smoke", f"hydra.run.dir={out}", f"compilation_cache.dir={cache}"
-    )
+    out = tmp_path / "run"
+    stdout = _cli("pipelines/run_mc.py", "experiment=ci_smoke", f"hydra.run.dir={out}")
     assert f"outputs in {out}" in stdout and "cases/s after compilation, compile" in stdout
-    assert any(cache.iterdir())  # the persistent compilation cache is on by default
+    assert any(PIPELINE_CACHE.iterdir())  # the persistent compilation cache is on by default (the tests share it)
+    timings = json.loads((out / "run.json").read_text())["timings"]["run"]
+    assert {"compile", "sample", "propagate", "aggregate", "truth_check", "linear", "sobol", "report"} <= set(timings)
+    assert sum(v for k, v in timings.items() if k != "wall") <= 1.5 * timings["wall"]  # threads overlap a little
     for name in (
         "summary.parquet",
         "summary.csv",
@@ -203,6 +205,9 @@ def test_cli_multirun_with_joblib_and_sweep_aggregate(tmp_path):
         "hydra/launcher=joblib",
         "hydra.launcher.n_jobs=2",
         f"hydra.sweep.dir={sweep}",
+        "analysis.linear=false",  # the launcher and the sweep are under test, not the analyses: every
+        "analysis.sobol.n_base=0",  # job compiles its kernels itself, as the cache is off
+        "truth_check.n_cases=0",
         "compilation_cache.enabled=false",
         f"compilation_cache.dir={cache}",
     )

@@ -8,11 +8,10 @@ import sys
 import textwrap
 
 import numpy as np
-from conftest import random_cases
+from conftest import random_cases, use_shared_cache
 
 import spinup_mc as sm
 from spinup_mc.propagation import kernels
-from spinup_mc.propagation.compilation import disable_compilation_cache
 from spinup_mc.propagation.programs import Program, _load
 
 # One process: the closed form over 256 Galileo cases, the truth on 4 and the Jacobian at Galileo, with
@@ -78,7 +77,7 @@ def test_the_stored_program_gives_the_direct_calls_numbers(tmp_path):
     try:
         stored = Program(kernels.propagate, over_cases=True)(cols, **layout._asdict())
     finally:
-        disable_compilation_cache()
+        use_shared_cache()
     assert list((tmp_path / "exported").glob("propagate-*.jaxexport"))
     for k, v in direct.items():
         np.testing.assert_array_equal(np.asarray(stored[k]), v, err_msg=k)

@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
+from conftest import use_shared_cache
 
 import spinup_mc as sm
 from spinup_mc.galileo import GALILEO
@@ -98,12 +99,14 @@ def test_numbers_do_not_depend_on_chunk_size_or_devices(tmp_path):
 
 
 def test_bucketed_shapes_do_not_recompile():
-    assert [bucket_size(n, 1024) for n in (1, 129, 476, 512, 1000, 5000)] == [128, 256, 512, 512, 1024, 1024]
+    assert [bucket_size(n, 1024) for n in (1, 129, 476, 512, 1000, 5000)] == [256, 256, 512, 512, 1024, 1024]
+    assert [bucket_size(n, 100) for n in (1, 100)] == [256, 256]  # small chunks share one shape
+    assert bucket_size(10_000, 10_000) == 10_240  # not 16384: less than MIN_BUCKET of padding
     cols = sm.as_columns(_galileo_like(600, 6))
-    first = propagate_columns({k: v[:300] for k, v in cols.items()}, chunk_size=256, **FINAL_STATE)  # 256 + 128
+    first = propagate_columns({k: v[:300] for k, v in cols.items()}, chunk_size=256, **FINAL_STATE)  # 256 + 256
     size = kernels.propagate_program.cache_size()
     with CompileTimer() as timer:
-        second = propagate_columns(cols, chunk_size=256, **FINAL_STATE)  # 256 + 256 + 88 -> 128
+        second = propagate_columns(cols, chunk_size=256, **FINAL_STATE)  # 256 + 256 + 88 -> 256
     assert kernels.propagate_program.cache_size() == size and timer.seconds == 0.0
     np.testing.assert_array_equal(second["hx"][:300], first["hx"])
 
@@ -125,4 +128,4 @@ def test_compilation_cache_on_and_off(tmp_path):
         jax.jit(lambda x: jnp.tanh(x) * 2.5 - 0.25)(jnp.arange(6.0)).block_until_ready()
         assert not any(off.iterdir())
     finally:
-        disable_compilation_cache()
+        use_shared_cache()

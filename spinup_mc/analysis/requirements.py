@@ -154,8 +154,8 @@ def tolerance_bound(values, probability, confidence, bound="max") -> float:
     k = order_statistic_index(len(x), probability, confidence)
     if k is None:
         return float("nan")
-    ordered = np.sort(x)
-    return float(ordered[k - 1] if bound == "max" else ordered[len(x) - k])
+    i = k - 1 if bound == "max" else len(x) - k
+    return float(np.partition(x, i)[i])  # selection, not a sort of every case
 
 
 def verdict(requirement, n: int, n_violations: int, bound: float) -> dict:

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.dataset as ds
 import yaml
 
@@ -30,6 +31,7 @@ from .shards import manifest, require_complete
 from .statfiles import load_run, read_parquet
 from .timings import stage
 
+_READ_BYTES = 256 * 2**20  # the rows=all columns in memory at once
 KEY_OUTPUTS = ("h_angle", "nutation", "hx", "hy", "wx", "wy", "wz")
 
 
@@ -63,15 +65,25 @@ class RunData:
         """Every value of ``name`` (rows=all), the sample's (rows=sample), or None (rows=none)."""
         if self.mode == "all":
             if name not in self._columns:
-                fmt = ds.ParquetFileFormat(
-                    default_fragment_scan_options=ds.ParquetFragmentScanOptions(page_checksum_verification=True)
-                )
-                table = ds.dataset([str(p) for p in self.files], format=fmt).to_table(columns=[name])
-                self._columns = {name: table.column(name).to_numpy()}  # one column at a time in memory
+                self._columns = self._read_from(name)
             return self._columns[name]
         if self.mode == "sample" and self.kept is not None:
             return self.kept[name].to_numpy()
         return None
+
+    def _read_from(self, name: str) -> dict[str, np.ndarray]:
+        """``name`` and the columns after it in the parts, as many as ``_READ_BYTES`` hold: one scan
+        of the parts for a batch of columns (the summary asks for them in order), and memory bounded."""
+        fmt = ds.ParquetFileFormat(
+            default_fragment_scan_options=ds.ParquetFragmentScanOptions(page_checksum_verification=True)
+        )
+        dataset = ds.dataset([str(p) for p in self.files], format=fmt)
+        names = [n for n in dataset.schema.names if pa.types.is_floating(dataset.schema.field(n).type)]
+        width = max(1, _READ_BYTES // (8 * max(self.stats.counts()["accepted"], 1)))
+        start = names.index(name) if name in names else 0
+        batch = list(dict.fromkeys([name, *names[start : start + width]]))
+        table = dataset.to_table(columns=batch)
+        return {n: table.column(n).to_numpy() for n in batch}
 
     def percentiles(self, name: str):
         if self.mode == "all":

@@ -5,16 +5,21 @@ and ``sobol.parquet`` from the settings of a run's stored config, so re-aggregat
 re-creates them.
 """
 
+import hashlib
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from ..analysis.budget import combined_budget, linear_budget, linear_holds, sobol_budget
 from ..analysis.linear import covariance_long, plan_linear_covariance, sources
 from ..analysis.requirements import requirements_table
 from ..analysis.sobol import kernel_model, sobol_indices
+from ..propagation.programs import code_digest
 from ..settings import AnalysisSettings, Settings
 from .timings import stage
 
@@ -31,11 +36,36 @@ class AnalysisResult:
     settings: AnalysisSettings | None = None
 
 
+_SOBOL_KEY, _SOBOL_INFO = b"spinup_mc.sobol_key", b"spinup_mc.sobol_info"
+
+
+def _sobol(path: Path, settings: Settings):
+    """``sobol.parquet`` and its info: computed, or read back when the file was computed from the
+    same config by the same code (re-aggregating a run does not propagate its Sobol cases again)."""
+    key = hashlib.sha256((settings.config_yaml + code_digest()).encode()).hexdigest().encode()
+    if path.exists():
+        table = pq.read_table(path)
+        meta = table.schema.metadata or {}
+        if meta.get(_SOBOL_KEY) == key:
+            return table.to_pandas(), {**json.loads(meta[_SOBOL_INFO]), "reused": True}
+    s, plan, run = settings.analysis, settings.plan, settings.run
+    method = "analytic" if run.method == "auto" else run.method  # Sobol samples stay near the nominal
+    options = dict(method=method, checkpoints=run.checkpoints, chunk_size=run.chunk_size, rtol=run.truth_rtol)
+    model = kernel_model(plan, **options)
+    sobol, info = sobol_indices(
+        plan, model, s.sobol_n_base, run.seed, num_resamples=s.sobol_resamples, conf_level=s.sobol_conf_level
+    )
+    table = pa.Table.from_pandas(sobol, preserve_index=False)
+    extra = {_SOBOL_KEY: key, _SOBOL_INFO: json.dumps(info).encode()}
+    pq.write_table(table.replace_schema_metadata({**(table.schema.metadata or {}), **extra}), path)
+    return sobol, info
+
+
 def analyse_run(run_dir: Path, settings: Settings, table: pd.DataFrame, verify) -> AnalysisResult:
     """Write the analysis outputs of a run; adds ``std_linear`` to the summary ``table`` in place.
     ``verify(requirement)``: its row of ``requirements.parquet`` (``analysis.requirements.verdict``)."""
     run_dir = Path(run_dir)
-    s, plan, run = settings.analysis, settings.plan, settings.run
+    s, plan = settings.analysis, settings.plan
     res = AnalysisResult(settings=s)
     if s.requirements:
         res.requirements = requirements_table(verify(r) for r in s.requirements)
@@ -57,15 +87,8 @@ def analyse_run(run_dir: Path, settings: Settings, table: pd.DataFrame, verify) 
         res.holds = linear_holds(res.ratio, s.tolerance) | rounding
         linear_rows = linear_budget(res.linear.jacobian, sources(plan))
     if s.sobol_n_base > 0 and plan.dispersed:
-        method = "analytic" if run.method == "auto" else run.method  # Sobol samples stay near the nominal
-        model = kernel_model(
-            plan, method=method, checkpoints=run.checkpoints, chunk_size=run.chunk_size, rtol=run.truth_rtol
-        )
         with stage("sobol"):
-            res.sobol, res.sobol_info = sobol_indices(
-                plan, model, s.sobol_n_base, run.seed, num_resamples=s.sobol_resamples, conf_level=s.sobol_conf_level
-            )
-        res.sobol.to_parquet(run_dir / "sobol.parquet", index=False)
+            res.sobol, res.sobol_info = _sobol(run_dir / "sobol.parquet", settings)
     sobol_rows = sobol_budget(res.sobol, stats["var"]) if res.sobol is not None else None
     if linear_rows is not None:
         res.budget = combined_budget(linear_rows, sobol_rows, res.holds)

@@ -135,14 +135,23 @@ def varying_inputs(source) -> tuple[str, ...]:
     return tuple(k for k, v in source.probe().items() if len(np.unique(v)) > 1)
 
 
-def _closed_form_chunk(source, plan: Plan, s: RunSettings, chunk: int):
-    """Draw or read, reject and propagate one chunk with the kernel (for ``method=auto`` the
-    analytic pass); needs nothing of the chunks before, so it may run ahead in a thread."""
+def _drawn(source, chunk: int):
+    """Chunk ``chunk``'s ``(case ids, input columns, mask of the real cases)``, drawn or read."""
     with timings.stage("sample"):
-        ids, cols, real = source.chunk(chunk)
+        return source.chunk(chunk)
+
+
+def _propagated(plan: Plan, s: RunSettings, drawn):
+    """Reject and propagate a drawn chunk with the kernel (for ``method=auto`` the analytic pass);
+    needs nothing of the chunks before, so it may run ahead in a thread."""
+    ids, cols, real = drawn
     with timings.stage("propagate"):
         keep, safe, out, counts = closed_form(cols, real, plan.nominal_dict, s, plan.sequence)
     return ids, cols, real, keep, safe, out, counts
+
+
+def _closed_form_chunk(source, plan: Plan, s: RunSettings, chunk: int):
+    return _propagated(plan, s, _drawn(source, chunk))
 
 
 def chunk_rows(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), computed=None):
@@ -321,8 +330,8 @@ def run_cases(
 ) -> dict:
     """Compute every chunk of this shard not already done: its statistics into the shard's
     ``stats/`` (``statfiles``) and, for ``retention.rows=all``, its rows into
-    ``out_dir/cases/part-NNNNN.parquet``. Sampling and propagation run one chunk ahead in a thread,
-    statistics and parts are written in another, so the stages overlap; memory stays bounded by a
+    ``out_dir/cases/part-NNNNN.parquet``. Sampling and propagation each run a chunk ahead in a
+    thread of their own, statistics and parts are written in a third, so the stages overlap; memory stays bounded by a
     few chunks (and the statistics) whatever ``n_samples``.
 
     ``chunks``: the chunk indices this job computes (a shard's, ``shards.Shard.chunks``); default all.
@@ -344,9 +353,11 @@ def run_cases(
     part_done = {chunk: all_rows and _part_ok(paths[chunk], meta) for chunk in mine}
     todo = [chunk for chunk in mine if chunk not in stats.chunks or (all_rows and not part_done[chunk])]
     pending = set(todo)
-    # the closed form runs a chunk ahead; method=auto's truth pass stays here, in order (its stop
-    # rule counts the truth cases of the chunks before)
-    ahead = _prefetched(lambda c: _closed_form_chunk(source, plan, s, c), todo)
+    # drawing and the closed form each run a chunk ahead in a thread of their own (so sampling does not
+    # stall the kernel); method=auto's truth pass stays here, in order (its stop rule counts the truth
+    # cases of the chunks before)
+    draws = _prefetched(lambda c: _drawn(source, c), todo)
+    ahead = _prefetched(lambda d: _propagated(plan, s, d), draws)
     drawn = rejected = computed = truth = 0
     bar = tqdm(total=min(s.n_samples, len(mine) * s.chunk_size), unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()
@@ -384,6 +395,7 @@ def run_cases(
                     )
         finally:
             ahead.close()
+            draws.close()
             try:
                 writer.close()
             finally:

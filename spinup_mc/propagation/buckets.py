@@ -6,14 +6,17 @@ import numpy as np
 from ..model.longuski import Layout, case_layouts
 from ..model.sequence import SINGLE_BURN, phase_layouts
 from . import kernels
+from .batching import BLOCK
 
-MIN_BUCKET = 128
+MIN_BUCKET = 2 * BLOCK  # a kernel runs at least two steps of BLOCK cases (batching._blocks)
 
 
 def bucket_size(n: int, chunk_size: int) -> int:
     """The shape a piece of ``n`` cases is padded to: the next power of two (at least
-    ``MIN_BUCKET``), at most ``chunk_size``; so batches of many sizes share a few compiled kernels."""
-    return min(chunk_size, max(MIN_BUCKET, 1 << max(n - 1, 0).bit_length()))
+    ``MIN_BUCKET``), at most ``chunk_size`` rounded up to a multiple of ``MIN_BUCKET``. Batches of
+    many sizes, and runs of many chunk sizes, share a few compiled kernels."""
+    cap = -(-chunk_size // MIN_BUCKET) * MIN_BUCKET
+    return min(cap, max(MIN_BUCKET, 1 << max(n - 1, 0).bit_length()))
 
 
 def _pieces(codes, layouts, chunk_size):

@@ -42,6 +42,11 @@ def _source_digest() -> str:
 _VERSIONS = (jax.__version__, importlib.metadata.version("jaxlib"), np.__version__, _source_digest())
 
 
+def code_digest() -> str:
+    """The versions of JAX, jaxlib and NumPy and the package's source: what a stored result depends on."""
+    return hashlib.sha256(repr(_VERSIONS).encode()).hexdigest()
+
+
 def program_dir() -> Path | None:
     """``exported/`` inside JAX's compilation cache directory; None while that cache is off."""
     cache = jax.config.jax_compilation_cache_dir

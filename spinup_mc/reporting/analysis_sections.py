@@ -131,8 +131,10 @@ def _sobol_section(res) -> list[str]:
     return [
         "## Sobol indices",
         "",
-        f"SALib Sobol sampling and estimator, {info['cases']} cases ({res.settings.sobol_n_base} base points) "
-        f"propagated in {info['seconds']:.1f} s; S1 first-order, ST total; `_conf`: half width of the "
+        f"Saltelli's sampling and estimators (SALib's, vectorised: `analysis.sobol_estimators`), "
+        f"{info['cases']} cases ({res.settings.sobol_n_base} base points) propagated in {info['seconds']:.1f} s"
+        f"{' (when the run was aggregated first)' if info.get('reused') else ''}; S1 first-order, ST total; "
+        "`_conf`: half width of the "
         f"{res.settings.sobol_conf_level:.0%} bootstrap interval (`sobol.parquet`).",
         "",
         markdown_table(res.sobol),

@@ -62,6 +62,9 @@ def _running_std(values):
 
 
 def _convergence(path, n, std):
+    if len(n) > 2000:  # a log axis shows ~1000 points: the rest only cost drawing time
+        at = np.unique(np.geomspace(1, len(n), 1000).astype(np.int64)) - 1
+        n, std = n[at], std[at]
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.5))
     ax.semilogx(n, std * 1e3, ".-" if len(n) < 50 else "-")
