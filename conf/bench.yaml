@@ -19,9 +19,11 @@ presets:
     retention_samples: [1000000, 10000000]  # section 9: run_mc.py in each retention mode
     retention_none_samples: [100000000]     # ... and rows=none only
     retention_ray: true                     # ... a 2-worker Ray run at the largest retention_samples
-    e2e_samples: 1000000                    # section 10: run_mc.py on its defaults, then aggregate.py
+    e2e_samples: 1000000                    # section 10: run_mc.py on its defaults at this size, then aggregate.py
+    e2e_none_samples: 100000000             # ... and aggregate.py on a retention.rows=none run of this size
     n_sequences: 131072                     # section 11: cases per maneuver sequence (8 pieces of 16,384: one shape)
     sequence_repeats: 9                     # ... steady rounds over the sequences (ratios: median over rounds)
+    auto_samples: 100000                    # section 12: cases per run_cases of method=auto and analytic
   tiny:
     n_list: [1000]
     repeats: 2
@@ -37,8 +39,10 @@ presets:
     retention_none_samples: []
     retention_ray: false
     e2e_samples: 300
+    e2e_none_samples: 1000
     n_sequences: 1024
     sequence_repeats: 2
+    auto_samples: 300
 n_list: null
 repeats: null
 n_diffrax: null
@@ -53,15 +57,18 @@ retention_samples: null
 retention_none_samples: null
 retention_ray: null
 e2e_samples: null
+e2e_none_samples: null
 n_sequences: null
 sequence_repeats: null
+auto_samples: null
 
-sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile, retention, endtoend, sequences]  # peak RSS (4) always
+sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile, retention, endtoend, sequences, auto]  # peak RSS (4) always
 out_dir: results/bench  # relative to the repository root (not Hydra's run dir) unless absolute
 seed: 0                 # of the dispersed Galileo cases
 repeat_budget_s: 60     # stop repeating a measurement once its steady calls took this long (>= 1 call)
 max_memory_fraction: 0.7  # skip a batch whose projected peak RSS exceeds this share of free memory
 checkpoints: [1, 8]     # of the array kernel in section 1 (final_state uses its default)
+auto_wide_scale: 0.014  # rad/s, section 12: wx0 and wy0 1-sigma of the wide set (~10 % of cases outside the limits)
 revolution_checkpoints: 8
 cpu_devices: null       # XLA CPU devices; null: one per core, as pipelines/run_mc.py (kept if XLA_FLAGS sets it)
 rtol: 1.0e-10           # diffrax and scipy, as in the Monte Carlo truth check

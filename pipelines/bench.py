@@ -2,12 +2,14 @@
 against spin revolutions, peak RSS, the Monte Carlo pipeline end to end, the speed in every regime
 (near zero spin included), the compile time with a cold and a warm persistent cache, where a
 Galileo case's time goes (ablations of the kernel), runs at any scale in each retention mode, what a
-user waits for end to end, and maneuver sequences (spin-up, coast, despin) against the single burn.
+user waits for end to end against the targets, maneuver sequences (spin-up, coast, despin) against
+the single burn, and the cost of ``method=auto`` against ``method=analytic``.
 
     python pipelines/bench.py                                # full size, writes results/bench/
     python pipelines/bench.py size=tiny out_dir=/tmp/bench   # seconds
     python pipelines/bench.py sections=[throughput]          # a subset (peak RSS is always reported)
     python pipelines/bench.py sections=[sequences] out_dir=/tmp/bench  # section 11 alone
+    python pipelines/bench.py sections=[auto]                # section 12: the cost of method=auto
 """
 
 import logging
@@ -27,6 +29,7 @@ logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)
 
 from _bench import report as bench_report  # noqa: E402
 from _bench.accuracy import accuracy  # noqa: E402
+from _bench.auto import auto_cost  # noqa: E402
 from _bench.endtoend import end_to_end  # noqa: E402
 from _bench.mc import montecarlo  # noqa: E402
 from _bench.profile import profile  # noqa: E402
@@ -54,6 +57,7 @@ RUNNERS = {
     "retention": lambda s: _retention(s),
     "endtoend": lambda s: {"endtoend": end_to_end(REPO, s)},
     "sequences": lambda s: {"sequences": sequence_table(s)},
+    "auto": lambda s: {"auto": auto_cost(s)},
 }
 
 
@@ -71,8 +75,10 @@ POSITIVE = (
     "n_regimes",
     "n_compile",
     "e2e_samples",
+    "e2e_none_samples",
     "n_sequences",
     "sequence_repeats",
+    "auto_samples",
 )
 
 

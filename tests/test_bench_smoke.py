@@ -31,6 +31,7 @@ TABLES = {
     "regimes": ["regime", "cases_per_s", "vs_galileo", "core_cases"],
     "profile": ["variant", "cases_per_s", "share_of_whole"],
     "sequences": ["variant", "phases", "cases_per_s", "compile_s", "vs_single", "ratio", "target", "meets"],
+    "auto": ["set", "n_cases", "truth_cases", "truth_fraction", "analytic_s", "auto_s", "auto_cost"],
 }
 
 
@@ -50,7 +51,7 @@ def test_burn_time_gives_the_revolutions():
 def test_bench_tiny(tmp_path):
     out = tmp_path / "bench"
     # every section but the compile-cache one (three fresh processes, each compiling: the full run's)
-    sections = "sections=[throughput,accuracy,revolutions,montecarlo,regimes,profile,sequences]"
+    sections = "sections=[throughput,accuracy,revolutions,montecarlo,regimes,profile,sequences,auto]"
     cmd = [
         sys.executable,
         "pipelines/bench.py",
@@ -103,3 +104,7 @@ def test_bench_tiny(tmp_path):
     assert (rates.kernel_cpu_us_per_case > 0).all()  # the kernel alone, timed beside (timings: never asserted)
     assert len(ratios) == 4 and ratios.ratio.iloc[0] > 0 and set(ratios.target) == {">= 0.4", "<= 0.2"}
     assert "## 11. Maneuver sequences" in (out / "summary.md").read_text()
+    auto = tables["auto"].set_index("set")
+    assert len(auto) == 2 and set(auto.n_cases) == {300} and (auto[["analytic_s", "auto_s"]] > 0).all().all()
+    assert auto.truth_cases.iloc[0] == 0 and 0.03 < auto.truth_fraction.iloc[1] < 0.25  # ~10 % outside the limits
+    assert "## 12. Cost of `method=auto`" in (out / "summary.md").read_text()

@@ -5,6 +5,8 @@ import pandas as pd
 
 from spinup_mc.reporting.plotting import pyplot
 
+from . import endtoend
+
 
 def _cell(v):
     if isinstance(v, (float, np.floating)):
@@ -74,7 +76,7 @@ COLUMNS = {
     "regimes": ["regime", "n", "core_cases", "layouts", "cases_per_s", "cases_per_s_best", "vs_galileo"],
     "compile": ["process", "n", "first_s", "steady_s", "compile_s", "jacobian_first_s", "jacobian_steady_s"],
     "profile": ["variant", "n", "cases_per_s", "share_of_whole", "flops_per_case", "transcendentals_per_case"],
-    "endtoend": ["stage", "n_samples", "wall_s", "peak_rss_mb", "loop_cases_per_s", "kernel_cases_per_s"],
+    "endtoend": endtoend.COLUMNS,
     "retention": [
         "n_samples",
         "rows",
@@ -123,6 +125,7 @@ COLUMNS = {
         "aggregate_s",
         "from_runs",
     ],
+    "auto": ["set", "n_cases", "truth_cases", "truth_fraction", "repeats", "analytic_s", "auto_s", "auto_cost"],
 }
 
 
@@ -196,8 +199,12 @@ TITLES = {
     "the compiled kernel, its 128-case step divided by 128)",
     "retention": "9. Statistics at any scale: `run_mc.py` keeping every row, a sample or none, then `aggregate.py` "
     "(child processes; loop: the chunk loop's cases/s after compilation; kernel: `final_state` in this process)",
-    "endtoend": "10. What a user waits for: `run_mc.py n_samples=N` on its defaults (truth check, linear "
-    "covariance, Sobol), then `aggregate.py` on the warm run (new processes; kernel: `final_state` in this process)",
+    "endtoend": "10. What a user waits for, against the targets: `run_mc.py` on its defaults (truth check, linear "
+    "covariance, Sobol) and at n_samples=N (`e2e_samples`), `aggregate.py` on that run and on a "
+    "`retention.rows=none` run, and `import spinup_mc` against `import jax` (new processes on a warm persistent "
+    f"cache of their own but the first; imports: median of {endtoend.IMPORT_REPEATS}; kernel: `final_state` in "
+    "this process; `<stage>_s`: `run.json`'s timings, recorded_wall_s: the recording's own wall time, without the "
+    "process's start-up)",
     "retention_extrapolation": "9b. Extrapolated from section 9: 1e9 cases on 100 workers (the slope between "
     "the two largest runs of each mode)",
     "sequences": "11. Maneuver sequences through `propagate_columns` (Galileo-like cases; coast at 1.047 rad/s; "
@@ -207,6 +214,9 @@ TITLES = {
     "variant's best call; cpu_us_per_case: median CPU time (kernel: the program alone; layouts: the host-side "
     "layout search); flops and "
     "transcendentals per case from XLA's cost analysis of each compiled program)",
+    "auto": "12. Cost of `method=auto` against `method=analytic`: `run_cases` seconds in this process (warm "
+    "kernels; median of `repeats` alternated runs after a warm-up each); wide: wx0 and wy0 dispersed so that "
+    "about 10 % of the cases leave the validity limits and take the numerical truth",
 }
 
 
@@ -275,15 +285,10 @@ def _findings(tables):
             f"{prof.transcendentals_per_case.iloc[0]:,.0f} transcendentals per case (XLA's cost analysis); "
             f"shares of its time: {parts}."
         )
-    e2e = tables.get("endtoend")
-    if e2e is not None:
-        w = e2e.set_index("stage").wall_s
-        out.append(
-            f"run_mc.py n_samples={int(e2e.n_samples.iloc[0]):,} on its defaults: {w.iloc[1]:.1f} s with a warm "
-            f"cache ({w.iloc[0]:.1f} s with an empty one); aggregate.py on it {w.iloc[2]:.1f} s."
-        )
+    out += _endtoend_findings(tables.get("endtoend"))
     out += _retention_findings(tables.get("retention"))
     out += _sequence_findings(tables.get("sequences"))
+    out += _auto_findings(tables.get("auto"))
     if mc is not None and len(mc) > 1:
         out.append(
             f"Monte Carlo peak RSS at n_samples={int(mc.n_samples.iloc[-1]):,}: {mc.rss_ratio.iloc[-1]:.2f}x "
@@ -317,6 +322,37 @@ def _retention_findings(ret) -> list[str]:
                 f"{marginal:,.0f} cases/s = {marginal / b.kernel_cases_per_s:.0%} of final_state's."
             )
     return out
+
+
+def _endtoend_findings(e2e) -> list[str]:
+    if e2e is None or not len(e2e):
+        return []
+    judged = []
+    for r in e2e[e2e.met.notna()].itertuples():
+        value = (
+            f"{r.wall_s:.2f} s (target <= {r.target_s:g} s"
+            if np.isfinite(r.target_s)
+            else f"{r.loop_vs_kernel:.2f}x (target >= {r.target_loop_vs_kernel:g}x"
+        )
+        judged.append(f"{r.measure} ({int(r.n_samples):,} cases): {value}, {'met' if r.met else 'missed'})")
+    wall = e2e.set_index("measure").wall_s
+    return [
+        "End to end on a warm cache: " + "; ".join(judged) + ".",
+        f"import spinup_mc {wall['import spinup_mc']:.2f} s against import jax {wall['import jax']:.2f} s "
+        f"(new processes, median of {endtoend.IMPORT_REPEATS}); run_mc.py on its defaults with an empty cache "
+        f"{wall['run_mc.py (defaults), empty cache']:.1f} s.",
+    ]
+
+
+def _auto_findings(auto) -> list[str]:
+    if auto is None or not len(auto):
+        return []
+    parts = [
+        f"{r.set} ({int(r.n_cases):,} cases, {r.truth_fraction:.1%} outside the limits): {r.auto_cost:+.1%} "
+        f"({r.analytic_s:.2f} s to {r.auto_s:.2f} s)"
+        for r in auto.itertuples()
+    ]
+    return ["Cost of method=auto against analytic, run_cases: " + "; ".join(parts) + "."]
 
 
 def _sequence_findings(seq) -> list[str]:
