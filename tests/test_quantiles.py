@@ -82,5 +82,8 @@ def test_order_statistic_index_equals_the_first_cdf_crossing():
     for n in (1, 2, 10, 59, 60, 1000, 4321):
         for p, c in ((0.9, 0.9), (0.99, 0.95), (0.9973, 0.9), (0.5, 0.5), (0.999, 0.99)):
             cdf = scipy.stats.binom.cdf(np.arange(n), n, p)
-            hits = np.flatnonzero(cdf >= c)
-            assert order_statistic_index(n, p, c) == (int(hits[0]) + 1 if hits.size else None), (n, p, c)
+            # where the cdf ties c up to rounding (p = c = 0.5, n odd: exactly 0.5), either side is right
+            first = [np.flatnonzero(cdf >= c + s) for s in (-1e-12, 1e-12)]
+            allowed = {int(h[0]) + 1 if h.size else None for h in first}
+            assert order_statistic_index(n, p, c) in allowed, (n, p, c, allowed)
+            assert len(allowed) == 1 or (p, c) == (0.5, 0.5)  # ties only where they must be

@@ -17,7 +17,12 @@ from spinup_mc.model.longuski import case_layouts
 from spinup_mc.model.truth import DEFAULT_RTOL
 from spinup_mc.propagation import kernels
 from spinup_mc.propagation.buckets import bucket_size, propagate_columns
-from spinup_mc.propagation.compilation import CompileTimer, disable_compilation_cache, enable_compilation_cache
+from spinup_mc.propagation.compilation import (
+    AtomicFileCache,
+    CompileTimer,
+    disable_compilation_cache,
+    enable_compilation_cache,
+)
 
 FINAL_STATE = {"method": "analytic", "checkpoints": 8, "rtol": DEFAULT_RTOL, "limits": sm.ValidityLimits()}
 
@@ -129,3 +134,23 @@ def test_compilation_cache_on_and_off(tmp_path):
         assert not any(off.iterdir())
     finally:
         use_shared_cache()
+
+
+def test_the_compilation_cache_writes_each_entry_whole(tmp_path):
+    """Entries are renamed into place (a concurrent reader never sees half of one), and a key
+    already there is not written again."""
+    try:
+        enable_compilation_cache(tmp_path / "cache")
+        jax.jit(lambda x: jnp.cos(x) * 4.25 - 0.5)(jnp.arange(4.0)).block_until_ready()
+        from jax._src import compilation_cache as jax_cache
+
+        assert isinstance(jax_cache._cache, AtomicFileCache)
+    finally:
+        use_shared_cache()
+    cache = AtomicFileCache(str(tmp_path / "direct"), max_size=-1)
+    cache.put("k", b"first")
+    cache.put("k", b"second")
+    assert cache.get("k") == b"first"
+    assert sorted(p.name for p in (tmp_path / "direct").iterdir()) == ["k-cache"]  # no temporary left
+    entries = list((tmp_path / "cache").glob("*-cache"))
+    assert entries and not list((tmp_path / "cache").glob(".*.tmp"))

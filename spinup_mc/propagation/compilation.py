@@ -11,10 +11,39 @@ from pathlib import Path
 
 import jax
 from jax import monitoring
+from jax._src import compilation_cache as _jax_cache
+from jax._src.lru_cache import LRUCache
 from jax.experimental.compilation_cache import compilation_cache
 
 logging.getLogger("jax._src.compilation_cache").setLevel(logging.WARNING)  # no INFO line per reset
 _COMPILE_EVENTS = "/jax/core/compile/"  # tracing, lowering and backend compile (or cache retrieval)
+
+
+class AtomicFileCache(LRUCache):
+    """JAX's file cache with every entry written to a name of its own and renamed. JAX writes an
+    entry in place and, with no size limit, without a lock: a process that reads it meanwhile (a
+    test worker, a shard job on the same machine) loads half an executable and aborts."""
+
+    def put(self, key: str, value: bytes) -> None:
+        if self.eviction_enabled:  # JAX's lock already orders readers and writers
+            return super().put(key, value)
+        path = self.path / f"{key}-cache"
+        if path.exists():
+            return
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+        tmp.write_bytes(value)
+        os.replace(tmp, path)
+
+
+def _file_cache(path):
+    """``jax._src.compilation_cache.get_file_cache``, with the atomic cache."""
+    cache = AtomicFileCache(path, max_size=jax.config.jax_compilation_cache_max_size)
+    if jax.config.jax_compilation_cache_check_contents:
+        cache = _jax_cache.VerificationCache(cache)
+    return cache, path
+
+
+_jax_cache.get_file_cache = _file_cache  # JAX builds its cache through this when it first needs one
 
 
 def default_cache_dir() -> Path:
