@@ -73,8 +73,8 @@ _to_kernel = jax.jit(to_kernel, static_argnames="plan")  # the torque maps as on
 
 def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=16384, rtol=1e-10, outputs=None):
     """``values -> outputs`` (default the plan's) through ``propagation.buckets.propagate_columns`` (the
-    Monte Carlo's chunked kernel; fewer cases than a chunk are padded to one chunk, and the options
-    are passed as the Monte Carlo passes them, so its compiled kernel is reused)."""
+    Monte Carlo's chunked kernel; the cases are padded to whole chunks, and the options are passed as
+    the Monte Carlo passes them, so its compiled kernel is reused)."""
     outputs = plan.outputs if outputs is None else outputs
     sequence = plan.sequence
 
@@ -88,7 +88,7 @@ def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=163
                     f"'{rule}' ({field}); narrow the dispersions"
                 )
         n = len(cols["Ix"])
-        pad = max(chunk_size - n, 0)
+        pad = -n % chunk_size  # whole chunks: the Monte Carlo's one kernel shape, no other to load
         cols = {k: np.concatenate([v, np.repeat(v[-1:], pad)]) for k, v in cols.items()}
         options = dict(method=method, checkpoints=checkpoints, rtol=rtol, sequence=sequence)
         out = propagate_columns(cols, chunk_size=chunk_size, **options)
