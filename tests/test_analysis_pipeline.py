@@ -1,12 +1,11 @@
 """The analysis step of the Monte Carlo job: config, plan-time errors, outputs, re-aggregation."""
 
+import json
 import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 import pytest
 from conftest import plan_and_run
 from hydra import compose, initialize_config_dir
@@ -139,10 +138,9 @@ def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):
     aggregate_run(out)
     assert (out / "sobol.parquet").read_bytes() == sobol_bytes
     assert "when the run was aggregated first" in (out / "report.md").read_text()
-    stale = pq.read_table(out / "sobol.parquet")
-    stale = stale.replace_schema_metadata({**stale.schema.metadata, b"spinup_mc.sobol_key": b"other"})
-    stale = stale.set_column(2, "S1", pa.array(np.zeros(len(stale))))
-    pq.write_table(stale, out / "sobol.parquet")
+    record = json.loads((out / "sobol.json").read_text())
+    (out / "sobol.json").write_text(json.dumps({**record, "key": "another config or code"}))
+    pd.read_parquet(out / "sobol.parquet").assign(S1=0.0).to_parquet(out / "sobol.parquet", index=False)
     aggregate_run(out)
     assert (out / "sobol.parquet").read_bytes() == sobol_bytes
     assert kernels.propagate_program.cache_size() == before  # the same kernels, as the run's

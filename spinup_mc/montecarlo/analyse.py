@@ -12,8 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from ..analysis.budget import combined_budget, linear_budget, linear_holds, sobol_budget
 from ..analysis.linear import covariance_long, plan_linear_covariance, sources
@@ -36,18 +34,16 @@ class AnalysisResult:
     settings: AnalysisSettings | None = None
 
 
-_SOBOL_KEY, _SOBOL_INFO = b"spinup_mc.sobol_key", b"spinup_mc.sobol_info"
-
-
 def _sobol(path: Path, settings: Settings):
-    """``sobol.parquet`` and its info: computed, or read back when the file was computed from the
-    same config by the same code (re-aggregating a run does not propagate its Sobol cases again)."""
-    key = hashlib.sha256((settings.config_yaml + code_digest()).encode()).hexdigest().encode()
-    if path.exists():
-        table = pq.read_table(path)
-        meta = table.schema.metadata or {}
-        if meta.get(_SOBOL_KEY) == key:
-            return table.to_pandas(), {**json.loads(meta[_SOBOL_INFO]), "reused": True}
+    """``sobol.parquet`` and its info: computed, or read back when ``sobol.json`` says the same config
+    and code computed it (re-aggregating a run does not propagate its Sobol cases again). The key
+    stays out of the Parquet file, which a sharded run must write byte for byte as one job does."""
+    key = hashlib.sha256((settings.config_yaml + code_digest()).encode()).hexdigest()
+    record = path.with_suffix(".json")
+    if path.exists() and record.exists():
+        held = json.loads(record.read_text())
+        if held.get("key") == key:
+            return pd.read_parquet(path), {**held["info"], "reused": True}
     s, plan, run = settings.analysis, settings.plan, settings.run
     method = "analytic" if run.method == "auto" else run.method  # Sobol samples stay near the nominal
     options = dict(method=method, checkpoints=run.checkpoints, chunk_size=run.chunk_size, rtol=run.truth_rtol)
@@ -55,9 +51,8 @@ def _sobol(path: Path, settings: Settings):
     sobol, info = sobol_indices(
         plan, model, s.sobol_n_base, run.seed, num_resamples=s.sobol_resamples, conf_level=s.sobol_conf_level
     )
-    table = pa.Table.from_pandas(sobol, preserve_index=False)
-    extra = {_SOBOL_KEY: key, _SOBOL_INFO: json.dumps(info).encode()}
-    pq.write_table(table.replace_schema_metadata({**(table.schema.metadata or {}), **extra}), path)
+    sobol.to_parquet(path, index=False)
+    record.write_text(json.dumps({"key": key, "info": info}))
     return sobol, info
 
 

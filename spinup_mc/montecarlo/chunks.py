@@ -331,8 +331,8 @@ def run_cases(
     """Compute every chunk of this shard not already done: its statistics into the shard's
     ``stats/`` (``statfiles``) and, for ``retention.rows=all``, its rows into
     ``out_dir/cases/part-NNNNN.parquet``. Sampling and propagation each run a chunk ahead in a
-    thread of their own, statistics and parts are written in a third, so the stages overlap; memory stays bounded by a
-    few chunks (and the statistics) whatever ``n_samples``.
+    thread of their own, statistics and parts are written in a third, so the stages overlap; memory
+    stays bounded by a few chunks (and the statistics) whatever ``n_samples``.
 
     ``chunks``: the chunk indices this job computes (a shard's, ``shards.Shard.chunks``); default all.
     ``requirements``: counted exactly chunk by chunk (default: the config's). ``shard``: ``(index,
