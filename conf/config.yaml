@@ -31,6 +31,10 @@ retention:    # what a run keeps of its rows; its statistics (and verdicts) are 
 shard:        # shard `index` of `count` computes chunks c with c % count == index (see README "Scaling out")
   index: 0
   count: 1
+stopping:     # fixed: n_samples cases; decided: stop at the first look (n_min x 2^k cases) where every requirement
+  rule: fixed #   is pass or fail, each look at the confidence alpha / K (docs/monte-carlo.md "Stopping when decided")
+  n_min: 10000       # the first look, rounded up to whole chunks
+  precision: {}      # '+stopping.precision={h_angle.std:0.01}': decided also waits for these relative errors
 run_dir: null  # null: Hydra's job dir; for shard.count > 1 in a multirun, ${hydra.sweep.dir}
 compilation_cache:   # JAX's persistent compilation cache: kernels compiled once per machine
   enabled: true

@@ -55,6 +55,7 @@ def _run(cfg, run_dir, overrides, multirun):
 
     from spinup_mc.montecarlo.aggregation import finish_run
     from spinup_mc.montecarlo.chunks import run_cases
+    from spinup_mc.montecarlo.looks import run_decided
     from spinup_mc.montecarlo.shards import IncompleteRunError, claim, shard_label
     from spinup_mc.propagation.compilation import use_compilation_cache
     from spinup_mc.settings import load_settings
@@ -65,16 +66,12 @@ def _run(cfg, run_dir, overrides, multirun):
     claim(run_dir, settings.config_yaml, s.n_chunks, shard.count, list(overrides))
     name = shard_label(shard.index, shard.count)
     chunks = shard.chunks(s.n_chunks)
-    info = run_cases(
-        settings.plan,
-        s,
-        run_dir,
-        settings.config_yaml,
-        settings.progress,
-        chunks=chunks,
-        requirements=settings.analysis.requirements,
-        shard=(shard.index, shard.count),
-    )
+    args = (settings.plan, s, run_dir, settings.config_yaml, settings.progress)
+    if s.stopping.rule == "decided":  # one shard (checked by load_settings), look by look
+        info = run_decided(*args, requirements=settings.analysis.requirements)
+        log.info(f"spinup_mc: {stop_line(info['stopping'])}")
+    else:
+        info = run_cases(*args, chunks=chunks, requirements=settings.analysis.requirements, shard=tuple(shard))
     busy = info["seconds"] - info["compile_seconds"]
     rate = info["computed"] / busy if info["computed"] and busy > 0 else float("nan")
     part = f"shard {shard.index} of {shard.count} ({len(chunks)} chunks): " if shard.count > 1 else ""
@@ -100,6 +97,17 @@ def _run(cfg, run_dir, overrides, multirun):
         )
     print(f"spinup_mc: report {run_dir / 'report.md'}")
     return result, name
+
+
+def stop_line(record: dict) -> str:
+    """Where a decided run stopped, and why."""
+    stop, looks = record["stop"], record["looks"]
+    last = record["evaluated"][-1]
+    where = f"look {stop['look']} of {len(looks)} ({stop['n']} of {looks[-1]} cases)"
+    if stop["reason"] == "decided":
+        return f"stopping.rule=decided: stopped at {where}: every requirement decided"
+    open_ = ", ".join(last["undecided"] + last["imprecise"])
+    return f"stopping.rule=decided: reached n_samples at {where} with {open_} still open"
 
 
 def job_run_dir(cfg: DictConfig, hc) -> Path:

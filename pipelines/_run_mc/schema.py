@@ -149,6 +149,14 @@ class RetentionConf:
 
 
 @dataclass
+class StoppingConf:
+    rule: str = "fixed"  # fixed: n_samples cases; decided: stop at the first look where every requirement is decided
+    n_min: int = 10000  # the first look (rounded up to whole chunks); then twice as many at each look
+    # {variable.statistic: relative standard error}: decided also waits until each is below its target
+    precision: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
 class ShardConf:
     index: int = 0  # this job computes the chunks c with c % count == index
     count: int = 1
@@ -171,6 +179,7 @@ class MonteCarloConf:
     truth_check: TruthCheckConf = field(default_factory=TruthCheckConf)
     retention: RetentionConf = field(default_factory=RetentionConf)
     shard: ShardConf = field(default_factory=ShardConf)
+    stopping: StoppingConf = field(default_factory=StoppingConf)
     run_dir: str | None = None  # where the parts go; default: the job's dir, the sweep dir for shards
     progress: bool = True
     compilation_cache: CompilationCacheConf = field(default_factory=CompilationCacheConf)

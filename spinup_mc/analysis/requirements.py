@@ -29,6 +29,7 @@ COLUMNS = (
     "n_needed",
     "tolerance_bound",
 )
+STOPPING_COLUMNS = ("look", "n_at_look", "confidence_at_look")  # stopping.rule=decided: where it stopped
 _KEYS = ("name", "variable", "max", "min", "probability", "confidence")
 
 
@@ -107,6 +108,11 @@ def _verdict(lower, upper, probability):
     return "pass" if lower >= probability else "fail" if upper < probability else "undecided"
 
 
+def judge(successes, n, probability, confidence) -> str:
+    """``pass``, ``fail`` or ``undecided`` from the one-sided Clopper-Pearson bounds at ``confidence``."""
+    return _verdict(*clopper_pearson(successes, n, confidence), probability)
+
+
 def cases_needed(n_violations, n, probability, confidence, limit=10**12) -> int | None:
     """The smallest number of cases that decides the requirement (pass or fail) if violations keep
     occurring at the observed rate ``n_violations / n``; ``None`` if no number does (the rate equals
@@ -114,7 +120,7 @@ def cases_needed(n_violations, n, probability, confidence, limit=10**12) -> int 
     rate = 1.0 - n_violations / n
 
     def decided(m):
-        return _verdict(*clopper_pearson(rate * m, m, confidence), probability) != "undecided"
+        return judge(rate * m, m, probability, confidence) != "undecided"
 
     if rate == probability:
         return None
@@ -199,9 +205,11 @@ def verify(values, requirement) -> dict:
     return verdict(req, len(x), violations(x, req), bound)
 
 
-def requirements_table(rows) -> pd.DataFrame:
-    frame = pd.DataFrame(list(rows), columns=list(COLUMNS))
-    return frame.astype({"n": "int64", "n_violations": "int64", "n_needed": "Int64"})
+def requirements_table(rows, columns=COLUMNS) -> pd.DataFrame:
+    """The rows as ``requirements.parquet``; ``columns``: a decided run's add ``STOPPING_COLUMNS``."""
+    frame = pd.DataFrame(list(rows), columns=list(columns))
+    ints = {name: "int64" for name in ("n", "n_violations", "look", "n_at_look") if name in frame}
+    return frame.astype({**ints, "n_needed": "Int64"})
 
 
 def verify_all(column, requirements) -> pd.DataFrame:

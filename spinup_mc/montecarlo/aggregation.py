@@ -26,6 +26,7 @@ from ..reporting.sweep import write_sweep_report
 from ..settings import Settings, load_settings
 from .analyse import analyse_run
 from .chunks import META_PREFIX, parts, run_config
+from .looks import settings_at_stop
 from .retention import truth_positions
 from .shards import manifest, require_complete
 from .statfiles import load_run, read_parquet
@@ -202,7 +203,7 @@ def finish_run(run_dir: Path) -> dict:
         truth = None  # aggregate_run keeps an existing truth_check.parquet
         if manifest(run_dir) is not None and not (run_dir / "truth_check.parquet").exists():
             settings = run_settings(run_dir)
-            s = settings.run
+            s = settings_at_stop(run_dir, settings.run)  # a decided run: its stopping look's truth cases
             if s.method != "numerical" and data.kept is not None:
                 rows = data.kept[data.kept["position"].isin(truth_positions(s))]
                 with stage("truth_check"):

@@ -7,7 +7,7 @@ re-creates them.
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -17,10 +17,12 @@ import pyarrow.parquet as pq
 
 from ..analysis.budget import combined_budget, linear_budget, linear_holds, sobol_budget
 from ..analysis.linear import covariance_long, plan_linear_covariance, sources
-from ..analysis.requirements import requirements_table
+from ..analysis.requirements import COLUMNS, STOPPING_COLUMNS, requirements_table
+from ..analysis.stopping import spent_confidence
 from ..analysis.sobol import kernel_model, sobol_indices
 from ..propagation.programs import code_digest
 from ..settings import AnalysisSettings, Settings
+from .looks import read_stopping
 from .timings import stage
 
 
@@ -34,6 +36,7 @@ class AnalysisResult:
     sobol: pd.DataFrame | None = None
     sobol_info: dict | None = None
     settings: AnalysisSettings | None = None
+    stopping: dict | None = None  # stopping.json of a decided run: its looks and where it stopped
 
 
 _SOBOL_KEY, _SOBOL_INFO = b"spinup_mc.sobol_key", b"spinup_mc.sobol_info"
@@ -61,14 +64,27 @@ def _sobol(path: Path, settings: Settings):
     return sobol, info
 
 
+def _requirements(requirements, verify, stopping: dict | None) -> pd.DataFrame:
+    """The verdicts; a decided run's at the confidence spent on its stopping look, with its columns."""
+    stop = (stopping or {}).get("stop")
+    if stop is None:
+        return requirements_table(verify(r) for r in requirements)
+    rows = []
+    for r in requirements:
+        c = spent_confidence(r.confidence, len(stopping["looks"]))
+        at_look = {"look": stop["look"], "n_at_look": stop["n"], "confidence_at_look": c}
+        rows.append({**verify(replace(r, confidence=c)), "confidence": r.confidence, **at_look})
+    return requirements_table(rows, COLUMNS + STOPPING_COLUMNS)
+
+
 def analyse_run(run_dir: Path, settings: Settings, table: pd.DataFrame, verify) -> AnalysisResult:
     """Write the analysis outputs of a run; adds ``std_linear`` to the summary ``table`` in place.
     ``verify(requirement)``: its row of ``requirements.parquet`` (``analysis.requirements.verdict``)."""
     run_dir = Path(run_dir)
     s, plan = settings.analysis, settings.plan
-    res = AnalysisResult(settings=s)
+    res = AnalysisResult(settings=s, stopping=read_stopping(run_dir))
     if s.requirements:
-        res.requirements = requirements_table(verify(r) for r in s.requirements)
+        res.requirements = _requirements(s.requirements, verify, res.stopping)
         res.requirements.to_parquet(run_dir / "requirements.parquet", index=False)
     stats = table.set_index("variable")
     linear_rows = None

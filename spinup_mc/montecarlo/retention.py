@@ -34,7 +34,10 @@ def truth_positions(s: RunSettings) -> np.ndarray:
 
 
 def kept_positions(s: RunSettings) -> np.ndarray:
-    """The positions whose rows the statistics keep: the sample (``rows=sample``), else the truth cases."""
+    """The positions whose rows the statistics keep: the sample (``rows=sample``), else the truth cases.
+    A ``decided`` run keeps those of a fixed run of every look's cases (it stops at one of them)."""
+    if s.stopping.rule == "decided":
+        return np.unique(np.concatenate([kept_positions(s.at(n)) for n in s.looks]))
     if s.retention.rows == "sample":
         return np.union1d(sample_positions(s), truth_positions(s))
     return truth_positions(s)

@@ -16,6 +16,7 @@ import uuid
 from pathlib import Path
 
 from .chunks import META_PREFIX, PART_GLOB, part_info
+from .looks import stopped
 from .statfiles import generations, info, metadata
 
 MANIFEST = "run.json"
@@ -110,8 +111,9 @@ def missing(run_dir: Path) -> dict[int, list[int]]:
         return {}  # a run written before shards existed: every part it has is the run
     present = _present(run_dir)
     count = held["shard_count"]
+    stop = stopped(run_dir)  # a decided run that stopped at a look has that look's chunks
     out = {}
-    for c in range(held["n_chunks"]):
+    for c in range(held["n_chunks"] if stop is None else stop["n_chunks"]):
         if c not in present:
             out.setdefault(c % count, []).append(c)
     return out

@@ -123,6 +123,7 @@ class RunStatistics:
         (drawn, rejected per rule, truth)."""
         ids = np.asarray(rows["case_id"], np.int64)
         positions = np.asarray(positions, np.int64)
+        self._fold = None  # the moments change
         self.chunks[chunk] = {**counts, "accepted": len(ids), "valid": int(np.sum(rows["valid"]))}
         columns = {name: np.asarray(rows[name], np.float64) for name in self.sketched}
         x = np.stack([columns[name] for name in self.names], axis=1)

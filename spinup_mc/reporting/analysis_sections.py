@@ -35,6 +35,7 @@ def requirement_section(res) -> list[str]:
         markdown_table(req.astype({"n_needed": object}).fillna({"n_needed": "never"})),
         "",
     ]
+    lines += stopping_lines(res.stopping, req)
     for row in req.itertuples():
         sign = "<=" if row.bound == "max" else ">="
         lines.append(
@@ -43,6 +44,36 @@ def requirement_section(res) -> list[str]:
             f"({row.n_violations} of {row.n} cases violate it; p in [{row.p_lower:.5f}, {row.p_upper:.5f}])"
         )
     return lines + [""]
+
+
+def stopping_lines(record: dict | None, req: pd.DataFrame) -> list[str]:
+    """A decided run: each look judged, and at which look and why it stopped (or that it reached n_samples)."""
+    if not record or "stop" not in record:
+        return []
+    stop, looks = record["stop"], record["looks"]
+    c = req["confidence_at_look"].iloc[0] if len(req) else float("nan")
+    lines = [
+        f"`stopping.rule=decided`: looks at {', '.join(f'{n:,}' for n in looks)} cases; each judges at the "
+        f"confidence 1 - (1 - confidence) / {len(looks)} ({c:.4g} for the first requirement), so a wrong verdict, "
+        "whenever the run stops, has probability at most 1 - confidence.",
+        "",
+    ]
+    for e in record["evaluated"]:
+        still = e["undecided"] + e["imprecise"]
+        errors = "".join(f"; {key} relative se {v:.3g}" for key, v in e["precision"].items())
+        lines.append(
+            f"- look {e['look']} ({e['n']:,} cases): "
+            + ", ".join(f"{name} {v}" for name, v in e["verdicts"].items())
+            + errors
+            + (f": open {', '.join(still)}" if still else ": decided")
+        )
+    if stop["reason"] == "decided":
+        why = f"**Stopped at look {stop['look']} ({stop['n']:,} cases)**: every requirement is `pass` or `fail`"
+        why += " and every precision target met." if record["evaluated"][-1]["precision"] else "."
+    else:
+        needed = ", ".join(f"{r.name} n_needed {r.n_needed}" for r in req.itertuples() if r.verdict == "undecided")
+        why = f"**Reached n_samples ({stop['n']:,} cases) undecided** ({needed or 'precision targets not met'})."
+    return lines + ["", why, ""]
 
 
 def _linear_section(res, table) -> list[str]:

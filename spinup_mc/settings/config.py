@@ -11,6 +11,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ..analysis.quantiles import bins_per_octave
 from ..analysis.requirements import Requirement, parse_requirements
+from ..analysis.stopping import PrecisionTarget, look_sizes, parse_precision
 from ..dispersions.casefile import CaseFile, open_cases
 from ..dispersions.sampling import Plan, make_plan
 from ..model.columns import METHODS, OUTPUTS
@@ -56,6 +57,26 @@ class RetentionSettings:
         bins_per_octave(self.quantile_accuracy)  # raises naming retention.quantile_accuracy
 
 
+STOPPING_RULES = ("fixed", "decided")
+
+
+@dataclass(frozen=True)
+class StoppingSettings:
+    """When a run stops (``stopping.*``): at ``n_samples`` (``fixed``), or at the first look of
+    ``n_min 2^k`` cases where every requirement is decided and every precision target met."""
+
+    rule: str = "fixed"
+    n_min: int = 10000
+    precision: tuple[PrecisionTarget, ...] = ()
+
+    def __post_init__(self):
+        if self.rule not in STOPPING_RULES:
+            raise ValueError(f"stopping.rule: must be one of {STOPPING_RULES}, got {self.rule!r}")
+        _positive_int("stopping.n_min", self.n_min)
+        if self.precision and self.rule != "decided":
+            raise ValueError("stopping.precision: waits for a precision only with stopping.rule=decided")
+
+
 @dataclass(frozen=True)
 class RunSettings:
     """How the cases of a run are drawn (or read) and propagated; checked on construction."""
@@ -71,6 +92,7 @@ class RunSettings:
     max_truth_fraction: float = 0.05  # method=auto: stop when more cases than this need the truth
     cases: CaseFile | None = None  # cases from a file (uncertainty=from_file) instead of sampled
     retention: RetentionSettings = RetentionSettings()
+    stopping: StoppingSettings = StoppingSettings()
 
     def __post_init__(self):
         _positive_int("n_samples", self.n_samples)
@@ -86,10 +108,25 @@ class RunSettings:
         _fraction("max_rejected_fraction", self.max_rejected_fraction)
         if not _is_int(self.truth_cases) or self.truth_cases < 0:
             raise ValueError(f"truth_check.n_cases: must be an integer >= 0, got {self.truth_cases!r}")
+        if self.stopping.rule == "decided" and self.stopping.n_min > self.n_samples:
+            raise ValueError(
+                f"stopping.n_min: {self.stopping.n_min} is above n_samples ({self.n_samples}): no look to stop at"
+            )
 
     @property
     def n_chunks(self) -> int:
         return -(-self.n_samples // self.chunk_size)
+
+    @property
+    def looks(self) -> tuple[int, ...]:
+        """The cases at each look (one look, ``n_samples``, for ``stopping.rule=fixed``)."""
+        if self.stopping.rule == "fixed":
+            return (self.n_samples,)
+        return look_sizes(self.stopping.n_min, self.n_samples, self.chunk_size)
+
+    def at(self, n: int) -> "RunSettings":
+        """The settings of a fixed run of the first ``n`` cases (a look's)."""
+        return replace(self, n_samples=n, stopping=StoppingSettings())
 
 
 @dataclass(frozen=True)
@@ -199,6 +236,21 @@ def _retention(cfg: dict) -> RetentionSettings:
     return RetentionSettings(r.get("rows", "all"), r.get("sample_size", 10000), r.get("worst", 100), float(accuracy))
 
 
+def _stopping(cfg: dict, variables) -> StoppingSettings:
+    st = cfg.get("stopping") or {}
+    precision = parse_precision(st.get("precision"), variables)
+    return StoppingSettings(st.get("rule", "fixed"), st.get("n_min", 10000), precision)
+
+
+def _check_stopping(run: RunSettings, analysis: AnalysisSettings, shard: "Shard") -> None:
+    if run.stopping.rule != "decided":
+        return
+    if not analysis.requirements:
+        raise ValueError("stopping.rule: decided stops when every requirement is decided; requirements.entries is empty")
+    if shard.count > 1:
+        raise ValueError(f"stopping.rule: decided runs in one job (shard.count=1), got shard.count={shard.count}")
+
+
 def _run_settings(cfg: dict) -> RunSettings:
     truth = cfg.get("truth_check") or {}
     return RunSettings(
@@ -236,8 +288,12 @@ def load_settings(cfg: dict | DictConfig) -> Settings:
     run = _run_settings(plain)
     plan, run = _plan(plain, run)
     analysis = analysis_settings(plain, plan.outputs + ("phi_xy_max",))  # before any case is drawn
+    run = replace(run, stopping=_stopping(plain, plan.outputs))
+    _check_stopping(run, analysis, shard)
     cache = plain.get("compilation_cache") or {}
     identity = {k: v for k, v in plain.items() if k not in _NOT_IDENTITY}
+    if run.stopping.rule == "fixed":
+        identity.pop("stopping", None)  # a fixed run's identity (and so its files) as before the rule existed
     if "shard" in identity:
         identity["shard"] = {"count": shard.count}  # every shard of a run has the same identity
     identity["n_samples"] = run.n_samples  # the number of rows, for cases from a file
