@@ -26,7 +26,7 @@ from ..reporting.sweep import write_sweep_report
 from ..settings import Settings, load_settings
 from .analyse import analyse_run
 from .chunks import META_PREFIX, parts, run_config
-from .looks import settings_at_stop
+from .looks import settings_at_stop, stopped
 from .retention import truth_positions
 from .shards import manifest, require_complete
 from .statfiles import load_run, read_parquet
@@ -259,6 +259,9 @@ def aggregate_sweep(sweep_dir: Path) -> pd.DataFrame:
             for col in ("mean", "std", "p99.865"):
                 row[f"{name}_{col}"] = stats.loc[name, col]
         row["n"] = int(stats["n"].iloc[0])
+        stop = stopped(job)
+        if stop is not None:  # a decided point: the cases it stopped at, and the look
+            row.update(n_cases=stop["n"], look=stop["look"])
         rows.append({**row, **_verdict_columns(job)})
     frame = pd.DataFrame(rows)
     frame.to_parquet(sweep_dir / "sweep_summary.parquet", index=False)

@@ -1,7 +1,7 @@
 """Settings: the one place where a resolved config becomes typed, validated settings (``load_settings``);
 Hydra's structured-config schema (``pipelines/_run_mc/schema.py``) checks keys and types before it.
 
-Owns: ``Settings`` (plan, run, analysis, shard, compilation cache, allocation), their validation and the run's
+Owns: ``Settings`` (plan, run and its stopping rule, analysis, shard, compilation cache, allocation), their validation and the run's
 identity (the config its parts store). May import ``analysis``, ``dispersions`` and ``model``;
 nothing above it.
 """
@@ -14,6 +14,7 @@ from .config import (
     RunSettings,
     Settings,
     Shard,
+    StoppingSettings,
     analysis_settings,
     load_settings,
 )
@@ -26,6 +27,7 @@ __all__ = [
     "AllocateSettings",
     "CacheSettings",
     "Shard",
+    "StoppingSettings",
     "load_settings",
     "analysis_settings",
 ]
