@@ -345,6 +345,7 @@ def run_cases(
     if requirements is None:
         requirements = _config_requirements(config_yaml)
     stats = _resumed(out_dir, name, meta) or _new_statistics(source, s, requirements, plan.outputs)
+    stats.keep = kept_positions(s)  # a resumed shard keeps the rows of its chunks still to compute too
     all_rows = s.retention.rows == "all"
     mine = list(range(s.n_chunks) if chunks is None else chunks)
     paths = {chunk: out_dir / "cases" / f"part-{chunk:05d}.parquet" for chunk in mine}
