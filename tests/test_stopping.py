@@ -108,7 +108,10 @@ def test_precision_stops_where_the_standard_error_meets_the_target(tmp_path):
         (("stopping.n_min=400",), r"stopping.n_min: 400 is above n_samples \(300\)"),
         (("+stopping.precision={h_angel.std:0.01}",), r"stopping.precision.h_angel.std: unknown variable"),
         (("+stopping.precision={h_angle.sd:0.01}",), r"stopping.precision.h_angle.sd: unknown statistic 'sd'"),
-        (("+stopping.precision={h_angle.std:0}",), r"stopping.precision.h_angle.std: the target must be a positive relative"),
+        (
+            ("+stopping.precision={h_angle.std:0}",),
+            r"h_angle.std: the target must be a positive",
+        ),
         (("requirements=none",), r"stopping.rule: decided stops when every requirement is decided"),
         (("shard.count=2",), r"stopping.rule: decided runs in one job \(shard.count=1\)"),
     ],
@@ -119,14 +122,19 @@ def test_bad_stopping_input_is_named_before_any_case_runs(overrides, message):
 
 
 def test_the_cli_names_a_bad_n_min():
-    proc = _cli("pipelines/run_mc.py", "experiment=ci_smoke", "stopping.rule=decided", "stopping.n_min=1000", check=False)
+    proc = _cli(
+        "pipelines/run_mc.py", "experiment=ci_smoke", "stopping.rule=decided", "stopping.n_min=1000", check=False
+    )
     assert proc.returncode != 0 and "stopping.n_min: 1000 is above n_samples (300)" in proc.stderr
 
 
 def test_a_fixed_run_keeps_its_identity():
     fixed = load_settings(_plain("experiment=ci_smoke"))
     assert "stopping" not in fixed.config_yaml and fixed.run.looks == (300,)
-    assert "stopping" in load_settings(_plain("experiment=ci_smoke", "stopping.rule=decided", "stopping.n_min=100")).config_yaml
+    assert (
+        "stopping"
+        in load_settings(_plain("experiment=ci_smoke", "stopping.rule=decided", "stopping.n_min=100")).config_yaml
+    )
 
 
 # ---- the job: 8192 cases in chunks of 1024, looks at 1024, 2048, 4096 and 8192 ----------------------------
@@ -192,8 +200,17 @@ def late(tmp_path_factory, thresholds):
 
 def test_a_decided_run_is_the_fixed_run_of_the_cases_it_stopped_at(tmp_path, late):
     record = json.loads((late / "stopping.json").read_text())
-    assert record["looks"] == list(LOOKS) and record["stop"] == {"look": 2, "n": 4096, "n_chunks": 4, "reason": "decided"}
-    assert [e["verdicts"]["h"] for e in record["evaluated"]] == ["undecided", "undecided", record["evaluated"][2]["verdicts"]["h"]]
+    assert record["looks"] == list(LOOKS) and record["stop"] == {
+        "look": 2,
+        "n": 4096,
+        "n_chunks": 4,
+        "reason": "decided",
+    }
+    assert [e["verdicts"]["h"] for e in record["evaluated"]] == [
+        "undecided",
+        "undecided",
+        record["evaluated"][2]["verdicts"]["h"],
+    ]
     assert sorted(p.name for p in (late / "cases").iterdir()) == [f"part-0000{c}.parquet" for c in range(4)]
     fixed = tmp_path / "fixed"
     _run(fixed, *SMALL, "n_samples=4096", _req(_threshold(late)))

@@ -18,8 +18,8 @@ import pyarrow.parquet as pq
 from ..analysis.budget import combined_budget, linear_budget, linear_holds, sobol_budget
 from ..analysis.linear import covariance_long, plan_linear_covariance, sources
 from ..analysis.requirements import COLUMNS, STOPPING_COLUMNS, requirements_table
-from ..analysis.stopping import spent_confidence
 from ..analysis.sobol import kernel_model, sobol_indices
+from ..analysis.stopping import spent_confidence
 from ..propagation.programs import code_digest
 from ..settings import AnalysisSettings, Settings
 from .looks import read_stopping

@@ -1,8 +1,8 @@
 """Settings: the one place where a resolved config becomes typed, validated settings (``load_settings``);
 Hydra's structured-config schema (``pipelines/_run_mc/schema.py``) checks keys and types before it.
 
-Owns: ``Settings`` (plan, run and its stopping rule, analysis, shard, compilation cache, allocation), their validation and the run's
-identity (the config its parts store). May import ``analysis``, ``dispersions`` and ``model``;
+Owns: ``Settings`` (plan, run and its stopping rule, analysis, shard, compilation cache, allocation), their
+validation and the run's identity (the config its parts store). May import ``analysis``, ``dispersions`` and ``model``;
 nothing above it.
 """
 

@@ -246,7 +246,7 @@ def _check_stopping(run: RunSettings, analysis: AnalysisSettings, shard: "Shard"
     if run.stopping.rule != "decided":
         return
     if not analysis.requirements:
-        raise ValueError("stopping.rule: decided stops when every requirement is decided; requirements.entries is empty")
+        raise ValueError("stopping.rule: decided stops when every requirement is decided; no requirements.entries")
     if shard.count > 1:
         raise ValueError(f"stopping.rule: decided runs in one job (shard.count=1), got shard.count={shard.count}")
 
