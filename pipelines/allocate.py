@@ -46,7 +46,8 @@ def allocate(cfg: DictConfig, out_dir: Path, command: str = "python pipelines/al
         scale_low=a.scale_low,
         scale_high=a.scale_high,
         progress=lambda row: log.info(
-            f"allocate: {row[0]}: scale_max {row[1]:.4g} ({row[2]}), {row[7]} evaluations, {row[9]:.1f} s"
+            f"allocate: {row[0]}: scale_max {row[1]:.4g} ({row[2]}), {row[7]} evaluations, {row[9]:,} cases, "
+            f"{row[10]:.1f} s"
         ),
     )
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -61,6 +62,7 @@ def allocate(cfg: DictConfig, out_dir: Path, command: str = "python pipelines/al
         run.seed,
         settings.analysis.requirements,
         "allocation.png" if has_figure else None,
+        run.looks if run.stopping.rule == "decided" else None,
     )
     (out_dir / "allocation.md").write_text(text)
     print(result.table.to_string(index=False))

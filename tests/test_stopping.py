@@ -9,10 +9,11 @@ import pandas as pd
 import pytest
 import scipy.stats
 import yaml
+from conftest import plan_and_run
 from test_pipeline import _plain
 from test_scale import _cli, _run
 
-from spinup_mc.analysis import stopping
+from spinup_mc.analysis import allocation, stopping
 from spinup_mc.analysis.requirements import Requirement
 from spinup_mc.montecarlo import looks
 from spinup_mc.montecarlo.aggregation import aggregate_sweep
@@ -271,3 +272,26 @@ def test_a_sweep_spends_cases_only_where_the_margin_is_thin(tmp_path, thresholds
         accepted = load_run(sweep / job)[0].counts()["accepted"]
         assert frame.loc[job, "n"] == accepted and frame.loc[job, "n_cases"] == stops[job]["n"]
         assert frame.loc[job, "look"] == stops[job]["look"]
+
+
+def test_an_allocation_stops_each_evaluation_when_decided():
+    plan, _ = plan_and_run(_plain("uncertainty=none", "+uncertainty.dispersions.Mx={dist:normal,scale:0.2}"))
+    x0 = plan.nominal_dict["Mx"]
+    model = lambda v: {"h_angle": (v["Mx"] - x0) / 0.2}  # noqa: E731  y(f) = f y(1) on common random numbers
+    req = Requirement("y", "h_angle", "max", 3.0, 0.99, 0.9)
+    run = RunSettings(n_samples=16384, seed=3, chunk_size=1024, stopping=StoppingSettings("decided", 1024))
+    result = allocation.allocate(plan, [req], [["Mx"]], run, model=model, rtol=1e-2)
+    y1 = model(allocation.sample(plan, run.seed, np.arange(run.n_samples)))["h_angle"]
+    c = 1 - 0.1 / len(run.looks)
+
+    def stop(factor):  # the first look decided by the Clopper-Pearson bounds of scipy's beta
+        for n in run.looks:
+            s = int(np.sum(factor * y1[:n] <= req.threshold))
+            lower, upper = scipy.stats.beta.ppf(1 - c, s, n - s + 1), scipy.stats.beta.ppf(c, s + 1, n - s)
+            if lower >= req.probability or upper < req.probability:
+                return n
+        return n
+
+    ev = result.evaluations
+    assert [stop(f) for f in ev.factor] == ev.n.tolist() and len(set(ev.n)) > 1
+    assert result.table.cases.iloc[0] == ev.n.sum() < len(ev) * run.n_samples

@@ -45,7 +45,19 @@ def figure(result, path) -> bool:
     return True
 
 
-def markdown(result, command, n_samples, seed, requirements, figure_name) -> str:
+def _stopping_lines(looks) -> list[str]:
+    if not looks:
+        return []
+    return [
+        f"`stopping.rule=decided`: each evaluation stops at the first look ({', '.join(f'{n:,}' for n in looks)} "
+        f"cases) where every requirement is decided, each look judged at 1 - (1 - confidence) / {len(looks)}; "
+        "`cases`: what the evaluations used (`n` per evaluation in allocation_evaluations.parquet).",
+        "",
+    ]
+
+
+def markdown(result, command, n_samples, seed, requirements, figure_name, looks=None) -> str:
+    """allocation.md; ``looks``: the look sizes of ``stopping.rule=decided`` (None: fixed)."""
     table = result.table.assign(linear_over_answer=result.table.linear_prediction / result.table.scale_max)
     shown = table[
         [
@@ -57,6 +69,7 @@ def markdown(result, command, n_samples, seed, requirements, figure_name) -> str
             "linear_prediction",
             "linear_over_answer",
             "evaluations",
+            "cases",
             "seconds",
         ]
     ]
@@ -72,6 +85,7 @@ def markdown(result, command, n_samples, seed, requirements, figure_name) -> str
         f"`{command}`: {n_samples} cases per evaluation (seed {seed}), the "
         "same cases at every factor (common random numbers); every other dispersion as configured.",
         "",
+        *_stopping_lines(looks),
         "Requirements, all of which must `pass` (the one-sided Clopper-Pearson lower bound at the confidence "
         "reaches the probability):",
         "",

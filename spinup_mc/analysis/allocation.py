@@ -23,6 +23,7 @@ from ..dispersions.sampling import Plan, sample, to_kernel
 from ..propagation.screening import closed_form, refined
 from .linear import input_covariance, jacobian
 from .requirements import Requirement, verify_all
+from .stopping import verify_in_looks
 
 ALL = "all"  # the group of every dispersion at once
 COLUMNS = (
@@ -35,10 +36,11 @@ COLUMNS = (
     "linear_limiting",
     "evaluations",
     "n_samples",
+    "cases",  # propagated over the evaluations (fewer than evaluations x n_samples with stopping.rule=decided)
     "seconds",
 )
 INPUT_COLUMNS = ("group", "input", "scale_nominal", "scale_max")
-EVALUATION_COLUMNS = ("group", "factor", "passed", "reason", "requirement", "verdict", "p_lower", "probability")
+EVALUATION_COLUMNS = ("group", "factor", "passed", "reason", "requirement", "verdict", "p_lower", "probability", "n")
 
 
 class OutsideModel(RuntimeError):
@@ -170,8 +172,9 @@ class Allocation:
 class _Search:
     """The evaluations of one group, in order: factor -> passed, with the verdict rows kept."""
 
-    def __init__(self, label, evaluate):
+    def __init__(self, label, evaluate, n_samples):
         self.label, self.evaluate, self.rows, self.results = label, evaluate, [], {}
+        self.n_samples, self.n = n_samples, {}
 
     def passes(self, factor: float) -> bool:
         if factor not in self.results:
@@ -181,11 +184,18 @@ class _Search:
                 verdicts, reason = None, str(err)
             passed = verdicts is not None and bool((verdicts["verdict"] == "pass").all())
             self.results[factor] = (passed, verdicts, reason)
+            # the cases the evaluation stopped at
+            n = 0 if verdicts is None else int(verdicts["n_at_look"].iloc[0]) if "look" in verdicts else self.n_samples
+            self.n[factor] = n
             for r in [] if verdicts is None else verdicts.itertuples():
-                self.rows.append((self.label, factor, passed, reason, r.name, r.verdict, r.p_lower, r.probability))
+                self.rows.append((self.label, factor, passed, reason, r.name, r.verdict, r.p_lower, r.probability, n))
             if verdicts is None:
-                self.rows.append((self.label, factor, False, reason, "", "", float("nan"), float("nan")))
+                self.rows.append((self.label, factor, False, reason, "", "", float("nan"), float("nan"), 0))
         return self.results[factor][0]
+
+    def cases(self) -> int:
+        """The cases the evaluations used (an evaluation stopped by the model's rules counts none)."""
+        return int(sum(self.n.values()))
 
     def limiting(self, factor: float) -> str:
         """The requirement with the least margin ``p_lower - probability`` at ``factor`` (or the stop rule)."""
@@ -259,9 +269,12 @@ def allocate(
     """The allocation of ``groups`` (lists of dispersed inputs, or ``[all]``) under ``requirements``.
 
     ``run``: the Monte Carlo's settings (``n_samples``, ``seed``, ``chunk_size``, ``method``,
-    ``checkpoints``, ``truth_rtol``, ``max_rejected_fraction``, ``max_truth_fraction``; e.g. a
-    ``spinup_mc.settings.RunSettings``). ``model``: ``values -> {variable: values}`` instead of the
-    closed form (default ``screened_model``, the job's evaluation); it may raise ``OutsideModel``.
+    ``checkpoints``, ``truth_rtol``, ``max_rejected_fraction``, ``max_truth_fraction``, ``stopping``;
+    a ``spinup_mc.settings.RunSettings``). With ``stopping.rule=decided`` each evaluation stops at the
+    first look where every requirement is decided (``analysis.stopping``; the stop rules then count
+    each look's new cases); ``evaluations.n`` is the cases it used.
+    ``model``: ``values -> {variable: values}`` instead of the closed form (default ``screened_model``, the
+    job's evaluation); it may raise ``OutsideModel``.
     """
     reqs = tuple(map(Requirement.of, requirements))
     members = check_options(plan, reqs, groups, rtol, scale_low, scale_high)
@@ -275,10 +288,13 @@ def allocate(
         started = time.perf_counter()
 
         def evaluate(factor, names=names):
-            out = model(scaled_values(plan, base, names, factor))
+            values = scaled_values(plan, base, names, factor)
+            if run.stopping.rule == "decided":  # the looks' cases, each computed once
+                return verify_in_looks(lambda a, b: model({k: v[a:b] for k, v in values.items()}), reqs, run.looks)
+            out = model(values)
             return verify_all(lambda v: out[v], reqs)
 
-        search = _Search(label, evaluate)
+        search = _Search(label, evaluate, run.n_samples)
         # the linearisation is the closed form's: it says nothing of another model
         prediction, linear_limiting = (
             linear_prediction(plan, names, reqs, run.n_samples) if own_model else (float("nan"), None)
@@ -300,6 +316,7 @@ def allocate(
                 linear_limiting or "",
                 len(search.results),
                 run.n_samples,
+                search.cases(),
                 time.perf_counter() - started,
             )
         )

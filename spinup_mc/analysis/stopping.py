@@ -11,12 +11,12 @@ probability is at most the sum over the looks of each look's error, ``K alpha / 
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .moments import PERCENTILES
-from .requirements import Requirement, cases_needed, judge
+from .requirements import COLUMNS, STOPPING_COLUMNS, Requirement, cases_needed, judge, requirements_table, verify
 
 STATISTICS = ("mean", "std") + tuple(f"p{p:g}" for p in PERCENTILES)
 
@@ -72,6 +72,31 @@ def spent_confidence(confidence: float, n_looks: int) -> float:
 def look_verdict(n: int, n_violations: int, requirement: Requirement, n_looks: int) -> str:
     """``pass``, ``fail`` or ``undecided`` at a look of a run of ``n_looks`` looks."""
     return judge(n - n_violations, n, requirement.probability, spent_confidence(requirement.confidence, n_looks))
+
+
+def judged_at_look(verify_one, requirements, look: int, n: int, n_looks: int) -> list[dict]:
+    """Each requirement's row of ``requirements.parquet`` judged at the look's spent confidence
+    (``verify_one(requirement)``), its ``confidence`` the stated one, with ``STOPPING_COLUMNS``."""
+    rows = []
+    for r in map(Requirement.of, requirements):
+        c = spent_confidence(r.confidence, n_looks)
+        at_look = {"look": look, "n_at_look": n, "confidence_at_look": c}
+        rows.append({**verify_one(replace(r, confidence=c)), "confidence": r.confidence, **at_look})
+    return rows
+
+
+def verify_in_looks(values, requirements, sizes):
+    """The verdicts of the first look (the first ``sizes[k]`` cases) where every requirement is decided,
+    else of the last; ``values(start, end)``: ``{variable: values}`` of those cases, computed once each."""
+    parts, start = [], 0
+    for k, n in enumerate(sizes):
+        parts.append(values(start, n))
+        start = n
+        column = {v: np.concatenate([p[v] for p in parts]) for v in parts[0]}
+        rows = judged_at_look(lambda r, c=column: verify(c[r.variable], r), requirements, k, n, len(sizes))
+        table = requirements_table(rows, COLUMNS + STOPPING_COLUMNS)
+        if (table["verdict"] != "undecided").all() or k == len(sizes) - 1:
+            return table
 
 
 def predicted_look(n_violations: int, n: int, requirement: Requirement, looks) -> int | None:

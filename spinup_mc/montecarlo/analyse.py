@@ -7,7 +7,7 @@ re-creates them.
 
 import hashlib
 import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +19,7 @@ from ..analysis.budget import combined_budget, linear_budget, linear_holds, sobo
 from ..analysis.linear import covariance_long, plan_linear_covariance, sources
 from ..analysis.requirements import COLUMNS, STOPPING_COLUMNS, requirements_table
 from ..analysis.sobol import kernel_model, sobol_indices
-from ..analysis.stopping import spent_confidence
+from ..analysis.stopping import judged_at_look
 from ..propagation.programs import code_digest
 from ..settings import AnalysisSettings, Settings
 from .looks import read_stopping
@@ -69,11 +69,7 @@ def _requirements(requirements, verify, stopping: dict | None) -> pd.DataFrame:
     stop = (stopping or {}).get("stop")
     if stop is None:
         return requirements_table(verify(r) for r in requirements)
-    rows = []
-    for r in requirements:
-        c = spent_confidence(r.confidence, len(stopping["looks"]))
-        at_look = {"look": stop["look"], "n_at_look": stop["n"], "confidence_at_look": c}
-        rows.append({**verify(replace(r, confidence=c)), "confidence": r.confidence, **at_look})
+    rows = judged_at_look(verify, requirements, stop["look"], stop["n"], len(stopping["looks"]))
     return requirements_table(rows, COLUMNS + STOPPING_COLUMNS)
 
 
