@@ -40,10 +40,15 @@ def requirement_section(res) -> list[str]:
         sign = "<=" if row.bound == "max" else ">="
         lines.append(
             f"- **{row.name}**: {row.variable} {sign} {row.threshold:.4g} in {row.probability:.4%} of "
-            f"cases with {row.confidence:.0%} confidence: **{row.verdict}** "
+            f"cases with {row.confidence:.0%} confidence{_at_look(row)}: **{row.verdict}** "
             f"({row.n_violations} of {row.n} cases violate it; p in [{row.p_lower:.5f}, {row.p_upper:.5f}])"
         )
     return lines + [""]
+
+
+def _at_look(row) -> str:
+    c = getattr(row, "confidence_at_look", None)
+    return "" if c is None else f" (judged at {c:.4%} at look {row.look}, {row.n_at_look:,} cases)"
 
 
 def stopping_lines(record: dict | None, req: pd.DataFrame) -> list[str]:
