@@ -14,6 +14,7 @@ import os
 import uuid
 from pathlib import Path
 
+from ..analysis.requirements import cases_needed
 from ..analysis.stopping import look_verdict, relative_standard_error, spent_confidence
 from ..settings import RunSettings
 from .chunks import run_cases
@@ -58,14 +59,18 @@ def _precision(stats: RunStatistics, target) -> float:
 def judge_look(stats: RunStatistics, k: int, looks, precision=()) -> dict:
     """Look ``k``'s record: each requirement's verdict at the spent confidence, each precision target's
     relative standard error, and what is still open (``undecided``, ``imprecise``)."""
-    n = stats.counts()["accepted"]
-    verdicts = {r.name: look_verdict(n, stats.violations[r.name], r, len(looks)) for r in stats.requirements}
+    n, reqs = stats.counts()["accepted"], stats.requirements
+    verdicts = {r.name: look_verdict(n, stats.violations[r.name], r, len(looks)) for r in reqs}
     errors = {t.key: _precision(stats, t) for t in precision}
+    confidence = {r.name: spent_confidence(r.confidence, len(looks)) for r in reqs}
+    needed = {r.name: cases_needed(stats.violations[r.name], n, r.probability, confidence[r.name]) for r in reqs}
     return {
         "look": k,
         "n": looks[k],
         "accepted": n,
-        "confidence": {r.name: spent_confidence(r.confidence, len(looks)) for r in stats.requirements},
+        "confidence": confidence,
+        "n_violations": {r.name: int(stats.violations[r.name]) for r in reqs},
+        "n_needed": needed,  # at the spent confidence, if violations keep their rate (None: never)
         "verdicts": verdicts,
         "precision": errors,
         "undecided": [name for name, v in verdicts.items() if v == "undecided"],

@@ -64,7 +64,7 @@ def stopping_lines(record: dict | None, req: pd.DataFrame) -> list[str]:
         "",
     ]
     for e in record["evaluated"]:
-        still = e["undecided"] + e["imprecise"]
+        still = [f"{name} (n_needed {e['n_needed'][name]})" for name in e["undecided"]] + e["imprecise"]
         errors = "".join(f"; {key} relative se {v:.3g}" for key, v in e["precision"].items())
         lines.append(
             f"- look {e['look']} ({e['n']:,} cases): "
