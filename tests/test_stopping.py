@@ -17,6 +17,7 @@ from spinup_mc.analysis import allocation, stopping
 from spinup_mc.analysis.requirements import Requirement
 from spinup_mc.montecarlo import looks
 from spinup_mc.montecarlo.aggregation import aggregate_sweep
+from spinup_mc.montecarlo.chunks import run_cases
 from spinup_mc.montecarlo.statfiles import load_run
 from spinup_mc.montecarlo.statistics import RunStatistics
 from spinup_mc.settings import RunSettings, StoppingSettings, load_settings
@@ -295,3 +296,17 @@ def test_an_allocation_stops_each_evaluation_when_decided():
     ev = result.evaluations
     assert [stop(f) for f in ev.factor] == ev.n.tolist() and len(set(ev.n)) > 1
     assert result.table.cases.iloc[0] == ev.n.sum() < len(ev) * run.n_samples
+
+
+def test_a_resumed_fixed_run_keeps_the_truth_rows_of_the_chunks_it_computes_after(tmp_path):
+    smoke = ("experiment=ci_smoke", "chunk_size=64", "analysis.linear=false", "analysis.sobol.n_base=0")
+    _run(tmp_path / "whole", *smoke)
+    cfg = _plain(*smoke)
+    plan, s = plan_and_run(cfg)
+    run_cases(plan, s, tmp_path / "resumed", load_settings(cfg).config_yaml, progress=False, chunks=[0, 1])
+    _run(tmp_path / "resumed", *smoke)  # resumes chunks 2 to 4
+    whole, resumed = (pd.read_parquet(tmp_path / d / "truth_check.parquet") for d in ("whole", "resumed"))
+    assert len(whole) == 16 and whole.case_id.max() >= 128  # truth cases in the resumed chunks too
+    assert (tmp_path / "resumed" / "truth_check.parquet").read_bytes() == (
+        tmp_path / "whole" / "truth_check.parquet"
+    ).read_bytes()
