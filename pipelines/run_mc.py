@@ -2,6 +2,7 @@
 
 python pipelines/run_mc.py                         # Galileo defaults (10,000 cases)
 python pipelines/run_mc.py n_samples=200000 seed=7
+python pipelines/run_mc.py stopping.rule=decided n_samples=1000000   # stops at the first look that decides
 python pipelines/run_mc.py experiment=ci_smoke hydra.run.dir=outputs/smoke   # rerun resumes
 python pipelines/run_mc.py -m seed=1,2 hydra/launcher=joblib
 python pipelines/run_mc.py -m n_samples=1000000 shard.count=4 'shard.index=range(0,4)' hydra/launcher=ray
