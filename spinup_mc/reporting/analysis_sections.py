@@ -51,6 +51,14 @@ def _at_look(row) -> str:
     return "" if c is None else f" (judged at {c:.4%} at look {row.look}, {row.n_at_look:,} cases)"
 
 
+def _needed(name: str, needed, looks) -> str:
+    """An undecided requirement, its n_needed and the look that reaches it (if the rate holds)."""
+    if needed is None:
+        return f"{name} (n_needed: never)"
+    look = next((f"look {k}" for k, n in enumerate(looks) if n >= needed), "past n_samples")
+    return f"{name} (n_needed {needed:,}: {look})"
+
+
 def stopping_lines(record: dict | None, req: pd.DataFrame) -> list[str]:
     """A decided run: each look judged, and at which look and why it stopped (or that it reached n_samples)."""
     if not record or "stop" not in record:
@@ -64,7 +72,7 @@ def stopping_lines(record: dict | None, req: pd.DataFrame) -> list[str]:
         "",
     ]
     for e in record["evaluated"]:
-        still = [f"{name} (n_needed {e['n_needed'][name]})" for name in e["undecided"]] + e["imprecise"]
+        still = [_needed(name, e["n_needed"][name], looks) for name in e["undecided"]] + e["imprecise"]
         errors = "".join(f"; {key} relative se {v:.3g}" for key, v in e["precision"].items())
         lines.append(
             f"- look {e['look']} ({e['n']:,} cases): "
