@@ -165,9 +165,10 @@ def thresholds(tmp_path_factory):
 
     candidates = np.quantile(h, np.linspace(0.8, 0.95, 301))
     late = next(float(t) for t in candidates if first_look(t) == 2)
+    never = next(float(t) for t in candidates if first_look(t) is None)
     early = float(np.quantile(h, 0.999))
     assert first_look(early) == 0
-    return {"early": early, "late": late}
+    return {"early": early, "late": late, "never": never}
 
 
 def _files(run):
@@ -258,6 +259,16 @@ def test_a_killed_look_resumes_from_the_last_complete_one(tmp_path, monkeypatch,
     for name in _files(late):
         assert (run / name).read_bytes() == (late / name).read_bytes(), name
     assert json.loads((run / "stopping.json").read_text()) == json.loads((late / "stopping.json").read_text())
+
+
+def test_a_run_that_stays_undecided_says_so_with_n_needed(tmp_path, thresholds):
+    _run(tmp_path / "run", *SMALL, *DECIDED, "truth_check.n_cases=0", _req(thresholds["never"]))
+    stop = json.loads((tmp_path / "run" / "stopping.json").read_text())["stop"]
+    assert stop == {"look": 3, "n": N, "n_chunks": 8, "reason": "n_samples"}
+    req = pd.read_parquet(tmp_path / "run" / "requirements.parquet").iloc[0]
+    assert req.verdict == "undecided" and req.look == 3
+    report = (tmp_path / "run" / "report.md").read_text()
+    assert f"**Reached n_samples (8,192 cases) undecided** (h n_needed {req.n_needed})" in report
 
 
 def test_a_sweep_spends_cases_only_where_the_margin_is_thin(tmp_path, thresholds, late):

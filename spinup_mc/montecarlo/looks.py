@@ -60,10 +60,13 @@ def judge_look(stats: RunStatistics, k: int, looks, precision=()) -> dict:
     """Look ``k``'s record: each requirement's verdict at the spent confidence, each precision target's
     relative standard error, and what is still open (``undecided``, ``imprecise``)."""
     n, reqs = stats.counts()["accepted"], stats.requirements
-    verdicts = {r.name: look_verdict(n, stats.violations[r.name], r, len(looks)) for r in reqs}
-    errors = {t.key: _precision(stats, t) for t in precision}
     confidence = {r.name: spent_confidence(r.confidence, len(looks)) for r in reqs}
-    needed = {r.name: cases_needed(stats.violations[r.name], n, r.probability, confidence[r.name]) for r in reqs}
+    verdicts, needed = {}, {}
+    for r in reqs:  # no accepted case yet (every one rejected): nothing to judge
+        v = stats.violations[r.name]
+        verdicts[r.name] = look_verdict(n, v, r, len(looks)) if n else "undecided"
+        needed[r.name] = cases_needed(v, n, r.probability, confidence[r.name]) if n else None
+    errors = {t.key: _precision(stats, t) for t in precision}
     return {
         "look": k,
         "n": looks[k],
