@@ -35,14 +35,58 @@ def requirement_section(res) -> list[str]:
         markdown_table(req.astype({"n_needed": object}).fillna({"n_needed": "never"})),
         "",
     ]
+    lines += stopping_lines(res.stopping, req)
     for row in req.itertuples():
         sign = "<=" if row.bound == "max" else ">="
         lines.append(
             f"- **{row.name}**: {row.variable} {sign} {row.threshold:.4g} in {row.probability:.4%} of "
-            f"cases with {row.confidence:.0%} confidence: **{row.verdict}** "
+            f"cases with {row.confidence:.0%} confidence{_at_look(row)}: **{row.verdict}** "
             f"({row.n_violations} of {row.n} cases violate it; p in [{row.p_lower:.5f}, {row.p_upper:.5f}])"
         )
     return lines + [""]
+
+
+def _at_look(row) -> str:
+    c = getattr(row, "confidence_at_look", None)
+    return "" if c is None else f" (judged at {c:.4%} at look {row.look}, {row.n_at_look:,} cases)"
+
+
+def _needed(name: str, needed, looks) -> str:
+    """An undecided requirement, its n_needed and the look that reaches it (if the rate holds)."""
+    if needed is None:
+        return f"{name} (n_needed: never)"
+    look = next((f"look {k}" for k, n in enumerate(looks) if n >= needed), "past n_samples")
+    return f"{name} (n_needed {needed:,}: {look})"
+
+
+def stopping_lines(record: dict | None, req: pd.DataFrame) -> list[str]:
+    """A decided run: each look judged, and at which look and why it stopped (or that it reached n_samples)."""
+    if not record or "stop" not in record:
+        return []
+    stop, looks = record["stop"], record["looks"]
+    c = req["confidence_at_look"].iloc[0] if len(req) else float("nan")
+    lines = [
+        f"`stopping.rule=decided`: looks at {', '.join(f'{n:,}' for n in looks)} cases; each judges at the "
+        f"confidence 1 - (1 - confidence) / {len(looks)} ({c:.4g} for the first requirement), so a wrong verdict, "
+        "whenever the run stops, has probability at most 1 - confidence.",
+        "",
+    ]
+    for e in record["evaluated"]:
+        still = [_needed(name, e["n_needed"][name], looks) for name in e["undecided"]] + e["imprecise"]
+        errors = "".join(f"; {key} relative se {v:.3g}" for key, v in e["precision"].items())
+        lines.append(
+            f"- look {e['look']} ({e['n']:,} cases): "
+            + ", ".join(f"{name} {v}" for name, v in e["verdicts"].items())
+            + errors
+            + (f": open {', '.join(still)}" if still else ": decided")
+        )
+    if stop["reason"] == "decided":
+        why = f"**Stopped at look {stop['look']} ({stop['n']:,} cases)**: every requirement is `pass` or `fail`"
+        why += " and every precision target met." if record["evaluated"][-1]["precision"] else "."
+    else:
+        needed = ", ".join(f"{r.name} n_needed {r.n_needed}" for r in req.itertuples() if r.verdict == "undecided")
+        why = f"**Reached n_samples ({stop['n']:,} cases) undecided** ({needed or 'precision targets not met'})."
+    return lines + ["", why, ""]
 
 
 def _linear_section(res, table) -> list[str]:
