@@ -7,11 +7,13 @@ import sys
 from pathlib import Path
 
 import duckdb
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from conftest import PIPELINE_CACHE, plan_and_run
+from conftest import PIPELINE_CACHE, plan_and_run, use_shared_cache
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
@@ -21,6 +23,7 @@ from spinup_mc.dispersions import sampling
 from spinup_mc.montecarlo.aggregation import aggregate_run
 from spinup_mc.montecarlo.chunks import run_cases
 from spinup_mc.propagation import kernels
+from spinup_mc.settings import load_settings
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "pipelines"))
@@ -151,6 +154,19 @@ def _cli(*args, cwd=ROOT):
     return proc.stdout
 
 
+def test_one_setting_turns_the_compilation_cache_off(tmp_path):
+    from spinup_mc.propagation.compilation import use_compilation_cache
+
+    cache = tmp_path / "jax_cache"
+    settings_cache = load_settings(_plain("compilation_cache.enabled=false", f"compilation_cache.dir={cache}")).cache
+    try:
+        assert use_compilation_cache(settings_cache.enabled, settings_cache.dir) is None
+        jax.jit(lambda x: jnp.sin(x) * 2.75)(jnp.arange(3.0)).block_until_ready()
+        assert not cache.exists()
+    finally:
+        use_shared_cache()
+
+
 def test_cli_smoke_run(tmp_path):
     out = tmp_path / "run"
     stdout = _cli("pipelines/run_mc.py", "experiment=ci_smoke", f"hydra.run.dir={out}")
@@ -194,7 +210,7 @@ def test_cli_smoke_run(tmp_path):
 
 
 def test_cli_multirun_with_joblib_and_sweep_aggregate(tmp_path):
-    sweep, cache = tmp_path / "sweep", tmp_path / "jax_cache"
+    sweep = tmp_path / "sweep"
     _cli(
         "pipelines/run_mc.py",
         "-m",
@@ -205,13 +221,10 @@ def test_cli_multirun_with_joblib_and_sweep_aggregate(tmp_path):
         "hydra/launcher=joblib",
         "hydra.launcher.n_jobs=2",
         f"hydra.sweep.dir={sweep}",
-        "analysis.linear=false",  # the launcher and the sweep are under test, not the analyses: every
-        "analysis.sobol.n_base=0",  # job compiles its kernels itself, as the cache is off
+        "analysis.linear=false",  # the launcher and the sweep are under test, not the analyses
+        "analysis.sobol.n_base=0",
         "truth_check.n_cases=0",
-        "compilation_cache.enabled=false",
-        f"compilation_cache.dir={cache}",
     )
-    assert not cache.exists()  # one setting turns the cache off
     stdout = _cli("pipelines/aggregate.py", f"dir={sweep}")
     assert "2 jobs summarised" in stdout
     table = pd.read_parquet(sweep / "sweep_summary.parquet")
