@@ -37,15 +37,13 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     grant_xla_devices(launcher_cfg)
     logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # also in launcher workers
     from spinup_mc.montecarlo import timings  # imports JAX: not before the launcher forks
+    from spinup_mc.montecarlo.shards import record_timings
 
     with timings.record() as recording:
         result, name = _run(cfg, run_dir, overrides, multirun)
-    if name is not None:
-        from spinup_mc.montecarlo.shards import record_timings
-
-        table = recording.table()
-        record_timings(run_dir, name, table)
-        log.info("spinup_mc: where the time went (run.json 'timings')\n" + timings.log_table(table))
+    table = recording.table()
+    record_timings(run_dir, name, table)
+    log.info("spinup_mc: where the time went (run.json 'timings')\n" + timings.log_table(table))
     return result
 
 
