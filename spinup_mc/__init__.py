@@ -6,10 +6,9 @@
 
 Subpackages, each importing only those below it (the import contract in ``pyproject.toml``):
 ``montecarlo`` (the job and its run directory) > ``reporting`` | ``settings`` > ``analysis`` >
-``dispersions`` > ``propagation`` > ``model``; ``galileo`` holds Table 1.
+``dispersions`` > ``propagation`` > ``model``; ``galileo`` holds Table 1, ``lazy`` the first-use imports.
 """
 
-import importlib
 import os
 
 # One OpenBLAS thread (unless the user says otherwise; in effect only before NumPy's first import):
@@ -37,9 +36,12 @@ def _one_cpu_device_per_core():
 
 _one_cpu_device_per_core()
 
+from .lazy import lazy_names  # noqa: E402
+
 # The public names, imported on first use (PEP 562): ``import spinup_mc`` costs JAX's import and no
 # more, and each command pays only for what its stages use. Module -> the names it defines.
 _MODULES = {
+    ".analysis": ("analysis",),  # sm.analysis: verdicts, linear covariance, budgets, Sobol
     ".model.columns": ("INPUTS", "METHODS", "OPTIONAL_INPUTS", "OUTPUTS", "REQUIRED_INPUTS", "VALIDITY"),
     ".model.longuski": ("Layout", "rates_and_angles"),
     ".model.sequence": ("SINGLE_BURN", "Phase", "Sequence"),
@@ -49,7 +51,6 @@ _MODULES = {
     ".propagation.compilation": ("enable_compilation_cache",),
     ".propagation.kernels": ("propagate",),
 }
-_LAZY = {name: module for module, names in _MODULES.items() for name in names}
 
 __all__ = [
     "final_state",
@@ -73,16 +74,4 @@ __all__ = [
     "METHODS",
 ]
 
-
-def __getattr__(name):
-    if name == "analysis":  # sm.analysis: verdicts, linear covariance, budgets, Sobol
-        return importlib.import_module(".analysis", __name__)
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
-        globals()[name] = value  # later look-ups skip this function
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(globals(), _MODULES)

@@ -11,7 +11,7 @@ Owns every statistic of a run; writes no file. May import ``dispersions``, ``pro
 >>> lin = sm.analysis.linear_covariance(GALILEO, sigma, ["Mx", "My"])   # lin.covariance, lin.jacobian
 """
 
-import importlib
+from ..lazy import lazy_names
 
 # Each name imported on first use (PEP 562): the allocation (and whatever Sobol needs) loads only in
 # the commands that use them. Module -> the names it defines.
@@ -41,7 +41,6 @@ _MODULES = {
     ),
     ".sobol": ("kernel_model", "problem", "sobol_indices", "unit_to_values"),
 }
-_LAZY = {name: module for module, names in _MODULES.items() for name in names}
 
 __all__ = [
     "allocate",
@@ -75,14 +74,4 @@ __all__ = [
     "kernel_model",
 ]
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
-        globals()[name] = value  # later look-ups skip this function
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(globals(), _MODULES)

@@ -13,6 +13,8 @@ from contextlib import contextmanager
 
 from jax import monitoring
 
+from ..propagation.compilation import COMPILE_EVENTS
+
 STAGES = (
     "compile",
     "sample",
@@ -26,7 +28,6 @@ STAGES = (
     "sobol",
     "report",
 )
-_COMPILE_EVENTS = "/jax/core/compile/"
 
 
 class Timings:
@@ -43,7 +44,7 @@ class Timings:
             self.seconds[name] = self.seconds.get(name, 0.0) + seconds
 
     def _compiled(self, event, duration, **_):
-        if event.startswith(_COMPILE_EVENTS):
+        if event.startswith(COMPILE_EVENTS):
             self.add("compile", duration)
             inside = getattr(self._active, "name", None)
             if inside is not None:

@@ -16,7 +16,7 @@ from jax._src.lru_cache import LRUCache
 from jax.experimental.compilation_cache import compilation_cache
 
 logging.getLogger("jax._src.compilation_cache").setLevel(logging.WARNING)  # no INFO line per reset
-_COMPILE_EVENTS = "/jax/core/compile/"  # tracing, lowering and backend compile (or cache retrieval)
+COMPILE_EVENTS = "/jax/core/compile/"  # tracing, lowering and backend compile (or cache retrieval)
 
 
 class AtomicFileCache(LRUCache):
@@ -86,7 +86,7 @@ class CompileTimer:
         self._lock = threading.Lock()
 
     def _listen(self, event, duration, **_):
-        if event.startswith(_COMPILE_EVENTS):
+        if event.startswith(COMPILE_EVENTS):
             with self._lock:
                 self.seconds += duration
 
