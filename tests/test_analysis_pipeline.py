@@ -17,7 +17,7 @@ from spinup_mc.analysis import budget, requirements, sobol
 from spinup_mc.dispersions import sampling
 from spinup_mc.montecarlo.aggregation import aggregate_run
 from spinup_mc.montecarlo.chunks import run_cases
-from spinup_mc.propagation import kernels
+from spinup_mc.propagation import segments
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "pipelines"))
@@ -68,10 +68,10 @@ def test_typos_and_wrong_types_fail_at_compose(override):
 )
 def test_bad_requirements_and_analysis_options_fail_at_plan_time(override, message):
     plain = OmegaConf.to_container(_compose(override), resolve=True)
-    before = kernels.propagate_program.cache_size(), sampling._draw._cache_size()
+    before = segments.built(), sampling._draw._cache_size()
     with pytest.raises(ValueError, match=message):
         plan_and_run(plain)
-    assert (kernels.propagate_program.cache_size(), sampling._draw._cache_size()) == before
+    assert (segments.built(), sampling._draw._cache_size()) == before
 
 
 def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):
@@ -133,7 +133,7 @@ def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):
     # a second aggregation reads sobol.parquet back instead of propagating its cases again; a file
     # from another config or code (its key differs) is computed again
     sobol_bytes = (out / "sobol.parquet").read_bytes()
-    before = kernels.propagate_program.cache_size()
+    before = segments.built()
     assert "when the run was aggregated first" not in (out / "report.md").read_text()
     aggregate_run(out)
     assert (out / "sobol.parquet").read_bytes() == sobol_bytes
@@ -143,4 +143,4 @@ def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):
     pd.read_parquet(out / "sobol.parquet").assign(S1=0.0).to_parquet(out / "sobol.parquet", index=False)
     aggregate_run(out)
     assert (out / "sobol.parquet").read_bytes() == sobol_bytes
-    assert kernels.propagate_program.cache_size() == before  # the same kernels, as the run's
+    assert segments.built() == before  # the same kernels, as the run's

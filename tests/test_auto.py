@@ -6,7 +6,7 @@ import pytest
 from conftest import plan_and_run, random_cases
 
 import spinup_mc as sm
-from spinup_mc.propagation import kernels
+from spinup_mc.propagation import segments
 
 OUT = list(sm.OUTPUTS + sm.VALIDITY)
 
@@ -60,10 +60,10 @@ def test_too_many_truth_cases_stop_before_any_truth_case_is_computed():
     cases = _mixed_batch()
     limits = sm.ValidityLimits(small_angle=0.1 + 1e-9)  # a static argument no other test compiles
     sm.final_state(cases, "analytic", limits=limits)
-    before = kernels.propagate_program.cache_size()
+    before = segments.built()
     with pytest.raises(RuntimeError, match=r"max_truth_fraction: 4 of 12 cases \(33.3%\) are outside"):
         sm.final_state(cases, "auto", limits=limits, max_truth_fraction=0.3)
-    assert kernels.propagate_program.cache_size() == before
+    assert segments.built() == before
     with pytest.raises(ValueError, match="max_truth_fraction: must be in"):
         sm.final_state(cases, "auto", max_truth_fraction=2.0)
     with pytest.raises(ValueError, match="method: must be one of"):

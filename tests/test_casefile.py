@@ -10,7 +10,7 @@ from test_pipeline import _plain
 import spinup_mc as sm
 from spinup_mc.galileo import GALILEO
 from spinup_mc.montecarlo.chunks import run_cases
-from spinup_mc.propagation import kernels
+from spinup_mc.propagation import segments
 
 N = 40
 
@@ -101,10 +101,10 @@ def test_file_cases_give_the_library_rows(tmp_path, suffix):
 )
 def test_bad_rows_are_named_before_any_propagation(tmp_path, edit, suffix, message):
     path = _write(edit(_file_cases()), tmp_path / f"bad{suffix}")
-    before = kernels.propagate_program.cache_size()
+    before = segments.built()
     with pytest.raises(ValueError, match=message):
         _settings(path)
-    assert kernels.propagate_program.cache_size() == before
+    assert segments.built() == before
 
 
 def test_a_changed_file_in_the_same_run_dir_is_refused(tmp_path):

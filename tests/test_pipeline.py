@@ -22,7 +22,7 @@ from omegaconf.errors import ConfigKeyError, ValidationError
 from spinup_mc.dispersions import sampling
 from spinup_mc.montecarlo.aggregation import aggregate_run
 from spinup_mc.montecarlo.chunks import run_cases
-from spinup_mc.propagation import kernels
+from spinup_mc.propagation import segments
 from spinup_mc.settings import load_settings
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -80,10 +80,10 @@ def test_typos_and_wrong_types_fail_at_compose(override, error):
     ],
 )
 def test_bad_config_fails_before_any_compilation(override, message):
-    before = kernels.propagate_program.cache_size(), sampling._draw._cache_size()
+    before = segments.built(), sampling._draw._cache_size()
     with pytest.raises(ValueError, match=message):
         plan_and_run(_plain(override))
-    assert (kernels.propagate_program.cache_size(), sampling._draw._cache_size()) == before
+    assert (segments.built(), sampling._draw._cache_size()) == before
 
 
 def _run(tmp_path, name, *overrides):
@@ -106,9 +106,9 @@ def test_same_numbers_for_any_chunk_size(tmp_path):
 
 
 def test_kernel_compiles_once_per_run(tmp_path):
-    before = kernels.propagate_program.cache_size(), sampling._draw._cache_size()
+    before = segments.built(), sampling._draw._cache_size()
     _, info = _run(tmp_path, "once", "n_samples=200", "chunk_size=48")  # 5 chunks, the last padded
-    after = kernels.propagate_program.cache_size(), sampling._draw._cache_size()
+    after = segments.built(), sampling._draw._cache_size()
     assert info["chunks"] == 5 and after[0] - before[0] <= 1 and after[1] - before[1] <= 1
 
 

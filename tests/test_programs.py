@@ -24,7 +24,7 @@ _CHILD = textwrap.dedent(
     from jax._src import dispatch
     from jax import monitoring
     import spinup_mc as sm
-    from spinup_mc.propagation.buckets import propagate_columns
+    from spinup_mc.propagation.chain import propagate_columns
     from spinup_mc.analysis.linear import jacobian
     from spinup_mc.galileo import GALILEO
     traced = []

@@ -15,8 +15,9 @@ import spinup_mc as sm
 from spinup_mc.galileo import GALILEO
 from spinup_mc.model.longuski import case_layouts
 from spinup_mc.model.truth import DEFAULT_RTOL
-from spinup_mc.propagation import kernels
-from spinup_mc.propagation.buckets import bucket_size, propagate_columns
+from spinup_mc.propagation import segments
+from spinup_mc.propagation.buckets import bucket_size
+from spinup_mc.propagation.chain import propagate_columns
 from spinup_mc.propagation.compilation import (
     AtomicFileCache,
     CompileTimer,
@@ -76,7 +77,7 @@ def test_mixed_batch_equals_its_parts_alone():
 
 _ONE_DEVICE = """
 import sys, numpy as np, pandas as pd, spinup_mc as sm
-from spinup_mc.propagation.buckets import propagate_columns
+from spinup_mc.propagation.chain import propagate_columns
 cols = sm.as_columns(pd.read_parquet(sys.argv[1]))
 out = propagate_columns(cols, chunk_size=1024, method="analytic", checkpoints=8)
 np.savez(sys.argv[2], **{k: out[k] for k in sm.OUTPUTS + ("phi_xy_max",)})
@@ -109,10 +110,10 @@ def test_bucketed_shapes_do_not_recompile():
     assert bucket_size(10_000, 10_000) == 10_240  # not 16384: less than MIN_BUCKET of padding
     cols = sm.as_columns(_galileo_like(600, 6))
     first = propagate_columns({k: v[:300] for k, v in cols.items()}, chunk_size=256, **FINAL_STATE)  # 256 + 256
-    size = kernels.propagate_program.cache_size()
+    size = segments.built()
     with CompileTimer() as timer:
         second = propagate_columns(cols, chunk_size=256, **FINAL_STATE)  # 256 + 256 + 88 -> 256
-    assert kernels.propagate_program.cache_size() == size and timer.seconds == 0.0
+    assert segments.built() == size and timer.seconds == 0.0
     np.testing.assert_array_equal(second["hx"][:300], first["hx"])
 
 

@@ -1,4 +1,4 @@
-"""Section 11: maneuver sequences (``model.sequence``) through ``propagation.buckets.propagate_columns``.
+"""Section 11: maneuver sequences (``model.sequence``) through ``propagation.chain.propagate_columns``.
 
 The single Galileo-like spin-up, the same spin-up as a one-burn sequence, a coast alone, spin-up +
 coast, and spin-up + coast + despin, all on the same dispersed cases (``cases.galileo_up_coast_down``),
@@ -27,7 +27,8 @@ from spinup_mc.model.longuski import case_layouts
 from spinup_mc.model.sequence import BURN, COAST, SINGLE_BURN, Sequence, phase_layouts
 from spinup_mc.propagation import kernels
 from spinup_mc.propagation.batching import BLOCK
-from spinup_mc.propagation.buckets import bucket_size, propagate_columns
+from spinup_mc.propagation.buckets import bucket_size
+from spinup_mc.propagation.chain import propagate_columns
 
 from .cases import COAST_S, galileo_like, galileo_up_coast_down
 from .timing import timed

@@ -20,7 +20,7 @@ from jax.scipy.special import ndtri
 
 from ..dispersions.sampling import Plan, inverse_cdf, to_kernel
 from ..model.validation import physics_violations
-from ..propagation.buckets import propagate_columns
+from ..propagation.chain import propagate_columns
 from . import sobol_estimators
 
 COLUMNS = ("variable", "source", "S1", "S1_conf", "ST", "ST_conf")
@@ -72,7 +72,7 @@ _to_kernel = jax.jit(to_kernel, static_argnames="plan")  # the torque maps as on
 
 
 def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=16384, rtol=1e-10, outputs=None):
-    """``values -> outputs`` (default the plan's) through ``propagation.buckets.propagate_columns`` (the
+    """``values -> outputs`` (default the plan's) through ``propagation.chain.propagate_columns`` (the
     Monte Carlo's chunked kernel; the cases are padded to whole chunks, and the options are passed as
     the Monte Carlo passes them, so its compiled kernel is reused)."""
     outputs = plan.outputs if outputs is None else outputs

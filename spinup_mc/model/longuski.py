@@ -27,7 +27,7 @@ on the revolutions. Every special function and series is evaluated to the evalua
 relative (``SERIES_MIN_PHASE``, ``CORE_NODES``, ``fresnel.LAGUERRE_NODES``, ``faddeeva.TERMS``).
 """
 
-from functools import cache
+from functools import cache, reduce
 from typing import NamedTuple
 
 import jax
@@ -396,52 +396,50 @@ def _tilt(state):
     return jnp.maximum(jnp.abs(psi.real), jnp.abs(psi.imag))
 
 
-def max_tilt(at, ts):
-    """The largest small-angle tilt ``max(|phi_x|, |phi_y|)`` of the states ``at(t)`` over the times
-    ``ts`` (0 for none), in a loop (``loops.over``): each evaluates over the cases."""
-    peak = jnp.zeros_like(ts, shape=ts.shape[1:])
-    step = lambda j, peak: jnp.maximum(peak, _tilt(at(ts[j])))  # noqa: E731
-    return loops.over(ts.shape[0], step, peak) if ts.shape[0] else peak
+def peak_tilt(at, offsets, inside):
+    """The largest small-angle tilt ``max(|phi_x|, |phi_y|)`` of the states ``at(t)`` at the times
+    ``offsets`` where ``inside`` (0 for none), in a loop (``loops.over``): each evaluates over the cases."""
+    step = lambda j, peak: jnp.maximum(peak, jnp.where(inside[j], _tilt(at(offsets[j])), 0.0))  # noqa: E731
+    return loops.over(offsets.shape[0], step, jnp.zeros(())) if offsets.shape[0] else jnp.zeros(())
 
 
-def general_states(
-    body, state, t_end, ts, fall: bool = True, rise: bool = True, series=(False, False), second_order: bool = True
-):
-    """``(z, psi, wz, phi_z)`` from ``state`` to ``t_end`` (exact), and the largest tilt at the times
-    ``ts`` (the tilt checkpoints, ~1e-3 relative) of a general maneuver: the segments are
-    chained once; a time in the core is interpolated from its Chebyshev points, one in a far
-    segment starts from that segment's start, whose special functions are computed once for the
-    end and every checkpoint."""
-    t_a, t_b = _segment_times(state[2], body, t_end, fall, rise)
-    if fall:
-        falling = _far_start(state, body, series[0], usable=t_a > 0)
-        at_a = _far_end(falling, t_a, body, 0, second_order)
-    else:
-        at_a = state
-    nodes = _core_nodes(at_a, t_b - t_a, body)
-    at_b = _core_state(at_a, nodes[1][-1], nodes[2][-1], t_b - t_a, body, *(nodes[3] if second_order else ()))
-    end = at_b
-    if rise:
-        rising = _far_start(at_b, body, usable=t_end > t_b)
-        end = _far_end(rising, t_end - t_b, body, _end_terms(False, series[1]), second_order)
-
-    def one(t):
-        out = _core_at(nodes, at_a, jnp.clip(t - t_a, 0.0, t_b - t_a), body)
-        if fall:
-            early = _far_end(falling, jnp.minimum(t, t_a), body, CHECKPOINT_TERMS)
-            out = tuple(jnp.where(t <= t_a, e, o) for e, o in zip(early, out))
-        if rise:
-            late = _far_end(rising, jnp.maximum(t - t_b, 0.0), body, CHECKPOINT_TERMS)
-            out = tuple(jnp.where(t > t_b, lt, o) for lt, o in zip(late, out))
-        return out
-
-    return end, max_tilt(one, ts)
+def far_piece(body, state, duration, offsets, inside, series=(False, False), second_order=True, usable=None):
+    """``(z, psi, wz, phi_z)`` from ``state`` over ``duration`` s of a far segment (exact), and its
+    largest tilt at the checkpoints ``offsets`` (times from its start) where ``inside`` (two-term
+    series, ~1e-3 relative): the start's special functions are computed once for the end and
+    every checkpoint. ``series``: the exact large-spin series at (start, end) (``case_layouts``);
+    ``usable``: see ``_far_start``."""
+    start = _far_start(state, body, series[0], usable)
+    end = _far_end(start, duration, body, _end_terms(False, series[1]), second_order)
+    return end, peak_tilt(lambda t: _far_end(start, t, body, CHECKPOINT_TERMS), offsets, inside)
 
 
-def far_states(body, state, t_end, ts, series=(False, False), second_order: bool = True):
-    """``(z, psi, wz, phi_z)`` from ``state`` to ``t_end`` (exact), and the largest tilt at the
-    checkpoints ``ts`` (approximate) of a maneuver that stays out of the core: one far segment,
-    whose start is computed once for all."""
-    start = _far_start(state, body, series[0])
-    end = _far_end(start, t_end, body, _end_terms(False, series[1]), second_order)
-    return end, max_tilt(lambda t: _far_end(start, t, body, CHECKPOINT_TERMS), ts)
+def core_piece(body, state, duration, offsets, inside, second_order: bool = True):
+    """``(z, psi, wz, phi_z)`` from ``state`` over ``duration`` s of the core (exact), and its largest
+    tilt at the checkpoints ``offsets`` where ``inside``, interpolated from its Chebyshev points."""
+    nodes = _core_nodes(state, duration, body)
+    end = _core_state(state, nodes[1][-1], nodes[2][-1], duration, body, *(nodes[3] if second_order else ()))
+    return end, peak_tilt(lambda s: _core_at(nodes, state, s, body), offsets, inside)
+
+
+def burn_piece(body, state, duration, ts, layout, second_order=True):
+    """``(z, psi, wz, phi_z)`` from ``state`` over a burn of ``duration`` s under the static
+    ``layout`` (exact), and its largest tilt at the checkpoints ``ts`` (times from its start): the
+    far and core pieces chained in one program, each checkpoint taken in the piece it falls in."""
+    every = jnp.ones(ts.shape, dtype=bool)
+    if not layout.general:
+        return far_piece(body, state, duration, ts, every, layout.series, second_order)
+    t_a, t_b = _segment_times(state[2], body, duration, layout.fall, layout.rise)
+    tilts = []
+    if layout.fall:
+        fall = dict(series=(layout.series[0], False), second_order=second_order, usable=t_a > 0)
+        state, tilt = far_piece(body, state, t_a, jnp.minimum(ts, t_a), ts <= t_a, **fall)
+        tilts.append(tilt)
+    inside = (ts > t_a if layout.fall else every) & (ts <= t_b if layout.rise else every)
+    state, tilt = core_piece(body, state, t_b - t_a, jnp.clip(ts - t_a, 0.0, t_b - t_a), inside, second_order)
+    tilts.append(tilt)
+    if layout.rise:
+        rise = dict(series=(False, layout.series[1]), second_order=second_order, usable=duration > t_b)
+        state, tilt = far_piece(body, state, duration - t_b, jnp.maximum(ts - t_b, 0.0), ts > t_b, **rise)
+        tilts.append(tilt)
+    return state, reduce(jnp.maximum, tilts)

@@ -19,7 +19,7 @@ import yaml
 from ..analysis.moments import PERCENTILES, covariance_table, exact_percentiles, sensitivity_table, summary
 from ..analysis.requirements import Requirement, order_statistic_index, tolerance_bound, verdict
 from ..model.sequence import SINGLE_BURN, outputs_among
-from ..propagation.buckets import propagate_columns
+from ..propagation.chain import propagate_columns
 from ..reporting.dictionary import SUMMARY, unit, write_table
 from ..reporting.report import write_report
 from ..reporting.sweep import write_sweep_report

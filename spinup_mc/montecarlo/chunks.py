@@ -2,7 +2,7 @@
 
 Chunk ``c`` holds the case ids ``[c * chunk_size, (c + 1) * chunk_size)``; every chunk has that
 one shape (the last is filled with the following ids and trimmed) and its cases are propagated in
-bucketed shapes per layout (`propagation.buckets.propagate_columns`), so each kernel compiles once.
+bucketed shapes per layout (`propagation.chain.propagate_columns`), so each kernel compiles once.
 Each chunk is merged into its shard's statistics (``statistics``, saved now and then by
 ``statfiles``) and, with ``retention.rows=all``, written as a part. Both are written to a temporary
 name and renamed, so a crash leaves only complete files, and a rerun into the same directory keeps

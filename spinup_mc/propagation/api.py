@@ -14,7 +14,7 @@ from ..model.sequence import BURN, SINGLE_BURN, Sequence, start_spins
 from ..model.truth import DEFAULT_RTOL
 from ..model.validation import ValidityLimits, as_columns, check_method
 from . import auto, kernels
-from .buckets import propagate_columns
+from .chain import propagate_columns
 
 
 def _to_frame(out, index=None, outputs=OUTPUTS):

@@ -5,7 +5,7 @@ import numpy as np
 
 from ..model.columns import METHOD_USED
 from ..model.sequence import SINGLE_BURN
-from .buckets import propagate_columns
+from .chain import propagate_columns
 
 # The truth batch is padded to a power of two in [MIN, MAX] (several MAX batches beyond), so the
 # diffrax kernel compiles a few times per process, not once per count of cases outside the limits.

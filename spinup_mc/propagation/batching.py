@@ -21,7 +21,7 @@ def _blocks(case, params):
         return jax.vmap(case)(params)
     pad = max(-n % BLOCK, 2 * BLOCK - n)
     if pad:
-        params = jax.tree.map(lambda v: jnp.concatenate([v, jnp.repeat(v[-1:], pad)]), params)
+        params = jax.tree.map(lambda v: jnp.concatenate([v, jnp.repeat(v[-1:], pad, axis=0)]), params)
     return jax.tree.map(lambda v: v[:n], jax.lax.map(case, params, batch_size=BLOCK))
 
 

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 from ..model import truth
 from ..model.attitude import momentum_outputs
 from ..model.coast import coast, coast_tilt
-from ..model.longuski import Layout, body_constants, far_states, general_states, rates_and_angles, start_state
+from ..model.longuski import Layout, body_constants, burn_piece, rates_and_angles, start_state
 from ..model.sequence import BURN, COAST, SINGLE_BURN, at
 from ..model.validation import ValidityLimits
 from .batching import over_cases
@@ -63,10 +63,7 @@ def _closed_form_phase(p, phase, layout, state, ts, symmetric, second_order):
     duration = p[phase.duration]
     if phase.kind == COAST:
         return coast(body, state, duration, second_order), coast_tilt(body, state, duration)
-    general, series, fall, rise = layout
-    states = general_states if general else far_states
-    options = (fall, rise, series) if general else (series,)
-    return states(body, state, duration, ts, *options, second_order)
+    return burn_piece(body, state, duration, ts, Layout(*layout), second_order)
 
 
 def _closed_form_ends(p, sequence, layouts, checkpoints, symmetric, second_order):

@@ -17,6 +17,7 @@ plain ``jax.jit`` of the same function, traced once per process; the package's k
 import hashlib
 import importlib.metadata
 import os
+import threading
 from functools import partial, update_wrapper
 from pathlib import Path
 
@@ -66,6 +67,7 @@ class Program:
     def __init__(self, fn, over_cases: bool = False):
         self.fn, self.over_cases = fn, over_cases
         self.programs: dict[str, object] = {}  # key -> callable, for this process
+        self._building = threading.Lock()  # threads that chain chunks build each program once
         update_wrapper(self, fn)
 
     def __call__(self, *args, **static):
@@ -73,7 +75,9 @@ class Program:
         key = self._key(args, static, sharding)
         program = self.programs.get(key)
         if program is None:
-            program = self.programs[key] = self._program(key, args, static, sharding)
+            with self._building:
+                program = self.programs.get(key) or self._program(key, args, static, sharding)
+                self.programs[key] = program
         return program(*args)
 
     def cache_size(self) -> int:

@@ -10,7 +10,7 @@ from ..model.columns import METHOD_USED
 from ..model.sequence import SINGLE_BURN
 from ..model.validation import ValidityLimits, physics_violations
 from . import auto
-from .buckets import propagate_columns
+from .chain import propagate_columns
 
 
 def closed_form(cols, real, nominal, run, sequence=SINGLE_BURN):

@@ -1,0 +1,193 @@
+"""A maneuver chained on the host from the programs of ``segments``.
+
+Each case's state row goes phase by phase, and within a burn segment by segment (falling spin,
+core, rising spin: its own ``Layout``), through the segment programs; the cases of a piece that
+take the same program run together, in a few bucketed shapes. So the programs a run compiles are
+fixed by the kinds of segment its cases meet, never by the number of phases or by how the layouts
+combine across phases. The choice of each case's layout, phase by phase, depends on the case alone
+(``case_layouts`` at the start spin of eq. 4), so its numbers are the same whatever its batch.
+"""
+
+from concurrent.futures import ThreadPoolExecutor
+from typing import NamedTuple
+
+import numpy as np
+
+from ..model.columns import OPTIONAL_INPUTS, STATE
+from ..model.longuski import Layout, case_layouts, segment_times
+from ..model.sequence import BURN, SINGLE_BURN, at, start_spins
+from ..model.truth import DEFAULT_RTOL
+from ..model.validation import ValidityLimits
+from . import segments
+from .buckets import run
+
+CHUNKS_IN_FLIGHT = 2
+START = ("wx0", "wy0", "wz0") + OPTIONAL_INPUTS  # the start row, as read by ``segments.outputs``
+
+
+class _Chain:
+    """The state of every case of a batch through a maneuver (rows and the largest tilt so far)."""
+
+    def __init__(self, cols, inertia, options):
+        self.inertia, self.o = inertia, options
+        self.row = {name: cols[start].copy() for name, start in zip(STATE, START)}
+        self.tilt = np.maximum(np.abs(cols["phi_x0"]), np.abs(cols["phi_y0"]))
+
+    def segment(self, program, rows, torque, duration, offsets=None, inside=None, **static):
+        """Advance the cases ``rows`` over a segment of ``duration`` s under ``torque`` (both of the rows)."""
+        cols = {**{k: v[rows] for k, v in self.inertia.items()}, **{k: v[rows] for k, v in self.row.items()}}
+        cols.update(dict(zip(("Mx", "My", "Mz"), torque)), duration=duration)
+        if offsets is not None:
+            cols.update(offsets=offsets, inside=inside)
+        out = run(program, cols, self.o.chunk_size, self.o.reuse, **static)
+        for k in STATE:
+            self.row[k][rows] = out[k]
+        self.tilt[rows] = np.maximum(self.tilt[rows], out["tilt"])
+
+    def coast(self, duration):
+        rows, zero = np.arange(len(duration)), np.zeros(len(duration))
+        self.segment(segments.coast_program, rows, (zero,) * 3, duration, second_order=self.o.second_order)
+
+    def burn(self, torque, duration, codes, layouts):
+        """A burn: the cases of each layout through its segments; the tilt checkpoints are the
+        interior ``checkpoints - 1`` even times of the burn, each in the segment it falls in."""
+        fractions = np.arange(1, self.o.checkpoints) / self.o.checkpoints
+        wz_dot = torque[2] / self.inertia["Iz"]
+        for code, layout in enumerate(layouts):
+            rows = np.flatnonzero(codes == code)
+            if rows.size:
+                self._layout(rows, layout, [t[rows] for t in torque], duration[rows], wz_dot[rows], fractions)
+
+    def _layout(self, rows, layout, torque, d, wz_dot, fractions):
+        ts = d[:, None] * fractions
+        far = dict(second_order=self.o.second_order)
+        if not layout.general:
+            every = np.ones_like(ts, dtype=bool)
+            return self.segment(segments.far, rows, torque, d, ts, every, series=layout.series, **far)
+        t_a, t_b = segment_times(self.row["wz"][rows], wz_dot, d, np)
+        t_a, t_b = (t_a if layout.fall else 0.0 * t_a), (t_b if layout.rise else d)
+        if layout.fall:  # the cases whose spin falls to the core edge first
+            go = t_a > 0
+            tk, ta = ts[go], t_a[go, None]
+            self._sub(rows, go, torque, t_a, np.minimum(tk, ta), tk <= ta, series=(layout.series[0], False), **far)
+        inside = np.ones_like(ts, dtype=bool)
+        if layout.fall:
+            inside &= ts > t_a[:, None]
+        if layout.rise:
+            inside &= ts <= t_b[:, None]
+        offsets = np.clip(ts - t_a[:, None], 0.0, (t_b - t_a)[:, None])
+        self.segment(segments.core, rows, torque, t_b - t_a, offsets, inside, second_order=self.o.second_order)
+        if layout.rise:  # the cases that leave the core before the burn ends
+            go = d > t_b
+            tk, tb = ts[go], t_b[go, None]
+            offsets = np.maximum(tk - tb, 0.0)
+            self._sub(rows, go, torque, d - t_b, offsets, tk > tb, series=(False, layout.series[1]), **far)
+
+    def _sub(self, rows, go, torque, duration, offsets, inside, **static):
+        if np.any(go):
+            self.segment(segments.far, rows[go], [t[go] for t in torque], duration[go], offsets, inside, **static)
+
+    def truth(self, torque, duration):
+        rows, o = np.arange(len(duration)), self.o
+        self.segment(segments.truth_program, rows, torque, duration, checkpoints=o.checkpoints, rtol=o.rtol)
+
+    def end_row(self):
+        return {k: v.copy() for k, v in self.row.items()}
+
+
+def _layouts(cols, sequence, layout):
+    """Per phase, ``(codes, layouts)`` of each burn (None for a coast), each case's own."""
+    out = []
+    for i, (phase, spin) in enumerate(zip(sequence.phases, start_spins(cols, sequence))):
+        if phase.kind != BURN:
+            out.append(None)
+            continue
+        if layout is not None:
+            fixed = layout if isinstance(layout, Layout) else layout[i]
+            out.append((np.zeros(len(spin), dtype=np.int64), [fixed]))
+            continue
+        c = {"Ix": cols["Ix"], "Iy": cols["Iy"], "Iz": cols["Iz"], "Mz": cols[phase.torque[2]], "wz0": spin}
+        out.append(case_layouts({**c, "t_f": cols[phase.duration]}))
+    return out
+
+
+class Options(NamedTuple):
+    """How a batch is propagated (see ``propagate_columns``)."""
+
+    method: str = "analytic"
+    layout: object = None
+    chunk_size: int = 16384
+    checkpoints: int = 8
+    rtol: float = DEFAULT_RTOL
+    second_order: bool = True
+    reuse: bool = False
+
+
+def _ends(cols, sequence, o):
+    """The state rows at the end of every phase, and the largest tilt of the whole maneuver."""
+    inertia = {k: cols[k] for k in ("Ix", "Iy", "Iz")}
+    if o.method == "bodewadt":  # the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
+        inertia["Ix"] = inertia["Iy"] = np.sqrt(cols["Ix"] * cols["Iy"])
+    chain = _Chain(cols, inertia, o)
+    layouts = None if o.method == "numerical" else _layouts(cols, sequence, o.layout)
+    zero, ends = np.zeros(len(cols["Ix"])), []
+    for i, phase in enumerate(sequence.phases):
+        torque = [cols[c] for c in phase.torque] if phase.kind == BURN else [zero] * 3
+        if o.method == "numerical":
+            chain.truth(torque, cols[phase.duration])
+        elif phase.kind == BURN:
+            chain.burn(torque, cols[phase.duration], *layouts[i])
+        else:
+            chain.coast(cols[phase.duration])
+        ends.append(chain.end_row())
+        chain.tilt = np.maximum(chain.tilt, np.maximum(np.abs(ends[-1]["phi_x"]), np.abs(ends[-1]["phi_y"])))
+    return ends, chain.tilt
+
+
+def _state_outputs(cols, row, o):
+    """The state and momentum columns of every case's ``row``."""
+    inputs = {**{k: cols[k] for k in ("Ix", "Iy", "Iz") + START}, **row}
+    return {**row, **run(segments.outputs, inputs, o.chunk_size, o.reuse)}
+
+
+def _validity(cols, ends, tilt, limits):
+    spins = [cols["wz0"]] + [e["wz"] for e in ends]
+    crossed = np.any(np.stack([a * b < 0 for a, b in zip(spins[:-1], spins[1:])]), axis=0)
+    asymmetry = np.abs(cols["Ix"] - cols["Iy"]) / (cols["Ix"] + cols["Iy"])
+    valid = (tilt <= limits.small_angle) & (asymmetry <= limits.asymmetry)
+    if not limits.allow_spin_through_zero:
+        valid &= ~crossed
+    return {"phi_xy_max": tilt, "asymmetry": asymmetry, "spin_through_zero": crossed, "valid": valid}
+
+
+def _batch(cols, sequence, limits, o):
+    ends, tilt = _ends(cols, sequence, o)
+    out = _state_outputs(cols, ends[-1], o) | _validity(cols, ends, tilt, limits)
+    for phase, row in zip(sequence.phases[:-1], ends[:-1]):
+        out.update({at(k, phase.name): v for k, v in _state_outputs(cols, row, o).items()})
+    return out
+
+
+def propagate_columns(cols, *, sequence=SINGLE_BURN, limits=ValidityLimits(), **options) -> dict[str, np.ndarray]:
+    """The outputs of validated columns through ``sequence``: ``sequence.outputs`` and ``VALIDITY``.
+
+    ``options`` (``Options``): ``method``, ``"analytic"``, ``"bodewadt"`` or ``"numerical"`` (see
+    ``final_state``). The cases go in batches of ``chunk_size`` (memory stays bounded), two at a
+    time, each phase through the segment programs of each case's own layout (``case_layouts``:
+    only the cases near zero spin pay for the core), in bucketed shapes (``buckets.run``), so a
+    shape compiles once. ``layout``: one layout for every case instead (for a sequence, a tuple of
+    one per phase, None for a coast). ``checkpoints``: even times in each phase (the last its end)
+    at which the small-angle tilt is sampled for ``phi_xy_max``. ``second_order=False``: the closed
+    form as eqs. (4)-(5), (68)-(70) stand. ``reuse``: a one-off call, run at any shape already built."""
+    o = Options(**options)
+    n, size = len(cols["Ix"]), o.chunk_size
+
+    def one(start):
+        return start, _batch({k: v[start : start + size] for k, v in cols.items()}, sequence, limits, o)
+
+    out = {}
+    with ThreadPoolExecutor(CHUNKS_IN_FLIGHT) as pool:  # one batch's host work beside another's kernels
+        for start, result in pool.map(one, range(0, n, size)):
+            for k, v in result.items():
+                out.setdefault(k, np.empty(n, dtype=v.dtype))[start : start + len(v)] = v
+    return out
