@@ -1,7 +1,10 @@
-"""Linear covariance: jacfwd against finite differences, J Sigma J^T against Monte Carlo, budgets."""
+"""Linear covariance: its central differences against jacfwd and against finite differences of
+final_state, J Sigma J^T against Monte Carlo, budgets."""
 
 import copy
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.stats
@@ -10,6 +13,7 @@ import spinup_mc as sm
 from spinup_mc.analysis import budget, linear
 from spinup_mc.dispersions import sampling
 from spinup_mc.galileo import GALILEO
+from spinup_mc.propagation import kernels
 
 SPACECRAFT = {
     "name": "galileo",
@@ -111,6 +115,40 @@ def test_jacfwd_through_misalignment_torque_and_spin_rate_cutoff():
     # the burn ends at wz_final whatever wz0 to first order (eq. 4 sets the cutoff); Euler's wx wy term
     # (model.spin) leaves d wz / d wz0 = 1.6e-4, the derivative of its 4.2e-5 rad/s shortfall
     assert 1e-5 < np.abs(jac.loc["wz", "wz0"]) < 1e-3
+
+
+def _jacfwd(plan, names):
+    """The Jacobian of the plan's outputs by forward-mode differentiation of the sampler's map and
+    the fused single-burn kernel (``kernels.final_case``) at the nominal's own layout."""
+    values, cols = linear._nominal_inputs(plan.nominal_dict, plan.torque_model, plan.wz_final, plan.thrusters, ())
+    base = {**{k: float(v[0]) for k, v in cols.items()}, **values}
+    layout = linear._layout(cols, sm.SINGLE_BURN)
+
+    def f(x):
+        p = sampling.kernel_inputs({**base, **dict(zip(names, x))}, plan.torque_model, plan.wz_final, plan.thrusters)
+        out = kernels.final_case(p, method="analytic", checkpoints=1, layout=layout)
+        return jnp.stack([out[k] for k in sm.OUTPUTS])
+
+    return np.asarray(jax.jit(jax.jacfwd(f))(jnp.asarray([base[n] for n in names])))
+
+
+@pytest.mark.parametrize("torque_model", ["components", "misalignment"])
+def test_central_differences_give_the_covariance_of_jacfwd(torque_model):
+    """The covariance J Sigma J^T of the central differences within 1e-6 of that of jacfwd (relative
+    to sqrt(C_ii C_jj)); each nonzero derivative within 1e-6 of its row's largest."""
+    plan = _scaled(1.0)
+    if torque_model == "misalignment":
+        u = {"dispersions": {"Mt": {"dist": "lognormal", "scale": 0.3}, "theta": {"dist": "normal", "scale": 0.1}}}
+        u["dispersions"] |= {k: v for k, v in DEFAULT["dispersions"].items() if k not in ("Mx", "My", "t_f")}
+        plan = sampling.make_plan({**SPACECRAFT, "torque_model": torque_model}, {**SPIN_UP, "cutoff": "spin_rate"}, u)
+    names, sigma = linear.input_covariance(plan)
+    lin = linear.plan_linear_covariance(plan)
+    ref = _jacfwd(plan, names)
+    scale = np.abs(ref).max(axis=1, keepdims=True)
+    assert np.max(np.abs(lin.jacobian.to_numpy() - ref) / scale) < 1e-6
+    cov, cov_ref = lin.covariance.to_numpy(), ref @ sigma @ ref.T
+    norm = np.sqrt(np.outer(np.diag(cov_ref), np.diag(cov_ref)))
+    assert np.max(np.abs(cov - cov_ref) / norm) < 1e-6
 
 
 def test_exact_input_variances_against_the_sampler():

@@ -6,12 +6,15 @@ import os
 import subprocess
 import sys
 import textwrap
+from functools import partial
 
+import jax
 import numpy as np
 from conftest import random_cases, use_shared_cache
 
 import spinup_mc as sm
-from spinup_mc.propagation import kernels
+from spinup_mc.propagation import segments
+from spinup_mc.propagation.buckets import pack
 from spinup_mc.propagation.programs import Program, _load
 
 # One process: the closed form over 256 Galileo cases, the truth on 4 and the Jacobian at Galileo, with
@@ -57,13 +60,13 @@ def _child(cache):
 def test_a_later_process_loads_the_programs_and_gets_the_same_numbers(tmp_path):
     first = _child(tmp_path / "cache")
     stored = {p.name.split("-")[0] for p in (tmp_path / "cache" / "exported").glob("*.jaxexport")}
-    assert stored == {"_kernel_jacobian", "propagate"}
+    assert stored == {"far", "outputs", "truth"}  # the Jacobian reuses the closed form's programs
     second = _child(tmp_path / "cache")
-    assert "propagate" in first["traced"] and "_kernel_jacobian" in first["traced"]
-    assert "propagate" not in second["traced"] and "_kernel_jacobian" not in second["traced"], second["traced"]
+    assert {"far", "outputs", "truth"} <= set(first["traced"])
+    assert not {"far", "outputs", "truth"} & set(second["traced"]), second["traced"]
     assert second["digest"] == first["digest"]
     # a damaged program is not loaded (and is then traced and stored again)
-    path = next((tmp_path / "cache" / "exported").glob("propagate-*"))
+    path = next((tmp_path / "cache" / "exported").glob("far-*"))
     assert _load(path) is not None
     path.write_bytes(path.read_bytes()[:-1] + b"x")
     assert _load(path) is None
@@ -71,13 +74,17 @@ def test_a_later_process_loads_the_programs_and_gets_the_same_numbers(tmp_path):
 
 def test_the_stored_program_gives_the_direct_calls_numbers(tmp_path):
     cols = sm.as_columns(random_cases(256, 4, spin_down=True))
-    layout = sm.Layout.of(cols)
-    direct = {k: np.asarray(v) for k, v in kernels.propagate(cols, **layout._asdict()).items()}
+    n = len(cols["Ix"])
+    state = {k: cols[k + "0"] for k in ("wx", "wy", "wz", "phi_x", "phi_y", "phi_z")}
+    segment = {**{k: cols[k] for k in ("Ix", "Iy", "Iz", "Mx", "My", "Mz")}, **state, "duration": cols["t_f"]}
+    segment |= {"offsets": np.linspace(0.0, 1.0, 3) * cols["t_f"][:, None], "inside": np.ones((n, 3), dtype=bool)}
+    x, columns = pack(segment)
+    static = dict(columns=columns, second_order=True)
+    direct = np.asarray(jax.jit(partial(segments.core.fn, **static))(x))
     sm.enable_compilation_cache(tmp_path)
     try:
-        stored = Program(kernels.propagate, over_cases=True)(cols, **layout._asdict())
+        stored = np.asarray(Program(segments.core.fn, over_cases=True)(x, **static))
     finally:
         use_shared_cache()
-    assert list((tmp_path / "exported").glob("propagate-*.jaxexport"))
-    for k, v in direct.items():
-        np.testing.assert_array_equal(np.asarray(stored[k]), v, err_msg=k)
+    assert list((tmp_path / "exported").glob("core-*.jaxexport"))
+    np.testing.assert_array_equal(stored, direct)

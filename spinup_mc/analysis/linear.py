@@ -1,5 +1,6 @@
-"""Linear covariance analysis: the outputs' covariance ``J Sigma J^T`` from one ``jax.jacfwd`` of the
-closed form (eqs. 5, 68-70) at the nominal, and the input covariance of a sampling plan.
+"""Linear covariance analysis: the outputs' covariance ``J Sigma J^T`` from the Jacobian of the
+closed form (eqs. 5, 68-70) at the nominal, by central differences through the run's own programs,
+and the input covariance of a sampling plan.
 
 The map from the dispersed variables to the kernel inputs is ``sampling.kernel_inputs``, the one
 the sampler uses, so a misalignment torque (``Mt``, ``theta``), the thrusters' torque and a burn
@@ -11,8 +12,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
@@ -22,8 +21,7 @@ from ..model.columns import OUTPUTS
 from ..model.longuski import case_layouts
 from ..model.sequence import phase_layouts
 from ..model.validation import as_columns
-from ..propagation import kernels
-from ..propagation.programs import Program
+from ..propagation.chain import propagate_columns
 
 
 @dataclass(frozen=True)
@@ -73,6 +71,11 @@ def input_covariance(plan: Plan) -> tuple[list[str], np.ndarray]:
     return names, cov
 
 
+STEP = 1e-4  # the difference step, in each variable's scale (its 1-sigma; see ``jacobian``)
+RELATIVE_SCALE = 1e-2  # the scale of a variable without a sigma: 1 % of its nominal ...
+UNIT_SCALE = 1e-3  # ... or, where that is 0, this (rad, rad/s, N m, ...)
+
+
 def _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases):
     values = {k: float(v) for k, v in nominal.items()}
     if torque_model == "misalignment":
@@ -85,37 +88,37 @@ def _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases):
     return values, as_columns({k: np.asarray(cols[k]) for k in sequence.inputs if k in cols}, sequence)
 
 
-def _kernel_jacobian(x, layout, sequence):
-    """Outputs and their Jacobian with respect to the kernel inputs ``sequence.inputs`` (one case,
-    stacked in ``x``), through the case's own layout: one program per layout, whatever is dispersed."""
-
-    def f(v):
-        p = dict(zip(sequence.inputs, v))
-        out = kernels.final_case(p, method="analytic", checkpoints=1, layout=layout, sequence=sequence)
-        return jnp.stack([out[k] for k in sequence.outputs])
-
-    return f(x), jax.jacfwd(f)(x)
+def _layout(cols, sequence):
+    """The nominal's own layout, kept at every difference point: the closed form is then one smooth
+    function of the inputs there, as it is for ``jax.jacfwd``."""
+    codes, layouts = case_layouts(cols) if sequence.single else phase_layouts(cols, sequence)
+    return layouts[codes[0]]
 
 
-_JACOBIAN = Program(_kernel_jacobian)  # traced once per machine
-
-
-def _sequence_jacobian(x, layout, sequence):
-    """``_kernel_jacobian`` of a sequence, phase by phase (``kernels.phase_chain_outputs``)."""
-
-    def f(v):
-        out = kernels.phase_chain_outputs(dict(zip(sequence.inputs, v)), sequence, layout)
-        return jnp.stack([out[k] for k in sequence.outputs])
-
-    return f(x), jax.jacfwd(f)(x)
-
-
-def jacobian(nominal, names, *, torque_model="components", wz_final=None, thrusters=(), outputs=OUTPUTS, phases=()):
+def jacobian(
+    nominal,
+    names,
+    *,
+    torque_model="components",
+    wz_final=None,
+    thrusters=(),
+    outputs=OUTPUTS,
+    phases=(),
+    scales=None,
+):
     """``(mean, J)``: the outputs at the nominal and their derivatives with respect to ``names``
-    (forward mode through the closed form, chained with the sampler's map ``kernel_inputs``; through
-    every phase of a sequence of ``phases``). ``nominal``: the variables' nominal values (the kernel
-    inputs, plus ``Mt``, ``theta`` for a misalignment torque; the thrusters' inputs and the cg for
-    ``thrusters``; each phase's inputs)."""
+    (through the sampler's map ``kernel_inputs`` and every phase of a sequence of ``phases``).
+    ``nominal``: the variables' nominal values (the kernel inputs, plus ``Mt``, ``theta`` for a
+    misalignment torque; the thrusters' inputs and the cg for ``thrusters``; each phase's inputs).
+
+    Fourth-order central differences, ``f'(x) = (8 [f(x+h) - f(x-h)] - [f(x+2h) - f(x-2h)]) / 12h``,
+    of the closed form (the run's own programs: nothing new compiles) at ``h = STEP * scale``,
+    ``scales`` each variable's 1-sigma (default ``RELATIVE_SCALE * |nominal|``, ``UNIT_SCALE``
+    where that is 0). The closed form holds ~1e-12 of its outputs, so the rounding term is
+    ~1e-12 / (STEP * scale) of the derivative's scale; the truncation is ~(h / L)^4 / 30 over the
+    input's scale of curvature ``L``, which for the phases is short (a 1 % inertia turns the
+    nutation phase by a radian), hence the small step: both ~1e-8 on the plans of the tests, which
+    check the covariance against ``jax.jacfwd`` within 1e-6 (``tests/test_analysis_linear.py``)."""
     values, cols = _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases)
     sequence = sequence_of(phases)
     names = list(names)
@@ -123,24 +126,28 @@ def jacobian(nominal, names, *, torque_model="components", wz_final=None, thrust
     if unknown:
         raise ValueError(f"names: {unknown} are not inputs of the model")
     base = {**{k: float(v[0]) for k, v in cols.items()}, **values}
-
-    def to_inputs(x):
-        p = {**base, **{name: x[i] for i, name in enumerate(names)}}
-        p = kernel_inputs(p, torque_model, wz_final, thrusters, phases)
-        return jnp.stack([jnp.asarray(p[k], dtype=jnp.float64) for k in sequence.inputs])
-
     x0 = np.asarray([base[n] for n in names], dtype=np.float64)
-    # the map and its Jacobian as one program: op by op, every operation is a dispatch of its own
-    inputs, j_inputs = jax.jit(lambda x: (to_inputs(x), jax.jacfwd(to_inputs)(x)))(x0)
-    codes, layouts = case_layouts(cols) if sequence.single else phase_layouts(cols, sequence)
-    if sequence.single:
-        y, j_kernel = _JACOBIAN(inputs, layout=layouts[codes[0]], sequence=sequence)
-    else:
-        y, j_kernel = _sequence_jacobian(inputs, layouts[codes[0]], sequence)
-    j = np.asarray(j_kernel) @ np.asarray(j_inputs)
-    rows = [sequence.outputs.index(k) for k in outputs]
-    mean = pd.Series(np.asarray(y)[rows], index=list(outputs))
-    return mean, pd.DataFrame(j[rows], index=list(outputs), columns=names)
+    relative = np.where(x0 != 0, RELATIVE_SCALE * np.abs(x0), UNIT_SCALE)
+    scale = relative if scales is None else np.asarray(scales, dtype=np.float64)
+    h = STEP * np.where(scale > 0, scale, relative)
+    offsets = np.array([1.0, -1.0, 2.0, -2.0])
+    points = np.repeat(x0[None], 1 + 4 * len(names), axis=0)
+    for i in range(len(names)):
+        points[1 + 4 * i : 5 + 4 * i, i] += offsets * h[i]
+    inputs = kernel_inputs(
+        {**{k: np.full(len(points), v) for k, v in base.items()}, **dict(zip(names, points.T))},
+        torque_model,
+        wz_final,
+        thrusters,
+        phases,
+    )
+    cols = as_columns({k: np.asarray(inputs[k], dtype=np.float64) for k in sequence.inputs}, sequence)
+    out = propagate_columns(cols, sequence=sequence, layout=_layout(cols, sequence), reuse=True)
+    y = np.stack([out[k] for k in outputs], axis=1)
+    f = y[1:].reshape(len(names), 4, len(outputs))
+    j = (8.0 * (f[:, 0] - f[:, 1]) - (f[:, 2] - f[:, 3])) / (12.0 * h[:, None])
+    mean = pd.Series(y[0], index=list(outputs))
+    return mean, pd.DataFrame(j.T, index=list(outputs), columns=names)
 
 
 def linear_covariance(
@@ -157,7 +164,7 @@ def linear_covariance(
     if not np.allclose(sigma, sigma.T) or np.linalg.eigvalsh(sigma).min() < -1e-12 * max(np.abs(sigma).max(), 1):
         raise ValueError("input_cov: must be symmetric positive semi-definite")
     options = dict(torque_model=torque_model, wz_final=wz_final, thrusters=thrusters, outputs=outputs, phases=phases)
-    mean, jac = jacobian(nominal, names, **options)
+    mean, jac = jacobian(nominal, names, scales=np.sqrt(np.diag(sigma)), **options)
     j = jac.to_numpy()
     cov = pd.DataFrame(j @ sigma @ j.T, index=list(outputs), columns=list(outputs))
     return LinearCovariance(mean, jac, cov)

@@ -29,6 +29,7 @@ import scipy.special
 from jax.scipy.special import ndtr, ndtri
 
 from ..model import thrusters as thr
+from ..model.arrays import array_module
 from ..model.columns import INPUTS
 from ..model.sequence import Sequence
 from ..model.validation import check_physics
@@ -412,8 +413,9 @@ def kernel_inputs(values, torque_model="components", wz_final=None, thrusters=()
     ``phases``, every phase's torque and duration (``phases.sequence_inputs``)."""
     values = dict(values)
     if torque_model == "misalignment":
-        values["Mx"] = values["Mt"] * jnp.cos(values["theta"])
-        values["My"] = values["Mt"] * jnp.sin(values["theta"])
+        xp = array_module(values["theta"])
+        values["Mx"] = values["Mt"] * xp.cos(values["theta"])
+        values["My"] = values["Mt"] * xp.sin(values["theta"])
     if phases:
         return sequence_inputs(values, phases, thrusters)
     if torque_model == "thrusters":

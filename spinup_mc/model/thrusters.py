@@ -9,8 +9,9 @@ A misaligned thruster's direction is its nominal ``d0`` tilted by ``tilt`` (rad)
 
 from dataclasses import dataclass
 
-import jax.numpy as jnp
 import numpy as np
+
+from .arrays import array_module
 
 CG = ("cg_x", "cg_y", "cg_z")
 
@@ -41,7 +42,8 @@ def direction(t: Thruster, tilt, azimuth):
     """The unit direction of ``t`` tilted by ``tilt`` towards ``azimuth`` (three arrays)."""
     u, v = t.basis
     d0 = t.direction
-    c, s, ca, sa = jnp.cos(tilt), jnp.sin(tilt), jnp.cos(azimuth), jnp.sin(azimuth)
+    xp = array_module(tilt, azimuth)
+    c, s, ca, sa = xp.cos(tilt), xp.sin(tilt), xp.cos(azimuth), xp.sin(azimuth)
     return tuple(c * d0[k] + s * (ca * u[k] + sa * v[k]) for k in range(3))
 
 

@@ -30,8 +30,8 @@ def _shape(key, n, chunk_size, reuse):
 
 def pack(cols):
     """``(x, columns)``: the columns as one float64 matrix (one copy to the devices, where each
-    column would be a copy of its own) and ``(name, width, boolean)`` of each, 0 wide for 1-D."""
-    columns = tuple((k, v.shape[1] if v.ndim == 2 else 0, v.dtype == bool) for k, v in cols.items())
+    column would be a copy of its own) and ``(name, width, boolean)`` of each (width None: 1-D)."""
+    columns = tuple((k, v.shape[1] if v.ndim == 2 else None, v.dtype == bool) for k, v in cols.items())
     n = len(next(iter(cols.values())))
     return np.concatenate([np.asarray(v, dtype=np.float64).reshape(n, -1) for v in cols.values()], axis=1), columns
 

@@ -200,29 +200,6 @@ def propagate(
 propagate_program = Program(propagate, over_cases=True)  # ``propagate``, traced once per machine
 
 
-@partial(jax.jit, static_argnames=("phase", "layout"))
-def _phase_end(p, state, phase, layout):
-    return _closed_form_phase(p, phase, layout, state, jnp.zeros(0), False, True)[0]
-
-
-@jax.jit
-def _end_outputs(p, row):
-    return _state_outputs(p, row)
-
-
-def phase_chain_outputs(p, sequence, layouts):
-    """The closed form's outputs of one case (a dict of scalars) through ``sequence``, each phase a
-    program of its own chained here, op by op: differentiated (``jax.jacfwd``), every phase compiles
-    on its own, where one program of the whole chain takes XLA minutes."""
-    k = body_constants(p["Ix"], p["Iy"], p["Iz"], 0.0, 0.0, 0.0).k
-    state, out = _start(p, k), {}
-    for phase, layout in zip(sequence.phases, layouts):
-        state = _phase_end(p, state, phase, layout)
-        ends = _end_outputs(p, _rows(state, k))
-        out.update(ends if phase == sequence.phases[-1] else {at(n, phase.name): v for n, v in ends.items()})
-    return out
-
-
 def _phase_starts(p, sequence):
     durations = [p[phase.duration] for phase in sequence.phases]
     return [sum(durations[:i], 0.0) for i in range(len(durations))], durations

@@ -85,9 +85,9 @@ def _unpack(x, columns):
     """The named columns of the packed matrix ``x`` (see ``buckets.pack``)."""
     out, i = {}, 0
     for name, width, boolean in columns:
-        v = x[:, i] if width == 0 else x[:, i : i + width]
+        v = x[:, i] if width is None else x[:, i : i + width]
         out[name] = v > 0.5 if boolean else v
-        i += max(width, 1)
+        i += 1 if width is None else width
     return out
 
 
