@@ -35,6 +35,7 @@ stopping:     # fixed: n_samples cases; decided: stop at the first look (n_min x
   rule: fixed #   is pass or fail, each look at the confidence alpha / K (docs/monte-carlo.md "Stopping when decided")
   n_min: 10000       # the first look, rounded up to whole chunks
   precision: {}      # '+stopping.precision={h_angle.std:0.01}': decided also waits for these relative errors
+gate: none    # none | fail | undecided: exit status 3 after writing everything if a verdict is fail (undecided: or undecided)
 run_dir: null  # null: Hydra's job dir; for shard.count > 1 in a multirun, ${hydra.sweep.dir}
 compilation_cache:   # JAX's persistent compilation cache: kernels compiled once per machine
   enabled: true

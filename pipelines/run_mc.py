@@ -4,6 +4,7 @@ python pipelines/run_mc.py                         # Galileo defaults (10,000 ca
 python pipelines/run_mc.py n_samples=200000 seed=7
 python pipelines/run_mc.py stopping.rule=decided n_samples=1000000   # stops at the first look that decides
 python pipelines/run_mc.py experiment=ci_smoke hydra.run.dir=outputs/smoke   # rerun resumes
+python pipelines/run_mc.py experiment=ci_smoke gate=fail   # exit status 3 if a requirement fails (CI)
 python pipelines/run_mc.py -m seed=1,2 hydra/launcher=joblib
 python pipelines/run_mc.py -m n_samples=1000000 shard.count=4 'shard.index=range(0,4)' hydra/launcher=ray
 """
@@ -23,6 +24,7 @@ sys.path.insert(0, HERE)
 # Launcher workers (submitit, SLURM) unpickle the config's schema and the callback from here.
 os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (HERE, os.environ.get("PYTHONPATH")) if p)
 from _run_mc.callbacks import absolute  # noqa: E402
+from _run_mc.gate import apply_gate, check_gate  # noqa: E402
 from _run_mc.schema import register  # noqa: E402
 from _run_mc.workers import grant_xla_devices  # noqa: E402
 
@@ -121,8 +123,12 @@ def job_run_dir(cfg: DictConfig, hc) -> Path:
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float | None:
     hc = HydraConfig.get()
+    gate = check_gate(cfg.gate)
     mine = [o for o in hc.overrides.task if not o.startswith(("shard.index=", "run_dir="))]
-    result = run(cfg, job_run_dir(cfg, hc), mine, hc.mode == RunMode.MULTIRUN, hc.launcher)
+    run_dir = job_run_dir(cfg, hc)
+    result = run(cfg, run_dir, mine, hc.mode == RunMode.MULTIRUN, hc.launcher)
+    if hc.mode == RunMode.RUN:  # a multirun's gate acts when it ends, on every job (callbacks.py)
+        apply_gate([run_dir], gate)
     if result is None:
         return None
     return float(result["summary"].set_index("variable").loc["h_angle", "p99.865"])

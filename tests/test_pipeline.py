@@ -27,6 +27,7 @@ from spinup_mc.settings import load_settings
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "pipelines"))
+from _run_mc.gate import check_gate, failures  # noqa: E402
 from _run_mc.schema import register  # noqa: E402
 
 register()
@@ -147,10 +148,10 @@ def test_rejected_samples_are_counted_or_stop_the_run(tmp_path):
         _run(tmp_path, "r2", *wide, "max_rejected_fraction=0.001")
 
 
-def _cli(*args, cwd=ROOT):
+def _cli(*args, cwd=ROOT, status=0):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.returncode == status, proc.stdout + proc.stderr
     return proc.stdout
 
 
@@ -169,7 +170,9 @@ def test_one_setting_turns_the_compilation_cache_off(tmp_path):
 
 def test_cli_smoke_run(tmp_path):
     out = tmp_path / "run"
-    stdout = _cli("pipelines/run_mc.py", "experiment=ci_smoke", f"hydra.run.dir={out}")
+    stdout = _cli("pipelines/run_mc.py", "experiment=ci_smoke", "gate=fail", f"hydra.run.dir={out}")
+    verdicts = pd.read_parquet(out / "requirements.parquet").set_index("name").verdict
+    assert "fail" not in set(verdicts) and "gate=" not in stdout  # gate=fail lets an undecided verdict by
     assert f"outputs in {out}" in stdout and "cases/s after compilation, compile" in stdout
     assert any(PIPELINE_CACHE.iterdir())  # the persistent compilation cache is on by default (the tests share it)
     timings = json.loads((out / "run.json").read_text())["timings"]["run"]
@@ -207,6 +210,24 @@ def test_cli_smoke_run(tmp_path):
     assert np.isclose(summary.loc["h_angle", "std"], cases.h_angle.std())
     truth = pd.read_parquet(out / "truth_check.parquet")
     assert len(truth) == 16 and truth.h_direction_error.max() < 0.01 * summary.loc["h_angle", "mean"]
+
+
+def test_gate_fail_exits_3_after_writing_everything(tmp_path):
+    """``gate=fail``: a failing requirement exits with status 3, one line per failing requirement,
+    after every file is written; ``gate=undecided`` also fails on an undecided verdict."""
+    out = tmp_path / "run"
+    tight = "requirements.entries.0.max=1e-4"  # h_direction: every case breaks it
+    stdout = _cli("pipelines/run_mc.py", "experiment=ci_smoke", "gate=fail", tight, f"hydra.run.dir={out}", status=3)
+    table = pd.read_parquet(out / "requirements.parquet")
+    verdicts = table.set_index("name").verdict
+    assert verdicts["h_direction"] == "fail" and list(verdicts).count("fail") == 1
+    lines = [line for line in stdout.splitlines() if line.startswith("spinup_mc: gate=fail:")]
+    assert len(lines) == 1 and "h_direction is fail" in lines[0] and "300 of 300 cases" in lines[0]
+    assert (out / "report.md").exists() and (out / "run.json").exists() and (out / "summary.parquet").exists()
+    undecided = failures(table, "undecided")
+    assert len(undecided) == (verdicts != "pass").sum() and failures(table, "none") == []
+    with pytest.raises(ValueError, match=r"gate: must be one of \['none', 'fail', 'undecided'\], got 'maybe'"):
+        check_gate("maybe")
 
 
 def test_cli_multirun_with_joblib_and_sweep_aggregate(tmp_path):

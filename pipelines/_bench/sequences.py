@@ -14,7 +14,6 @@ the kernels alone, ``ratio_wall_rounds`` from the wall time, ``ratio_wall_best``
 call of each variant; ``meets`` judges ``ratio`` against its target.
 """
 
-import inspect
 import time
 from functools import partial
 
@@ -25,15 +24,12 @@ import pandas as pd
 import spinup_mc as sm
 from spinup_mc.model.longuski import case_layouts
 from spinup_mc.model.sequence import BURN, COAST, SINGLE_BURN, Sequence, phase_layouts
-from spinup_mc.propagation import kernels
-from spinup_mc.propagation.batching import BLOCK
-from spinup_mc.propagation.buckets import bucket_size
-from spinup_mc.propagation.chain import propagate_columns
+from spinup_mc.propagation.chain import Options, propagate_columns
 
 from .cases import COAST_S, galileo_like, galileo_up_coast_down
 from .timing import timed
 
-CHUNK = inspect.signature(propagate_columns).parameters["chunk_size"].default
+CHUNK = Options().chunk_size
 CHECKPOINTS = 8  # the kernels' default: tilt samples per phase
 
 SINGLE = "spin-up, single burn (Mx, My, Mz, t_f)"
@@ -87,54 +83,21 @@ def _timed_wall_cpu(fn):
     return time.perf_counter() - wall, time.process_time() - cpu
 
 
-def _pieces(cols, n):
-    """The pieces ``propagate_columns`` cuts from cases of one layout: ``CHUNK`` cases each, the last
-    padded with its last case to its bucket."""
-    out = []
-    for start in range(0, n, CHUNK):
-        rows = np.arange(start, min(start + CHUNK, n))
-        take = np.concatenate([rows, np.repeat(rows[-1:], bucket_size(len(rows), CHUNK) - len(rows))])
-        out.append({k: v[take] for k, v in cols.items()})
-    return out
-
-
 NO_KERNEL = {"flops_per_case": np.nan, "transcendentals_per_case": np.nan}
-
-
-def _kernel(programs, cols, n, layouts):
-    """The variant's compiled program alone on its pieces, cut beforehand (no layouts, gathers or
-    stores), and XLA's flops and transcendentals per case of it: the kernel runs ``BLOCK``-case steps
-    in a loop, and the cost analysis counts a loop's body once (this one's, and the loops over nodes and
-    checkpoints of ``model.loops``). Both reuse the program that the
-    first call built (nothing compiles); (None, NaN) unless it built one, for one layout and one shape."""
-    pieces = _pieces(cols, n)
-    if len(programs) != 1 or layouts != 1 or len({len(p["Ix"]) for p in pieces}) != 1:
-        return None, NO_KERNEL
-    program = programs[0]
-    cost = program.lower(pieces[0]).compile().cost_analysis()
-    cost = cost[0] if isinstance(cost, list) else cost
-    run = lambda: jax.block_until_ready([program(p) for p in pieces])  # noqa: E731
-    return run, {"flops_per_case": cost["flops"] / BLOCK, "transcendentals_per_case": cost["transcendentals"] / BLOCK}
 
 
 def _first_calls(n, seed):
     """Every variant's first call (it compiles) and what the steady rounds time: ``{name: row}`` and
-    ``{name: {"columns": ..., "kernel": ..., "layouts": ...}}``."""
+    ``{name: {"columns": ..., "layouts": ...}}``."""
     single, phases = galileo_like(n, seed), galileo_up_coast_down(n, seed)
     calls, rows = {}, {}
-    jax.clear_caches()  # every variant's first call compiles (an earlier section may have built the single burn's)
-    kernels.propagate_program.programs.clear()  # ... and builds its program anew, so that it is found below
+    jax.clear_caches()  # every variant's first call compiles what it needs that an earlier variant did not build
     for name, sequence in VARIANTS.items():
         cols = _columns(sequence, single, phases)
         run = partial(propagate_columns, cols, method="analytic", checkpoints=CHECKPOINTS, sequence=sequence)
-        before = set(kernels.propagate_program.programs)
         first = timed(run)
-        built = [v for k, v in kernels.propagate_program.programs.items() if k not in before]
         layouts = len(_layouts(cols, sequence)[1])
-        kernel, cost = _kernel(built, cols, n, layouts)
         calls[name] = {"columns": run, "layouts": partial(_layouts, cols, sequence)}
-        if kernel is not None:
-            calls[name]["kernel"] = kernel
         rows[name] = {
             "variant": name,
             "phases": len(sequence.phases),
@@ -142,7 +105,7 @@ def _first_calls(n, seed):
             "layouts": layouts,
             "outputs": len(run()),
             "first_s": first,
-            **cost,
+            **NO_KERNEL,  # every variant shares the segment programs
         }
         print(f"bench: sequences {name}: first call {first:.2f} s", flush=True)
     return rows, calls

@@ -11,6 +11,7 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from .gate import apply_gate, check_gate
 from .workers import grant_xla_devices
 
 log = logging.getLogger(__name__)
@@ -28,15 +29,17 @@ class AggregateWhenDone(Callback):
         from spinup_mc.montecarlo.shards import IncompleteRunError  # JAX starts here, after the jobs
 
         try:
-            self._aggregate(config)
+            run_dirs = self._aggregate(config)
         except IncompleteRunError as gaps:  # Hydra would only warn about an exception here
             sys.exit(f"spinup_mc: {gaps}")
         except Exception:
             log.exception("spinup_mc: aggregation at the end of the multirun failed")
             sys.exit(1)
+        apply_gate(run_dirs, check_gate(config.get("gate", "none")))  # after every file is written
 
     @staticmethod
-    def _aggregate(config: DictConfig) -> None:
+    def _aggregate(config: DictConfig) -> list[Path]:
+        """Aggregate; the run directories whose verdicts the gate reads."""
         from spinup_mc.montecarlo.aggregation import aggregate_sweep, finish_run
         from spinup_mc.propagation.compilation import use_compilation_cache
 
@@ -54,6 +57,7 @@ class AggregateWhenDone(Callback):
             record_timings(run_dir, "aggregate", recording.table())
             log.info(timings.log_table(recording.table()))
             print(f"spinup_mc: all {config.shard.count} shards done; report {run_dir / 'report.md'}")
-        else:
-            frame = aggregate_sweep(sweep_dir)
-            print(f"spinup_mc: {len(frame)} jobs summarised in {sweep_dir / 'sweep_summary.parquet'}")
+            return [run_dir]
+        frame = aggregate_sweep(sweep_dir)
+        print(f"spinup_mc: {len(frame)} jobs summarised in {sweep_dir / 'sweep_summary.parquet'}")
+        return sorted(p.parent for p in sweep_dir.glob("*/requirements.parquet"))

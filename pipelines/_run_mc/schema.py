@@ -182,6 +182,7 @@ class MonteCarloConf:
     stopping: StoppingConf = field(default_factory=StoppingConf)
     run_dir: str | None = None  # where the parts go; default: the job's dir, the sweep dir for shards
     progress: bool = True
+    gate: str = "none"  # none | fail | undecided: exit status 3 when a verdict is fail (or, undecided, not pass)
     compilation_cache: CompilationCacheConf = field(default_factory=CompilationCacheConf)
     allocate: AllocateConf = field(default_factory=AllocateConf)
     extras: dict[str, Any] = field(default_factory=dict)  # free-form notes carried into the metadata

@@ -18,7 +18,7 @@ from ..model.columns import METHODS, OUTPUTS
 
 REQUIREMENT_VARIABLES = OUTPUTS + ("phi_xy_max",)
 # keys that do not change a run's numbers: left out of the configuration stored in its parts
-_NOT_IDENTITY = ("progress", "run_dir", "compilation_cache", "allocate")
+_NOT_IDENTITY = ("progress", "run_dir", "compilation_cache", "allocate", "gate")
 
 
 def _is_int(value) -> bool:
