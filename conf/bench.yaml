@@ -24,6 +24,9 @@ presets:
     n_sequences: 131072                     # section 11: cases per maneuver sequence (8 pieces of 16,384: one shape)
     sequence_repeats: 9                     # ... steady rounds over the sequences (ratios: median over rounds)
     auto_samples: 100000                    # section 12: cases per run_cases of method=auto and analytic
+    cold_maneuvers: 40                      # section 14: random four-phase maneuvers in a fresh process
+    cold_phases: [3, 9, 21, 101]            # ... one case through this many phases
+    cold_suite: true                        # ... and the test suite with a fresh cache (minutes)
   tiny:
     n_list: [1000]
     repeats: 2
@@ -43,6 +46,9 @@ presets:
     n_sequences: 1024
     sequence_repeats: 2
     auto_samples: 300
+    cold_maneuvers: 4
+    cold_phases: [3]
+    cold_suite: false
 n_list: null
 repeats: null
 n_diffrax: null
@@ -61,8 +67,11 @@ e2e_none_samples: null
 n_sequences: null
 sequence_repeats: null
 auto_samples: null
+cold_maneuvers: null
+cold_phases: null
+cold_suite: null
 
-sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile, retention, endtoend, sequences, auto, evaluation]  # peak RSS (4) always
+sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile, retention, endtoend, sequences, auto, evaluation, cold]  # peak RSS (4) always
 out_dir: results/bench  # relative to the repository root (not Hydra's run dir) unless absolute
 seed: 0                 # of the dispersed Galileo cases
 repeat_budget_s: 60     # stop repeating a measurement once its steady calls took this long (>= 1 call)

@@ -4,7 +4,8 @@ against spin revolutions, peak RSS, the Monte Carlo pipeline end to end, the spe
 Galileo case's time goes (ablations of the kernel), runs at any scale in each retention mode, what a
 user waits for end to end against the targets, maneuver sequences (spin-up, coast, despin) against
 the single burn, the cost of ``method=auto`` against ``method=analytic``, and the evaluation budget
-(every special function's error at each count of terms, nodes or points).
+(every special function's error at each count of terms, nodes or points), and what a fresh machine
+waits for (``cold``: the CI smoke runs, the defaults, sequences and many-phase maneuvers, the suite).
 
     python pipelines/bench.py                                # full size, writes results/bench/
     python pipelines/bench.py size=tiny out_dir=/tmp/bench   # seconds
@@ -12,6 +13,7 @@ the single burn, the cost of ``method=auto`` against ``method=analytic``, and th
     python pipelines/bench.py sections=[sequences] out_dir=/tmp/bench  # section 11 alone
     python pipelines/bench.py sections=[auto]                # section 12: the cost of method=auto
     python pipelines/bench.py sections=[evaluation]          # section 13: the evaluation budget
+    python pipelines/bench.py sections=[cold]                # section 14: a fresh machine's waits
 """
 
 import logging
@@ -32,6 +34,7 @@ logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)
 from _bench import report as bench_report  # noqa: E402
 from _bench.accuracy import accuracy  # noqa: E402
 from _bench.auto import auto_cost  # noqa: E402
+from _bench.cold import cold  # noqa: E402
 from _bench.endtoend import end_to_end  # noqa: E402
 from _bench.evaluation import evaluation  # noqa: E402
 from _bench.mc import montecarlo  # noqa: E402
@@ -62,6 +65,7 @@ RUNNERS = {
     "sequences": lambda s: {"sequences": sequence_table(s)},
     "auto": lambda s: {"auto": auto_cost(s)},
     "evaluation": lambda s: {"evaluation": evaluation(s)},
+    "cold": lambda s: {"cold": cold(REPO, s)},
 }
 
 
@@ -83,6 +87,7 @@ POSITIVE = (
     "n_sequences",
     "sequence_repeats",
     "auto_samples",
+    "cold_maneuvers",
 )
 
 
@@ -94,6 +99,8 @@ def settings(cfg: DictConfig) -> tuple[dict, Path]:
         raise ValueError(f"size: must be one of {list(presets)}, got {plain['size']!r}")
     s = {**plain, **{k: v if plain.get(k) is None else plain[k] for k, v in presets[plain["size"]].items()}}
     for key in ("n_list", "revolutions", "mc_samples", "checkpoints", "retention_samples", "retention_none_samples"):
+        s[key] = sorted(int(v) for v in s[key])
+    for key in ("cold_phases",):
         s[key] = sorted(int(v) for v in s[key])
     for key in POSITIVE:
         s[key] = int(s[key])

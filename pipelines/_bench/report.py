@@ -127,6 +127,7 @@ COLUMNS = {
     ],
     "auto": ["set", "n_cases", "truth_cases", "truth_fraction", "repeats", "analytic_s", "auto_s", "auto_cost"],
     "evaluation": ["component", "count", "domain", "max_rel_error", "within_budget", "chosen", "reference"],
+    "cold": ["what", "wall_s", "compile_s", "second_s", "programs", "warnings", "stages"],
 }
 
 
@@ -221,6 +222,10 @@ TITLES = {
     "evaluation": "13. The evaluation budget (1e-10 relative): each special function and series of the closed "
     "form at each count of terms, nodes or points, its largest error over its whole domain against an "
     "evaluation exact to rounding (`pipelines/_bench/evaluation.py`); chosen: the kernel's count",
+    "cold": "14. What a fresh machine waits for: each row a fresh process with an empty cache (`XDG_CACHE_HOME` "
+    "at an empty directory; the warm rows in the cache of the row before): wall_s, compile_s from run.json's "
+    "`timings`; the maneuvers through `sm.final_state` without the persistent cache (wall_s their first call, "
+    "second_s the next, programs: segment programs built); the suite's programs: executables in its cache",
 }
 
 

@@ -35,6 +35,7 @@ from ..propagation.screening import closed_form, refined
 from ..reporting.dictionary import write_table
 from ..settings import RunSettings
 from . import timings
+from .ahead import compile_ahead
 from .retention import kept_positions
 from .statfiles import CorruptFileError, generations, load, metadata, read_parquet, save, shard_name
 from .statistics import RunStatistics
@@ -354,6 +355,8 @@ def run_cases(
     part_done = {chunk: all_rows and _part_ok(paths[chunk], meta) for chunk in mine}
     todo = [chunk for chunk in mine if chunk not in stats.chunks or (all_rows and not part_done[chunk])]
     pending = set(todo)
+    if todo:
+        compile_ahead(plan, s)
     # drawing and the closed form each run a chunk ahead in a thread of their own (so sampling does not
     # stall the kernel); method=auto's truth pass stays here, in order (its stop rule counts the truth
     # cases of the chunks before)

@@ -1,9 +1,13 @@
 """Array-level kernels: dicts of float64 arrays in, dicts of arrays out; jit/vmap compiled.
 
 ``propagate(params, method=...)`` takes the columns of ``columns.INPUTS`` as 1-D arrays of one
-length and returns the columns of ``columns.OUTPUTS`` and ``columns.VALIDITY``. It assumes
-validated input (``validation.as_columns``); the pipeline calls it chunk by chunk with one shape.
-Each device runs its share of the cases ``batching.BLOCK`` at a time (``batching.over_cases``).
+length and returns the columns of ``columns.OUTPUTS`` and ``columns.VALIDITY``: the whole maneuver
+fused in one program per static layout, for array callers (differentiable: ``jax.jacfwd`` of
+``final_case`` is the tests' reference for the linear covariance). It assumes validated input
+(``validation.as_columns``). The pipelines and ``final_state`` chain the segment programs instead
+(``chain``), which every phase and layout share. ``history`` and ``sequence_history`` give one
+case over time (``trajectory``). Each device runs its share of the cases ``batching.BLOCK`` at a
+time (``batching.over_cases``).
 """
 
 from functools import partial
@@ -18,7 +22,6 @@ from ..model.longuski import Layout, body_constants, burn_piece, rates_and_angle
 from ..model.sequence import BURN, COAST, SINGLE_BURN, at
 from ..model.validation import ValidityLimits
 from .batching import over_cases
-from .programs import Program
 
 
 def _inertia(p, symmetric):
@@ -197,7 +200,6 @@ def propagate(
     return over_cases(partial(final_case, layout=tuple(layouts), **options), params)
 
 
-propagate_program = Program(propagate, over_cases=True)  # ``propagate``, traced once per machine
 
 
 def _phase_starts(p, sequence):

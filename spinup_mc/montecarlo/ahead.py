@@ -1,0 +1,51 @@
+"""Compiling ahead: on a machine whose cache lacks them, the programs a run needs beyond its
+sampler compile in background threads from its first moment, the closed form at the shape of the
+run's chunks and the truth at the shape of its truth check (and of ``method=auto``'s truth pass),
+so that their compiles overlap the sampler's and each other's on the cores instead of queueing.
+Each is an ordinary call on copies of the nominal case: it builds exactly the programs the run then
+calls (``propagation.programs``: each is built once, whichever thread asks first), and its numbers
+go nowhere."""
+
+import logging
+import threading
+
+import numpy as np
+
+from ..analysis.linear import nominal_columns
+from ..dispersions.sampling import Plan
+from ..propagation.chain import propagate_columns
+from ..settings import RunSettings
+
+log = logging.getLogger(__name__)
+
+
+def _closed_form(plan: Plan, s: RunSettings):
+    """A chunk of copies of the nominal, as ``screening.closed_form`` propagates a chunk."""
+    chunk = {k: np.repeat(v, s.chunk_size) for k, v in nominal_columns(plan).items()}
+    kernel = "analytic" if s.method == "auto" else s.method
+    options = dict(checkpoints=s.checkpoints, rtol=s.truth_rtol, sequence=plan.sequence)
+    propagate_columns(chunk, chunk_size=s.chunk_size, method=kernel, **options)
+
+
+def _truth(plan: Plan, s: RunSettings):
+    """The nominal by the truth, as ``aggregation.truth_check`` and ``auto.truth_rows`` call it."""
+    options = dict(checkpoints=s.checkpoints, rtol=s.truth_rtol, sequence=plan.sequence)
+    propagate_columns(nominal_columns(plan), method="numerical", **options)
+
+
+def _quietly(call, plan, s):
+    try:
+        call(plan, s)
+    except Exception:  # only a head start: the run itself raises whatever is wrong
+        log.debug("compiling ahead failed", exc_info=True)
+
+
+def compile_ahead(plan: Plan, s: RunSettings) -> list[threading.Thread]:
+    """Start compiling the run's closed form and its truth in daemon threads; returns them."""
+    calls = [_closed_form] if s.method != "numerical" else []
+    if s.truth_cases or s.method in ("auto", "numerical"):
+        calls.append(_truth)
+    threads = [threading.Thread(target=_quietly, args=(call, plan, s), daemon=True) for call in calls]
+    for thread in threads:
+        thread.start()
+    return threads
