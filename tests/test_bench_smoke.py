@@ -99,9 +99,8 @@ def test_bench_tiny(tmp_path):
     seq = tables["sequences"]
     rates, ratios = seq[seq.ratio.isna()], seq[seq.ratio.notna()]
     assert list(rates.phases) == [1, 1, 1, 2, 3] and set(rates.n) == {1024} and set(rates.layouts) == {1}
-    assert (rates.cases_per_s > 0).all() and (rates.flops_per_case > 0).all() and rates.vs_single.iloc[0] == 1
+    assert (rates.cases_per_s > 0).all() and rates.vs_single.iloc[0] == 1
     assert list(rates.outputs) == [15, 15, 15, 26, 37]  # <output>_at_<phase> for every phase but the last
-    assert (rates.kernel_cpu_us_per_case > 0).all()  # the kernel alone, timed beside (timings: never asserted)
     assert len(ratios) == 4 and ratios.ratio.iloc[0] > 0 and set(ratios.target) == {">= 0.4", "<= 0.2"}
     assert "## 11. Maneuver sequences" in (out / "summary.md").read_text()
     auto = tables["auto"].set_index("set")

@@ -18,10 +18,8 @@ from .chain import propagate_columns
 
 
 def _to_frame(out, index=None, outputs=OUTPUTS):
-    frame = pd.DataFrame({name: np.asarray(out[name]) for name in outputs + VALIDITY}, index=index, copy=False)
-    if METHOD_USED in out:
-        frame[METHOD_USED] = out[METHOD_USED]
-    return frame
+    names = outputs + VALIDITY + ((METHOD_USED,) if METHOD_USED in out else ())
+    return pd.DataFrame({name: np.asarray(out[name]) for name in names}, index=index, copy=False)  # no insert
 
 
 def device_batch(cols: dict[str, np.ndarray], min_per_device: int = 256) -> dict:

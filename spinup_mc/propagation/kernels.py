@@ -200,8 +200,6 @@ def propagate(
     return over_cases(partial(final_case, layout=tuple(layouts), **options), params)
 
 
-
-
 def _phase_starts(p, sequence):
     durations = [p[phase.duration] for phase in sequence.phases]
     return [sum(durations[:i], 0.0) for i in range(len(durations))], durations
