@@ -19,7 +19,7 @@ truth_check:
   n_cases: 200
   rtol: 1.0e-10
 analysis:
-  linear: true  # linear covariance and error budget (one jax.jacfwd at the nominal)
+  linear: true  # linear covariance and error budget (the Jacobian at the nominal by central differences)
   linear_tolerance: 0.1  # the linearisation holds where std_linear / std is in [0.9, 1.1]
   sobol:
     n_base: 4096  # SALib Sobol indices from n_base * (sources + 2) cases (power of 2); 0 = off

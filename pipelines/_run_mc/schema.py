@@ -113,7 +113,7 @@ class SobolConf:
 
 @dataclass
 class AnalysisConf:
-    linear: bool = True  # linear covariance and budget by jax.jacfwd at the nominal
+    linear: bool = True  # linear covariance and budget from the Jacobian at the nominal (central differences)
     linear_tolerance: float = 0.1  # the linearisation holds where std_linear / std is in 1 +- this
     sobol: SobolConf = field(default_factory=SobolConf)
 

@@ -118,7 +118,7 @@ def _linear_section(res, table) -> list[str]:
     return [
         "## Linear covariance against Monte Carlo",
         "",
-        "One `jax.jacfwd` of the closed form at the nominal, `J Sigma J^T` with the exact input "
+        "The Jacobian of the closed form at the nominal (central differences), `J Sigma J^T` with the exact input "
         "covariance (`linear_covariance.parquet`); `ratio` = `std_linear / std`.",
         "",
         markdown_table(frame),
