@@ -452,7 +452,6 @@ def physical_inputs(plan: Plan) -> tuple[str, ...]:
 
 def sample(plan: Plan, seed: int, case_ids) -> dict[str, np.ndarray]:
     """Inputs (``plan.inputs`` and the ``physical_inputs``) for the given case ids, as NumPy columns."""
-    ids = jnp.asarray(np.asarray(case_ids, dtype=np.uint32))
-    out = _draw(plan, jnp.uint32(seed), ids)
+    out = _draw(plan, np.uint32(seed), np.asarray(case_ids, dtype=np.uint32))  # NumPy in: no op-by-op dispatch
     names = plan.inputs + physical_inputs(plan)
     return {k: np.asarray(out[k]) for k in names}

@@ -339,6 +339,7 @@ def run_cases(
     ``requirements``: counted exactly chunk by chunk (default: the config's). ``shard``: ``(index,
     count)``, whose statistics it keeps.
     """
+    compile_ahead(plan, s)  # from the first moment (a run with nothing left to compute costs little)
     out_dir = Path(out_dir)
     source = case_source(plan, s)
     meta = {**run_metadata(config_yaml, s.seed), **source.metadata()}
@@ -355,8 +356,6 @@ def run_cases(
     part_done = {chunk: all_rows and _part_ok(paths[chunk], meta) for chunk in mine}
     todo = [chunk for chunk in mine if chunk not in stats.chunks or (all_rows and not part_done[chunk])]
     pending = set(todo)
-    if todo:
-        compile_ahead(plan, s)
     # drawing and the closed form each run a chunk ahead in a thread of their own (so sampling does not
     # stall the kernel); method=auto's truth pass stays here, in order (its stop rule counts the truth
     # cases of the chunks before)

@@ -45,7 +45,7 @@ def run(program, cols, chunk_size, reuse=False, **static):
     key, pending = (program.__qualname__, repr(sorted(static.items())), columns), []
     for start in range(0, len(x), chunk_size):
         rows = np.arange(start, min(start + chunk_size, len(x)))
-        size = _shape(key, len(rows), chunk_size, reuse)
+        size = _shape(key, len(rows), chunk_size, reuse or program.cheap)
         _BUILT.setdefault(key, set()).add(size)
         take = np.concatenate([rows, np.repeat(rows[-1:], size - len(rows))])
         pending.append((len(rows), program(x[take], columns=columns, **static)))

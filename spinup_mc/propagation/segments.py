@@ -91,9 +91,10 @@ def _unpack(x, columns):
     return out
 
 
-def _over_cases(case, names=STATE + ("tilt",)):
+def _over_cases(case, names=STATE + ("tilt",), cheap=False):
     """``case`` over the cases of a packed matrix, as a ``Program``; its columns ``names`` back
-    as one matrix (one copy from the devices)."""
+    as one matrix (one copy from the devices). ``cheap``: any shape already built will do (its
+    padding costs less than a compile, see ``buckets.run``)."""
 
     def program(x, columns, **static):
         out = over_cases(partial(case, **static), _unpack(x, columns))
@@ -102,15 +103,15 @@ def _over_cases(case, names=STATE + ("tilt",)):
     program.__qualname__ = program.__name__ = case.__name__.strip("_").removesuffix("_case")
     program.__module__ = __name__
     program = Program(program, over_cases=True)
-    program.names = names
+    program.names, program.cheap = names, cheap
     return program
 
 
 far = _over_cases(_far_case)  # far(x, columns, series=(bool, bool), second_order=bool)
 core = _over_cases(_core_case)  # core(x, columns, second_order=bool)
-coast_program = _over_cases(_coast_case)  # coast_program(x, columns, second_order=bool)
+coast_program = _over_cases(_coast_case, cheap=True)  # coast_program(x, columns, second_order=bool)
 truth_program = _over_cases(_truth_case)  # truth_program(x, columns, checkpoints=int, rtol=float)
-outputs = _over_cases(_outputs_case, MOMENTUM)  # outputs(x, columns)
+outputs = _over_cases(_outputs_case, MOMENTUM, cheap=True)  # outputs(x, columns)
 PROGRAMS = (far, core, coast_program, truth_program, outputs)
 
 
