@@ -1,4 +1,5 @@
-"""jit / vmap / grad behaviour of the array kernels."""
+"""jit / vmap / grad behaviour of the array kernels (the fused one, ``sm.propagate``, and the chained
+segment programs)."""
 
 import jax
 import jax.numpy as jnp
@@ -6,6 +7,7 @@ import numpy as np
 from conftest import random_cases
 
 import spinup_mc as sm
+from spinup_mc.propagation.chain import propagate_columns
 
 
 def _params(cases):
@@ -21,10 +23,12 @@ def _mixed_batch():
 
 
 def test_vmap_equals_python_loop():
-    params = _params(_mixed_batch())
-    batch = sm.propagate(params)
-    for i in range(len(params["Ix"])):
-        one = sm.propagate({k: v[i : i + 1] for k, v in params.items()})
+    """A case's numbers are the same alone as in a batch (the chained segment programs; the fused
+    kernel's vmap in the gradient tests below)."""
+    cols = sm.as_columns(_mixed_batch())
+    batch = propagate_columns(cols)
+    for i in range(len(cols["Ix"])):
+        one = propagate_columns({k: v[i : i + 1] for k, v in cols.items()})
         for col in sm.OUTPUTS:
             np.testing.assert_allclose(one[col][0], batch[col][i], rtol=1e-12, atol=1e-16)  # XLA may reassociate
 
@@ -33,7 +37,7 @@ def test_vmap_equals_python_loop():
 def _weighted_sum(p, weights):
     """sum_c weights[c] * sum(outputs[c]): every output takes part (a zero weight is a zero cotangent, not
     a pruned one), so the two gradient tests share one compiled backward pass."""
-    o = sm.propagate(p)
+    o = sm.propagate(p, checkpoints=1)  # the tilt checkpoints' loops take no part in the outputs
     return sum(weights[c] * jnp.sum(o[c]) for c in sm.OUTPUTS)
 
 
@@ -75,14 +79,10 @@ def test_general_and_fast_layouts_agree():
     give the same numbers where each applies."""
     cases = random_cases(16, seed=26)
     cases["t_f"] *= 3.0  # spin-ups to 4.5-9x: the end is fast enough for the series
-    layout = sm.Layout.of(sm.as_columns(cases))
+    cols = sm.as_columns(cases)
+    layout = sm.Layout.of(cols)
     assert not layout.general and layout.series[1]
-    params = _params(cases)
-    results = [
-        sm.propagate(params, general=True),
-        sm.propagate(params, general=False),
-        sm.propagate(params, general=False, series=layout.series),
-    ]
+    results = [propagate_columns(cols, layout=lay) for lay in (sm.Layout(), sm.Layout(False), layout)]
     for other in results[1:]:
         for col in sm.OUTPUTS:
             np.testing.assert_allclose(other[col], results[0][col], rtol=1e-11, atol=1e-15)
