@@ -129,7 +129,7 @@ def _jacfwd(plan, names):
         out = kernels.final_case(p, method="analytic", checkpoints=1, layout=layout)
         return jnp.stack([out[k] for k in sm.OUTPUTS])
 
-    return np.asarray(jax.jit(jax.jacfwd(f))(jnp.asarray([base[n] for n in names])))
+    return np.asarray(jax.jit(jax.jacfwd(f))(np.array([base[n] for n in names])))
 
 
 @pytest.mark.parametrize("torque_model", ["components", "misalignment"])

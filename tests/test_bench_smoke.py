@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import jax.numpy as jnp
+import jax
 import numpy as np
 import pandas as pd
 from conftest import PIPELINE_CACHE
@@ -38,7 +38,7 @@ TABLES = {
 def test_scipy_rhs_is_the_truth_rhs():
     rng = np.random.default_rng(1)
     y, inertia, torque = rng.normal(0, 0.3, 6), np.array([2985.0, 2729.0, 4183.0]), rng.normal(0, 2, 3)
-    want = rigid_body_rhs(0.0, jnp.asarray(y), (jnp.asarray(inertia), jnp.asarray(torque)))
+    want = jax.jit(rigid_body_rhs)(0.0, y, (inertia, torque))
     np.testing.assert_allclose(rhs_312(0.0, y, *inertia, *torque), np.asarray(want), rtol=1e-14, atol=1e-16)
 
 

@@ -4,7 +4,6 @@ scipy.linalg.expm, and a DOP853 integration (rtol 1e-12) of Euler's equations (1
 import functools
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -40,14 +39,23 @@ def _batched(case_fn, n_args):
     return jax.jit(jax.vmap(case_fn, in_axes=(0,) + (None,) * n_args))
 
 
+# Every check computes with compiled programs (op by op, each jnp call would be a program of its own).
+_exp_u = jax.jit(bw.exp_u)
+_skew = jax.jit(bw.skew)
+_attitudes = jax.jit(jax.vmap(bw.attitude))
+_errors = jax.jit(jax.vmap(lambda abg, a: bw.rotation_angle(bw.exp_u(abg), a)))
+_residuals = jax.jit(jax.vmap(lambda w, abg: bw.commutation_residual(w, abg, True)))
+_dcm_312 = jax.jit(jax.vmap(dcm_312))
+_integrate_dcm = jax.jit(integrate_dcm, static_argnames="rtol")
+
+
 def check_case(case_fn, args, inertia, torque, w0, valid):
     """Rates and integrals match the truth always; exp(U) matches it to 1e-9 iff the condition holds."""
     w_ref, abg_ref, a_ref = euler_dcm_truth(inertia, torque, w0, TIMES)
-    w, abg = _batched(case_fn, len(args))(jnp.asarray(TIMES), *(jnp.asarray(a, dtype=float) for a in args))
+    w, abg = _batched(case_fn, len(args))(TIMES, *(np.asarray(a, dtype=float) for a in args))
     np.testing.assert_allclose(w, w_ref, rtol=0, atol=1e-10 * np.abs(w_ref).max())
     np.testing.assert_allclose(abg, abg_ref, rtol=0, atol=1e-10 * np.abs(abg_ref).max())
-    err = np.asarray(jax.vmap(bw.rotation_angle)(jax.vmap(bw.attitude)(abg), jnp.asarray(a_ref)))
-    residual = np.asarray(jax.vmap(lambda a, b: bw.commutation_residual(a, b, True))(w, abg))
+    err, residual = np.asarray(_errors(abg, a_ref)), np.asarray(_residuals(w, abg))
     if valid:
         assert err.max() < 1e-9, err
         assert residual.max() < 1e-12, residual
@@ -61,32 +69,32 @@ def test_exp_u_matches_expm_and_is_a_rotation():
     rng = np.random.default_rng(3)
     for scale in (1e-5, 1e-2, 0.7, 3.0, 40.0):
         v = rng.normal(size=3) * scale
-        e = np.asarray(bw.exp_u(jnp.asarray(v)))
-        np.testing.assert_allclose(e, expm(np.asarray(bw.skew(v))), rtol=0, atol=1e-14 * max(1, scale))
+        e = np.asarray(_exp_u(v))
+        np.testing.assert_allclose(e, expm(np.asarray(_skew(v))), rtol=0, atol=1e-14 * max(1, scale))
         np.testing.assert_allclose(e.T @ e, np.eye(3), atol=1e-14)
         assert np.linalg.det(e) == pytest.approx(1.0, abs=1e-14)
 
 
 def test_exp_u_no_nan_at_zero_angle():
     """nu -> 0: value is the identity and the gradient is the identity map of U (finite, no NaN)."""
-    assert np.array_equal(np.asarray(bw.exp_u(jnp.zeros(3))), np.eye(3))
-    jac = np.asarray(jax.jacfwd(bw.exp_u)(jnp.zeros(3)))
-    jac_rev = np.asarray(jax.jacrev(bw.exp_u)(jnp.zeros(3)))
+    assert np.array_equal(np.asarray(_exp_u(np.zeros(3))), np.eye(3))
+    jac = np.asarray(jax.jit(jax.jacfwd(bw.exp_u))(np.zeros(3)))
+    jac_rev = np.asarray(jax.jit(jax.jacrev(bw.exp_u))(np.zeros(3)))
     assert np.all(np.isfinite(jac)) and np.all(np.isfinite(jac_rev))
     for i in range(3):  # d exp(U)/d v_i at 0 is skew(e_i)
-        np.testing.assert_allclose(jac[..., i], np.asarray(bw.skew(jnp.eye(3)[i])), atol=1e-15)
+        np.testing.assert_allclose(jac[..., i], np.asarray(_skew(np.eye(3)[i])), atol=1e-15)
         np.testing.assert_allclose(jac_rev[..., i], jac[..., i], atol=1e-15)
     # and the series branch joins the closed branch continuously at the switch (nu^2 = 1e-6)
     for nu in (0.999e-3, 1.001e-3):
-        v = jnp.array([nu, 0.0, 0.0])
-        np.testing.assert_allclose(bw.exp_u(v), expm(np.asarray(bw.skew(v))), atol=1e-16)
+        v = np.array([nu, 0.0, 0.0])
+        np.testing.assert_allclose(_exp_u(v), expm(np.asarray(_skew(v))), atol=1e-16)
 
 
 def test_functions_jit_and_vmap():
-    abg = jnp.asarray(np.random.default_rng(0).normal(size=(7, 3)))
-    batched = jax.jit(jax.vmap(bw.exp_u))(abg)
-    np.testing.assert_allclose(batched[4], bw.exp_u(abg[4]), atol=1e-15)
-    ts = jnp.linspace(0.0, 5.0, 4)
+    abg = np.random.default_rng(0).normal(size=(7, 3))
+    batched = np.asarray(jax.jit(jax.vmap(bw.exp_u))(abg))
+    np.testing.assert_allclose(batched[4], _exp_u(abg[4]), atol=1e-15)
+    ts = np.linspace(0.0, 5.0, 4)
     w, abg = jax.jit(jax.vmap(lambda t: bw.case2_constant_spin(t, 3.0, 4.0, 0.1, -0.2, 0.0, 0.0, 0.5)))(ts)
     assert w.shape == abg.shape == (4, 3)
 
@@ -107,7 +115,7 @@ def test_case2_constant_spin():
     mx, my, wz0 = -1.253, -1.494, 0.33
     wx_c, wy_c = -my / ((IZ - IT) * wz0), mx / ((IZ - IT) * wz0)
     for (wx0, wy0), valid in (((wx_c, wy_c), True), ((0.0, 0.0), False), ((wx_c, wy_c + 1e-3), False)):
-        cond = np.asarray(bw.case2_condition(IT, IZ, mx, my, wx0, wy0, wz0))
+        cond = np.asarray(jax.jit(bw.case2_condition)(IT, IZ, mx, my, wx0, wy0, wz0))
         assert (np.abs(cond).max() < 1e-15) == valid
         check_case(
             bw.case2_constant_spin, (IT, IZ, mx, my, wx0, wy0, wz0), (IT, IT, IZ), (mx, my, 0.0), (wx0, wy0, wz0), valid
@@ -118,7 +126,7 @@ def test_case3_linear_spin():
     """Eqs. (52)-(53): with the spin varying, only the trivial Mx = My = wx0 = wy0 = 0 is exact."""
     mz, wz0 = 13.5, 0.33
     for (mx, my, wx0), valid in (((0.0, 0.0, 0.0), True), ((-1.253, -1.494, 0.0), False), ((0.0, 0.0, 1e-3), False)):
-        assert (np.abs(np.asarray(bw.case3_condition(mx, my, wx0, 0.0))).max() == 0) == valid
+        assert (np.abs(np.asarray(jax.jit(bw.case3_condition)(mx, my, wx0, 0.0))).max() == 0) == valid
         check_case(
             bw.case3_linear_spin,
             (IT, IZ, mx, my, mz, wx0, 0.0, wz0),
@@ -133,9 +141,9 @@ def test_case3_trivial_solution_angles():
     """Eqs. (54)-(56): with only a spin torque, phi_x, phi_y stay put and phi_z = Mz t^2/(2 Iz) + wz0 t."""
     mz, wz0 = 13.5, 0.33
     args = (IT, IZ, 0.0, 0.0, mz, 0.0, 0.0, wz0)
-    _, abg = _batched(bw.case3_linear_spin, len(args))(jnp.asarray(TIMES), *(jnp.asarray(a) for a in args))
-    a = jax.vmap(bw.attitude)(abg)
-    expected = jax.vmap(lambda t: dcm_312(0.0, 0.0, 0.5 * mz / IZ * t**2 + wz0 * t).T)(jnp.asarray(TIMES))
+    _, abg = _batched(bw.case3_linear_spin, len(args))(TIMES, *(np.asarray(a) for a in args))
+    a = _attitudes(abg)
+    expected = np.swapaxes(np.asarray(_dcm_312(0 * TIMES, 0 * TIMES, 0.5 * mz / IZ * TIMES**2 + wz0 * TIMES)), 1, 2)
     np.testing.assert_allclose(a, expected, atol=1e-13)
 
 
@@ -143,9 +151,9 @@ def test_case4_kinetic_symmetry():
     """Eqs. (61)-(63): exact iff w0 x M = 0, including w0 antiparallel to M (spin through zero)."""
     i, m = 4183.0, np.array([-1.253, -1.494, 13.5])
     for w0, valid in ((0.02 * m, True), (-0.01 * m, True), (np.zeros(3), True), (np.array([0.0, 0.0, 0.33]), False)):
-        assert (np.abs(np.asarray(bw.case4_condition(jnp.asarray(m), jnp.asarray(w0)))).max() < 1e-15) == valid
+        assert (np.abs(np.asarray(jax.jit(bw.case4_condition)(m, w0))).max() < 1e-15) == valid
         check_case(
-            lambda t, *a: bw.case4_kinetic_symmetry(t, a[0], jnp.asarray(a[1]), jnp.asarray(a[2])),
+            bw.case4_kinetic_symmetry,
             (i, m, w0),
             (i, i, i),
             m,
@@ -162,10 +170,10 @@ def test_galileo_exp_u_fails_with_exact_rates():
     inertia, torque = np.array([g["Ix"], g["Iy"], g["Iz"]]), np.array([g["Mx"], g["My"], g["Mz"]])
     w0 = np.array([g["wx0"], g["wy0"], g["wz0"]])
     _, abg_ref, a_ref = euler_dcm_truth(inertia, torque, w0, ts)
-    w, abg, a = integrate_dcm(jnp.asarray(inertia), jnp.asarray(torque), jnp.asarray(w0), jnp.asarray(ts), rtol=1e-12)
+    w, abg, a = _integrate_dcm(inertia, torque, w0, ts, rtol=1e-12)
     np.testing.assert_allclose(a, a_ref, atol=1e-10)  # the diffrax DCM truth against scipy
     np.testing.assert_allclose(abg, abg_ref, rtol=0, atol=1e-10 * np.abs(abg_ref).max())
-    err = np.asarray(jax.vmap(bw.rotation_angle)(jax.vmap(bw.exp_u)(abg), a))
+    err = np.asarray(_errors(abg, a))
     tilt = np.arccos(np.clip(a_ref[:, 2, 2], -1, 1))
     assert err.max() > 0.2 * tilt.max() > 0
 
@@ -176,7 +184,7 @@ def test_dcm_truth_is_the_transpose_of_the_312_truth():
 
     ts = np.linspace(0.0, 30.0, 4)
     hist = sm.trajectory(g, ts, method="numerical")
-    c_bn = jax.vmap(dcm_312)(*(jnp.asarray(hist[c].values) for c in ("phi_x", "phi_y", "phi_z")))
-    inertia, torque = jnp.array([g["Ix"], g["Iy"], g["Iz"]]), jnp.array([g["Mx"], g["My"], g["Mz"]])
-    _, _, a = integrate_dcm(inertia, torque, jnp.array([g["wx0"], g["wy0"], g["wz0"]]), jnp.asarray(ts))
-    np.testing.assert_allclose(a, jnp.swapaxes(c_bn, 1, 2), atol=1e-8)
+    c_bn = np.asarray(_dcm_312(*(hist[c].to_numpy() for c in ("phi_x", "phi_y", "phi_z"))))
+    inertia, torque = np.array([g["Ix"], g["Iy"], g["Iz"]]), np.array([g["Mx"], g["My"], g["Mz"]])
+    _, _, a = _integrate_dcm(inertia, torque, np.array([g["wx0"], g["wy0"], g["wz0"]]), ts)
+    np.testing.assert_allclose(a, np.swapaxes(c_bn, 1, 2), atol=1e-8)

@@ -1,9 +1,12 @@
 """jit / vmap / grad behaviour of the array kernels (the fused one, ``sm.propagate``, and the chained
 segment programs)."""
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from conftest import random_cases
 
 import spinup_mc as sm
@@ -11,7 +14,7 @@ from spinup_mc.propagation.chain import propagate_columns
 
 
 def _params(cases):
-    return {k: jnp.asarray(v) for k, v in sm.as_columns(cases).items()}
+    return {k: np.asarray(v) for k, v in sm.as_columns(cases).items()}
 
 
 def _mixed_batch():
@@ -33,35 +36,41 @@ def test_vmap_equals_python_loop():
             np.testing.assert_allclose(one[col][0], batch[col][i], rtol=1e-12, atol=1e-16)  # XLA may reassociate
 
 
-@jax.jit
-def _weighted_sum(p, weights):
-    """sum_c weights[c] * sum(outputs[c]): every output takes part (a zero weight is a zero cotangent, not
-    a pruned one), so the two gradient tests share one compiled backward pass."""
-    o = sm.propagate(p, checkpoints=1)  # the tilt checkpoints' loops take no part in the outputs
+@partial(jax.jit, static_argnames="ends")
+def _weighted_sum(p, weights, ends):
+    """sum_c weights[c] * sum(outputs[c]) through a burn of two of the three segments, ``ends``: the
+    falling one and the core ("fall"), or the core and the rising one ("rise"), at second order.
+    Every output takes part (a zero weight is a zero cotangent, not a pruned one), so the tests share
+    the compiled backward passes. The two halves cover every piece and both of its joins to the core;
+    the three segments in one backward pass take XLA about 100 s to compile (16 s at first order)."""
+    o = sm.propagate(p, checkpoints=1, fall=ends == "fall", rise=ends == "rise")  # no checkpoint loops
     return sum(weights[c] * jnp.sum(o[c]) for c in sm.OUTPUTS)
 
 
-def test_no_nan_in_values_or_gradients():
+@pytest.mark.parametrize("ends", ["fall", "rise"])
+def test_no_nan_in_values_or_gradients(ends):
     params = _params(_mixed_batch())
     out = sm.propagate(params)
     for col in sm.OUTPUTS + ("phi_xy_max",):
         assert np.all(np.isfinite(out[col])), col
 
-    grads = jax.grad(_weighted_sum)(params, {c: 1.0 for c in sm.OUTPUTS})
+    grads = jax.grad(_weighted_sum)(params, {c: 1.0 for c in sm.OUTPUTS}, ends)
     for name, g in grads.items():
         assert np.all(np.isfinite(g)), name
     assert np.any(np.abs(grads["Mx"]) > 0)
 
 
 def test_gradient_matches_finite_difference():
+    """Spin-ups far from zero spin: the core is empty and the rising segment is the whole burn."""
     params = _params(_mixed_batch())
     weights = {c: float(c == "h_angle") for c in sm.OUTPUTS}
-    g = jax.grad(_weighted_sum)(params, weights)["Mx"]
+    g = np.asarray(jax.grad(_weighted_sum)(params, weights, "rise")["Mx"])
     h = 1e-6
     for i in (1, 2, 3):  # spin-ups far from zero spin
-        e = jnp.zeros(len(params["Mx"])).at[i].set(h)
+        e = np.zeros(len(params["Mx"]))
+        e[i] = h
         up, down = {**params, "Mx": params["Mx"] + e}, {**params, "Mx": params["Mx"] - e}
-        fd = (_weighted_sum(up, weights) - _weighted_sum(down, weights)) / (2 * h)
+        fd = (float(_weighted_sum(up, weights, "rise")) - float(_weighted_sum(down, weights, "rise"))) / (2 * h)
         np.testing.assert_allclose(g[i], fd, rtol=1e-5)
 
 
