@@ -111,6 +111,7 @@ def jacobian(
     phases=(),
     scales=None,
     checkpoints=8,
+    chunk_size=16384,
 ):
     """``(mean, J)``: the outputs at the nominal and their derivatives with respect to ``names``
     (through the sampler's map ``kernel_inputs`` and every phase of a sequence of ``phases``).
@@ -125,7 +126,8 @@ def jacobian(
     input's scale of curvature ``L``, which for the phases is short (a 1 % inertia turns the
     nutation phase by a radian), hence the small step: both ~1e-8 on the plans of the tests, which
     check the covariance against ``jax.jacfwd`` within 1e-6 (``tests/test_analysis_linear.py``).
-    ``checkpoints``: the run's (the outputs do not depend on it; the programs' shapes do)."""
+    ``checkpoints``, ``chunk_size``: the run's (the outputs do not depend on them; the programs'
+    shapes do: in a process that built none, the points take a whole chunk's shape)."""
     values, cols = _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases)
     sequence = sequence_of(phases)
     names = list(names)
@@ -149,7 +151,7 @@ def jacobian(
         phases,
     )
     cols = as_columns({k: np.asarray(inputs[k], dtype=np.float64) for k in sequence.inputs}, sequence)
-    options = dict(layout=_layout(cols, sequence), checkpoints=checkpoints, reuse=True)
+    options = dict(layout=_layout(cols, sequence), checkpoints=checkpoints, chunk_size=chunk_size, reuse=True)
     out = propagate_columns(cols, sequence=sequence, **options)
     y = np.stack([out[k] for k in outputs], axis=1)
     f = y[1:].reshape(len(names), 4, len(outputs))
@@ -169,6 +171,7 @@ def linear_covariance(
     outputs=OUTPUTS,
     phases=(),
     checkpoints=8,
+    chunk_size=16384,
 ) -> LinearCovariance:
     """Output covariance ``J Sigma J^T`` at the nominal. ``input_cov``: the covariance of the
     variables ``names`` (absolute units); ``nominal``: a mapping of the variables' nominal values."""
@@ -181,13 +184,14 @@ def linear_covariance(
     if not np.allclose(sigma, sigma.T) or np.linalg.eigvalsh(sigma).min() < -1e-12 * max(np.abs(sigma).max(), 1):
         raise ValueError("input_cov: must be symmetric positive semi-definite")
     options = dict(torque_model=torque_model, wz_final=wz_final, thrusters=thrusters, outputs=outputs, phases=phases)
-    mean, jac = jacobian(nominal, names, scales=np.sqrt(np.diag(sigma)), checkpoints=checkpoints, **options)
+    options.update(checkpoints=checkpoints, chunk_size=chunk_size)
+    mean, jac = jacobian(nominal, names, scales=np.sqrt(np.diag(sigma)), **options)
     j = jac.to_numpy()
     cov = pd.DataFrame(j @ sigma @ j.T, index=list(outputs), columns=list(outputs))
     return LinearCovariance(mean, jac, cov)
 
 
-def plan_linear_covariance(plan: Plan, outputs=OUTPUTS, checkpoints=8) -> LinearCovariance:
+def plan_linear_covariance(plan: Plan, outputs=OUTPUTS, checkpoints=8, chunk_size=16384) -> LinearCovariance:
     """``linear_covariance`` of a sampling plan's dispersions at its nominal (through its phases)."""
     names, sigma = input_covariance(plan)
     return linear_covariance(
@@ -200,6 +204,7 @@ def plan_linear_covariance(plan: Plan, outputs=OUTPUTS, checkpoints=8) -> Linear
         outputs=outputs,
         phases=plan.phases,
         checkpoints=checkpoints,
+        chunk_size=chunk_size,
     )
 
 

@@ -81,7 +81,8 @@ def analyse_run(run_dir: Path, settings: Settings, table: pd.DataFrame, verify) 
     linear_rows = None
     if s.linear and plan.dispersed:
         with stage("linear"):
-            res.linear = plan_linear_covariance(plan, plan.outputs, settings.run.checkpoints)
+            run = settings.run
+            res.linear = plan_linear_covariance(plan, plan.outputs, run.checkpoints, run.chunk_size)
         cov = res.linear.covariance
         covariance_long(cov).to_parquet(run_dir / "linear_covariance.parquet", index=False)
         std_linear = res.linear.std
