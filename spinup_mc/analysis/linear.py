@@ -111,7 +111,7 @@ def jacobian(
     phases=(),
     scales=None,
     checkpoints=8,
-    chunk_size=16384,
+    chunk_size=None,
 ):
     """``(mean, J)``: the outputs at the nominal and their derivatives with respect to ``names``
     (through the sampler's map ``kernel_inputs`` and every phase of a sequence of ``phases``).
@@ -127,7 +127,7 @@ def jacobian(
     nutation phase by a radian), hence the small step: both ~1e-8 on the plans of the tests, which
     check the covariance against ``jax.jacfwd`` within 1e-6 (``tests/test_analysis_linear.py``).
     ``checkpoints``, ``chunk_size``: the run's (the outputs do not depend on them; the programs'
-    shapes do: in a process that built none, the points take a whole chunk's shape)."""
+    shapes do: the points are padded to a whole chunk)."""
     values, cols = _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases)
     sequence = sequence_of(phases)
     names = list(names)
@@ -140,7 +140,9 @@ def jacobian(
     scale = relative if scales is None else np.asarray(scales, dtype=np.float64)
     h = STEP * np.where(scale > 0, scale, relative)
     offsets = np.array([1.0, -1.0, 2.0, -2.0])
-    points = np.repeat(x0[None], 1 + 4 * len(names), axis=0)
+    # padded with copies of the nominal to a whole chunk of the run: its programs' shape, which the
+    # run built and a later process (aggregate.py) loads from the cache instead of compiling its own
+    points = np.repeat(x0[None], max(1 + 4 * len(names), chunk_size or 0), axis=0)
     for i in range(len(names)):
         points[1 + 4 * i : 5 + 4 * i, i] += offsets * h[i]
     inputs = kernel_inputs(
@@ -151,10 +153,10 @@ def jacobian(
         phases,
     )
     cols = as_columns({k: np.asarray(inputs[k], dtype=np.float64) for k in sequence.inputs}, sequence)
-    options = dict(layout=_layout(cols, sequence), checkpoints=checkpoints, chunk_size=chunk_size, reuse=True)
-    out = propagate_columns(cols, sequence=sequence, **options)
+    options = dict(layout=_layout(cols, sequence), checkpoints=checkpoints, reuse=True)
+    out = propagate_columns(cols, sequence=sequence, chunk_size=chunk_size or 1 << 14, **options)
     y = np.stack([out[k] for k in outputs], axis=1)
-    f = y[1:].reshape(len(names), 4, len(outputs))
+    f = y[1 : 1 + 4 * len(names)].reshape(len(names), 4, len(outputs))
     j = (8.0 * (f[:, 0] - f[:, 1]) - (f[:, 2] - f[:, 3])) / (12.0 * h[:, None])
     mean = pd.Series(y[0], index=list(outputs))
     return mean, pd.DataFrame(j.T, index=list(outputs), columns=names)
@@ -171,7 +173,7 @@ def linear_covariance(
     outputs=OUTPUTS,
     phases=(),
     checkpoints=8,
-    chunk_size=16384,
+    chunk_size=None,
 ) -> LinearCovariance:
     """Output covariance ``J Sigma J^T`` at the nominal. ``input_cov``: the covariance of the
     variables ``names`` (absolute units); ``nominal``: a mapping of the variables' nominal values."""
@@ -191,7 +193,7 @@ def linear_covariance(
     return LinearCovariance(mean, jac, cov)
 
 
-def plan_linear_covariance(plan: Plan, outputs=OUTPUTS, checkpoints=8, chunk_size=16384) -> LinearCovariance:
+def plan_linear_covariance(plan: Plan, outputs=OUTPUTS, checkpoints=8, chunk_size=None) -> LinearCovariance:
     """``linear_covariance`` of a sampling plan's dispersions at its nominal (through its phases)."""
     names, sigma = input_covariance(plan)
     return linear_covariance(

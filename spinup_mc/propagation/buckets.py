@@ -19,15 +19,13 @@ def bucket_size(n: int, chunk_size: int) -> int:
 _BUILT: dict[tuple, set[int]] = {}  # (program, static arguments, columns) -> the shapes it ran at
 
 
-def _shape(key, n, chunk_size, reuse, cheap=False):
+def _shape(key, n, chunk_size, reuse):
     """The shape ``n`` cases are padded to: ``bucket_size``, or a larger one this process already
-    built for ``key`` when it costs at most twice the work (any, for a ``cheap`` program or with
-    ``reuse``: a one-off call, where a compile costs more than the padding). A one-off call that
-    finds none takes a whole chunk's shape, the one a run of that ``chunk_size`` builds, so that a
-    later process (``aggregate.py``'s linear covariance) loads the run's programs from the cache."""
+    built for ``key`` when it costs at most twice the work (any, with ``reuse``: a one-off call,
+    where a compile costs more than the padding)."""
     natural = bucket_size(n, chunk_size)
-    fits = [s for s in _BUILT.get(key, ()) if s >= n and (reuse or cheap or s <= 2 * natural)]
-    return min(fits, default=bucket_size(chunk_size, chunk_size) if reuse else natural)
+    fits = [s for s in _BUILT.get(key, ()) if s >= n and (reuse or s <= 2 * natural)]
+    return min(fits, default=natural)
 
 
 def pack(cols):
@@ -47,7 +45,7 @@ def run(program, cols, chunk_size, reuse=False, **static):
     key, pending = (program.__qualname__, repr(sorted(static.items())), columns), []
     for start in range(0, len(x), chunk_size):
         rows = np.arange(start, min(start + chunk_size, len(x)))
-        size = _shape(key, len(rows), chunk_size, reuse, program.cheap)
+        size = _shape(key, len(rows), chunk_size, reuse or program.cheap)
         _BUILT.setdefault(key, set()).add(size)
         take = np.concatenate([rows, np.repeat(rows[-1:], size - len(rows))])
         pending.append((len(rows), program(x[take], columns=columns, **static)))
