@@ -47,7 +47,10 @@ def run(program, cols, chunk_size, reuse=False, **static):
         rows = np.arange(start, min(start + chunk_size, len(x)))
         size = _shape(key, len(rows), chunk_size, reuse or program.cheap)
         _BUILT.setdefault(key, set()).add(size)
-        take = np.concatenate([rows, np.repeat(rows[-1:], size - len(rows))])
-        pending.append((len(rows), program(x[take], columns=columns, **static)))
+        if size == len(rows):  # a whole piece: a view
+            piece = x[start : start + size]
+        else:
+            piece = x[np.concatenate([rows, np.repeat(rows[-1:], size - len(rows))])]
+        pending.append((len(rows), program(piece, columns=columns, **static)))
     out = np.concatenate([np.asarray(result)[:m] for m, result in pending])
     return dict(zip(program.names, out.T))

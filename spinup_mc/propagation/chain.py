@@ -35,6 +35,8 @@ class _Chain:
 
     def segment(self, program, rows, torque, duration, offsets=None, inside=None, **static):
         """Advance the cases ``rows`` over a segment of ``duration`` s under ``torque`` (both of the rows)."""
+        if rows.size == len(self.tilt):  # every case: views, not copies
+            rows = slice(None)
         cols = {**{k: v[rows] for k, v in self.inertia.items()}, **{k: v[rows] for k, v in self.row.items()}}
         cols.update(dict(zip(("Mx", "My", "Mz"), torque)), duration=duration)
         if offsets is not None:
