@@ -6,7 +6,6 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 from conftest import random_cases
 
 import spinup_mc as sm
@@ -36,41 +35,40 @@ def test_vmap_equals_python_loop():
             np.testing.assert_allclose(one[col][0], batch[col][i], rtol=1e-12, atol=1e-16)  # XLA may reassociate
 
 
-@partial(jax.jit, static_argnames="ends")
-def _weighted_sum(p, weights, ends):
-    """sum_c weights[c] * sum(outputs[c]) through a burn of two of the three segments, ``ends``: the
-    falling one and the core ("fall"), or the core and the rising one ("rise"), at second order.
-    Every output takes part (a zero weight is a zero cotangent, not a pruned one), so the tests share
-    the compiled backward passes. The two halves cover every piece and both of its joins to the core;
-    the three segments in one backward pass take XLA about 100 s to compile (16 s at first order)."""
-    o = sm.propagate(p, checkpoints=1, fall=ends == "fall", rise=ends == "rise")  # no checkpoint loops
+@partial(jax.jit, static_argnames="general")
+def _weighted_sum(p, weights, general):
+    """sum_c weights[c] * sum(outputs[c]) at second order, through the falling segment and the core
+    (``general``; the rising segment is a far segment too, the same code, its start moved off zero
+    where it is empty) or one far segment. Every output takes part (a zero weight is a zero
+    cotangent, not a pruned one), so the tests share the compiled backward passes. XLA compiles
+    these in 30-40 s and 12 s; the whole three-segment layout's backward pass takes about 100 s."""
+    o = sm.propagate(p, checkpoints=1, general=general, rise=False)  # no checkpoint loops
     return sum(weights[c] * jnp.sum(o[c]) for c in sm.OUTPUTS)
 
 
-@pytest.mark.parametrize("ends", ["fall", "rise"])
-def test_no_nan_in_values_or_gradients(ends):
+def test_no_nan_in_values_or_gradients():
     params = _params(_mixed_batch())
     out = sm.propagate(params)
     for col in sm.OUTPUTS + ("phi_xy_max",):
         assert np.all(np.isfinite(out[col])), col
 
-    grads = jax.grad(_weighted_sum)(params, {c: 1.0 for c in sm.OUTPUTS}, ends)
+    grads = jax.grad(_weighted_sum)(params, {c: 1.0 for c in sm.OUTPUTS}, True)
     for name, g in grads.items():
         assert np.all(np.isfinite(g)), name
     assert np.any(np.abs(grads["Mx"]) > 0)
 
 
 def test_gradient_matches_finite_difference():
-    """Spin-ups far from zero spin: the core is empty and the rising segment is the whole burn."""
-    params = _params(_mixed_batch())
+    """Spin-ups far from zero spin, through one far segment."""
+    params = _params(random_cases(6, seed=21))
     weights = {c: float(c == "h_angle") for c in sm.OUTPUTS}
-    g = np.asarray(jax.grad(_weighted_sum)(params, weights, "rise")["Mx"])
+    g = np.asarray(jax.grad(_weighted_sum)(params, weights, False)["Mx"])
     h = 1e-6
-    for i in (1, 2, 3):  # spin-ups far from zero spin
+    for i in (1, 2, 3):
         e = np.zeros(len(params["Mx"]))
         e[i] = h
         up, down = {**params, "Mx": params["Mx"] + e}, {**params, "Mx": params["Mx"] - e}
-        fd = (float(_weighted_sum(up, weights, "rise")) - float(_weighted_sum(down, weights, "rise"))) / (2 * h)
+        fd = (float(_weighted_sum(up, weights, False)) - float(_weighted_sum(down, weights, False))) / (2 * h)
         np.testing.assert_allclose(g[i], fd, rtol=1e-5)
 
 
