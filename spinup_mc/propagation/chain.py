@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..model.columns import OPTIONAL_INPUTS, STATE
+from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, STATE
 from ..model.longuski import Layout, case_layouts, segment_times
 from ..model.sequence import BURN, SINGLE_BURN, at, start_spins
 from ..model.truth import DEFAULT_RTOL
@@ -25,13 +25,25 @@ CHUNKS_IN_FLIGHT = 2
 START = ("wx0", "wy0", "wz0") + OPTIONAL_INPUTS  # the start row, as read by ``segments.outputs``
 
 
+class _End(NamedTuple):
+    """The rows at a phase's end, and the momentum outputs of those whose phase ended in a far
+    segment (``known``), which computes them beside the row."""
+
+    row: dict
+    momentum: dict
+    known: np.ndarray
+
+
 class _Chain:
     """The state of every case of a batch through a maneuver (rows and the largest tilt so far)."""
 
     def __init__(self, cols, inertia, options):
         self.inertia, self.o = inertia, options
+        self.start = {k: cols[k] for k in START}
         self.row = {name: cols[start].copy() for name, start in zip(STATE, START)}
         self.tilt = np.maximum(np.abs(cols["phi_x0"]), np.abs(cols["phi_y0"]))
+        self.momentum = {k: np.zeros(len(self.tilt)) for k in MOMENTUM}
+        self.known = np.zeros(len(self.tilt), dtype=bool)
 
     def segment(self, program, rows, torque, duration, offsets=None, inside=None, **static):
         """Advance the cases ``rows`` over a segment of ``duration`` s under ``torque`` (both of the rows)."""
@@ -41,9 +53,13 @@ class _Chain:
         cols.update(dict(zip(("Mx", "My", "Mz"), torque)), duration=duration)
         if offsets is not None:
             cols.update(offsets=offsets, inside=inside)
+        far = program is segments.far
+        if far:  # its end row's momentum outputs beside it, which read the start row
+            cols.update({k: v[rows] for k, v in self.start.items()})
         out = run(program, cols, self.o.chunk_size, self.o.reuse, **static)
-        for k in STATE:
-            self.row[k][rows] = out[k]
+        for k in STATE + (MOMENTUM if far else ()):
+            (self.momentum if k in MOMENTUM else self.row)[k][rows] = out[k]
+        self.known[rows] = far
         self.tilt[rows] = np.maximum(self.tilt[rows], out["tilt"])
 
     def coast(self, duration):
@@ -93,8 +109,9 @@ class _Chain:
         rows, o = np.arange(len(duration)), self.o
         self.segment(segments.truth_program, rows, torque, duration, checkpoints=o.checkpoints, rtol=o.rtol)
 
-    def end_row(self):
-        return {k: v.copy() for k, v in self.row.items()}
+    def end(self) -> _End:
+        copy = lambda d: {k: v.copy() for k, v in d.items()}  # noqa: E731
+        return _End(copy(self.row), copy(self.momentum), self.known.copy())
 
 
 def _layouts(cols, sequence, layout):
@@ -141,19 +158,26 @@ def _ends(cols, sequence, o):
             chain.burn(torque, cols[phase.duration], *layouts[i])
         else:
             chain.coast(cols[phase.duration])
-        ends.append(chain.end_row())
-        chain.tilt = np.maximum(chain.tilt, np.maximum(np.abs(ends[-1]["phi_x"]), np.abs(ends[-1]["phi_y"])))
+        ends.append(chain.end())
+        row = ends[-1].row
+        chain.tilt = np.maximum(chain.tilt, np.maximum(np.abs(row["phi_x"]), np.abs(row["phi_y"])))
     return ends, chain.tilt
 
 
-def _state_outputs(cols, row, o):
-    """The state and momentum columns of every case's ``row``."""
-    inputs = {**{k: cols[k] for k in ("Ix", "Iy", "Iz") + START}, **row}
-    return {**row, **run(segments.outputs, inputs, o.chunk_size, o.reuse)}
+def _state_outputs(cols, end: _End, o):
+    """The state and momentum columns of every case at a phase's ``end``: the ``outputs`` program
+    for the cases whose momentum is not known yet."""
+    momentum, todo = end.momentum, np.flatnonzero(~end.known)
+    if todo.size:
+        rows = slice(None) if todo.size == len(end.known) else todo
+        inputs = {**{k: cols[k][rows] for k in ("Ix", "Iy", "Iz") + START}, **{k: v[rows] for k, v in end.row.items()}}
+        for k, v in run(segments.outputs, inputs, o.chunk_size, o.reuse).items():
+            momentum[k][rows] = v
+    return {**end.row, **momentum}
 
 
 def _validity(cols, ends, tilt, limits):
-    spins = [cols["wz0"]] + [e["wz"] for e in ends]
+    spins = [cols["wz0"]] + [e.row["wz"] for e in ends]
     crossed = np.any(np.stack([a * b < 0 for a, b in zip(spins[:-1], spins[1:])]), axis=0)
     asymmetry = np.abs(cols["Ix"] - cols["Iy"]) / (cols["Ix"] + cols["Iy"])
     valid = (tilt <= limits.small_angle) & (asymmetry <= limits.asymmetry)
@@ -165,8 +189,8 @@ def _validity(cols, ends, tilt, limits):
 def _batch(cols, sequence, limits, o):
     ends, tilt = _ends(cols, sequence, o)
     out = _state_outputs(cols, ends[-1], o) | _validity(cols, ends, tilt, limits)
-    for phase, row in zip(sequence.phases[:-1], ends[:-1]):
-        out.update({at(k, phase.name): v for k, v in _state_outputs(cols, row, o).items()})
+    for phase, end in zip(sequence.phases[:-1], ends[:-1]):
+        out.update({at(k, phase.name): v for k, v in _state_outputs(cols, end, o).items()})
     return out
 
 

@@ -4,11 +4,12 @@ A maneuver is chained on the host (``chain``) from segments, each a program of t
 row ``(wx, wy, wz, phi_x, phi_y, phi_z)`` to the row at its end:
 
 * ``far``: a burn's stretch on one side of zero spin, out of the core (``longuski._far_start``,
-  ``_far_end``), one program for each of the four choices ``series = (at_start, at_end)``;
+  ``_far_end``), one program for each of the four choices ``series = (at_start, at_end)``, with the
+  momentum outputs of its end row (it reads the maneuver's start row too);
 * ``core``: a burn's stretch through zero spin, integrated on Chebyshev points;
 * ``coast``: a torque-free coast;
 * ``truth``: one phase of the numerical truth (diffrax), a burn or a coast;
-* ``outputs``: the momentum outputs of a row.
+* ``outputs``: the momentum outputs of a row (of the cases whose phase ends in another segment).
 
 Every program reads generic columns (``Ix, Iy, Iz``, the segment's torque ``Mx, My, Mz`` and its
 ``duration``), so a maneuver's phases and layouts share them: a 101-phase maneuver compiles what a
@@ -46,9 +47,12 @@ def _row(state, tilt, k):
 
 
 def _far_case(c, series, second_order):
+    """A far segment, and the momentum outputs of its end row: most cases end a phase in one, so
+    they need no ``outputs`` program of their own."""
     body = _body(c)
     args = (_state(c, body.k), c["duration"], c["offsets"], c["inside"])
-    return _row(*far_piece(body, *args, series, second_order), body.k)
+    row = _row(*far_piece(body, *args, series, second_order), body.k)
+    return row | _outputs_case({**c, **row})
 
 
 def _core_case(c, second_order):
@@ -107,7 +111,7 @@ def _over_cases(case, names=STATE + ("tilt",), cheap=False):
     return program
 
 
-far = _over_cases(_far_case)  # far(x, columns, series=(bool, bool), second_order=bool)
+far = _over_cases(_far_case, STATE + ("tilt",) + MOMENTUM)  # far(x, columns, series=(bool, bool), second_order=bool)
 core = _over_cases(_core_case)  # core(x, columns, second_order=bool)
 coast_program = _over_cases(_coast_case, cheap=True)  # coast_program(x, columns, second_order=bool)
 truth_program = _over_cases(_truth_case)  # truth_program(x, columns, checkpoints=int, rtol=float)
