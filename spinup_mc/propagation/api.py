@@ -107,9 +107,9 @@ def trajectory(
     raw["t_f"] = np.atleast_1d(t[-1] if t[-1] > 0 else 1.0)
     cols = as_columns(raw)
     general = needs_core(cols["wz0"], cols["Mz"] / cols["Iz"], np.array([t[-1]]))
-    params = {k: jnp.asarray(v[0]) for k, v in cols.items()}
+    params = {k: v[0] for k, v in cols.items()}  # NumPy into the program: no copy programs of its own
     options = dict(method=method, general=general, rtol=rtol, limits=limits, second_order=second_order)
-    out = kernels.history(params, jnp.asarray(t), **options)
+    out = kernels.history(params, t, **options)
     frame = _to_frame(out)
     frame.insert(0, "t", t)
     return frame
@@ -123,8 +123,8 @@ def _sequence_trajectory(case, t, method, rtol, limits, sequence):
         phase.kind == BURN and needs_core(spin, cols[phase.torque[2]] / cols["Iz"], cols[phase.duration])
         for phase, spin in zip(sequence.phases, start_spins(cols, sequence))
     )
-    params = {k: jnp.asarray(v[0]) for k, v in cols.items()}
-    out = kernels.sequence_history(params, jnp.asarray(t), method, sequence, generals, rtol, limits)
+    params = {k: v[0] for k, v in cols.items()}
+    out = kernels.sequence_history(params, t, method, sequence, generals, rtol, limits)
     frame = _to_frame(out)
     frame.insert(0, "t", t)
     return frame
