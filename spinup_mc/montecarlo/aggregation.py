@@ -21,7 +21,7 @@ from ..analysis.requirements import Requirement, order_statistic_index, toleranc
 from ..model.sequence import SINGLE_BURN, outputs_among
 from ..propagation.chain import propagate_columns
 from ..reporting.dictionary import SUMMARY, unit, write_table
-from ..reporting.report import figures_ahead, write_report
+from ..reporting.report import write_report
 from ..reporting.sweep import write_sweep_report
 from ..settings import Settings, load_settings
 from .analyse import analyse_run
@@ -171,7 +171,6 @@ def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None, data: RunDat
     table = summary(moments, data.percentiles)
     outputs = outputs_among(moments.names)
     inputs = [name for name in moments.names if name not in outputs]
-    ahead = figures_ahead(run_dir, data)  # drawn while the analyses compute
     analysis = _analysis(run_dir, table, data, moments.n)  # adds std_linear to the table
     table.insert(1, "unit", [unit(name) for name in table["variable"]])
     write_table(table, run_dir / "summary.parquet", entries=SUMMARY)
@@ -184,7 +183,7 @@ def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None, data: RunDat
     elif truth_path.exists():
         truth = pd.read_parquet(truth_path)
     with stage("report"):
-        write_report(run_dir, table, counts, truth, data, moments, analysis, ahead)
+        write_report(run_dir, table, counts, truth, data, moments, analysis)
     return {"summary": table, "counts": counts, "analysis": analysis}
 
 

@@ -9,11 +9,3 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def figure(figsize):
-    """A figure of its own, no pyplot state: drawn in a thread while the main thread computes
-    (one thread draws at a time: Matplotlib is not thread-safe)."""
-    from matplotlib.figure import Figure
-
-    return Figure(figsize=figsize)

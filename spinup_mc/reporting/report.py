@@ -1,6 +1,5 @@
 """report.md and its PNG plots for one run directory."""
 
-from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -8,7 +7,7 @@ import pandas as pd
 
 from .analysis_sections import analysis_sections, linear_h_direction, requirement_section
 from .markdown import markdown_table
-from .plotting import figure
+from .plotting import pyplot
 
 _SCATTER_POINTS = 5000
 
@@ -23,8 +22,8 @@ def _ellipse(mean, cov, k):
 
 def _h_direction(path, hx, hy, mean, cov, linear=None):
     """The kept cases (none for retention.rows=none) and the ellipses of every case's moments."""
-    fig = figure((5.5, 5))
-    ax = fig.subplots()
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 5))
     if hx is not None:
         ax.plot(hx[:_SCATTER_POINTS] * 1e3, hy[:_SCATTER_POINTS] * 1e3, ".", ms=2, alpha=0.4, label="cases")
     for k, style in ((1, "-"), (3, "--")):
@@ -42,15 +41,17 @@ def _h_direction(path, hx, hy, mean, cov, linear=None):
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def _histogram(path, values, label, title, weights=None):
-    fig = figure((5.5, 3.5))
-    ax = fig.subplots()
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 3.5))
     ax.hist(values, bins=60, weights=weights)
     ax.set(xlabel=label, ylabel="cases", title=title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def _running_std(values):
@@ -64,8 +65,8 @@ def _convergence(path, n, std):
     if len(n) > 2000:  # a log axis shows ~1000 points: the rest only cost drawing time
         at = np.unique(np.geomspace(1, len(n), 1000).astype(np.int64)) - 1
         n, std = n[at], std[at]
-    fig = figure((5.5, 3.5))
-    ax = fig.subplots()
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 3.5))
     ax.semilogx(n, std * 1e3, ".-" if len(n) < 50 else "-")
     ax.set(
         xlabel="number of cases n (in case-id order)",
@@ -74,6 +75,7 @@ def _convergence(path, n, std):
     )
     fig.tight_layout()
     fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def _truth_section(truth: pd.DataFrame | None) -> list[str]:
@@ -144,47 +146,27 @@ def _worst_section(run_dir: Path, data, n=10, by="h_angle") -> list[str]:
     ]
 
 
-_HISTOGRAMS = (("h_angle", "Angle between final and initial H"), ("nutation", "Final nutation angle"))
-
-
-def _distributions(run_dir: Path, histograms, running):
-    for (name, title), (values, weights) in zip(_HISTOGRAMS, histograms):
-        _histogram(run_dir / f"{name}_hist.png", values * 1e3, f"{name} (mrad)", title, weights)
-    _convergence(run_dir / "convergence.png", *running)
-
-
-def figures_ahead(run_dir: Path, data) -> Future:
-    """Start drawing the figures that need no analysis (the histograms and the convergence plot) in a
-    thread, from the kept rows where there are any, else from the statistics of every case: they are
-    drawn while the analyses compute (``write_report`` waits for them)."""
-    histograms = []
-    for name, _ in _HISTOGRAMS:
-        values = data.column(name)
-        histograms.append((values, None) if values is not None else data.stats.sketches[name].histogram())
-    h_angle = data.column("h_angle")
-    running = _running_std(h_angle) if h_angle is not None else data.stats.cumulative("h_angle")
-    pool = ThreadPoolExecutor(1)
-    future = pool.submit(_distributions, Path(run_dir), histograms, running)
-    pool.shutdown(wait=False)  # its thread ends once the figures are drawn
-    return future
-
-
-def _plots(run_dir: Path, data, moments, analysis, ahead: Future | None):
-    """The H-direction figure (with the linear covariance's ellipse), once the others are drawn."""
-    (ahead or figures_ahead(run_dir, data)).result()  # one thread draws at a time
+def _plots(run_dir: Path, data, moments, analysis):
+    """The figures, from the kept rows where there are any, else from the statistics of every case."""
     i, j = moments.names.index("hx"), moments.names.index("hy")
     cov = moments.covariance()[np.ix_([i, j], [i, j])]
     hx, hy = data.column("hx"), data.column("hy")
     _h_direction(run_dir / "h_direction.png", hx, hy, moments.mean[[i, j]], cov, linear_h_direction(analysis))
+    for name, title in (("h_angle", "Angle between final and initial H"), ("nutation", "Final nutation angle")):
+        values = data.column(name)
+        weights = None
+        if values is None:
+            values, weights = data.stats.sketches[name].histogram()
+        _histogram(run_dir / f"{name}_hist.png", values * 1e3, f"{name} (mrad)", title, weights)
+    h_angle = data.column("h_angle")
+    running = _running_std(h_angle) if h_angle is not None else data.stats.cumulative("h_angle")
+    _convergence(run_dir / "convergence.png", *running)
 
 
-def write_report(
-    run_dir: Path, table: pd.DataFrame, counts: dict, truth, data, moments, analysis=None, ahead=None
-) -> Path:
-    """report.md: ``data`` is the aggregation's view of the run (``montecarlo.aggregation.RunData``);
-    ``ahead``: the figures ``figures_ahead`` started (None: draw them now)."""
+def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, data, moments, analysis=None) -> Path:
+    """report.md: ``data`` is the aggregation's view of the run (``montecarlo.aggregation.RunData``)."""
     run_dir = Path(run_dir)
-    _plots(run_dir, data, moments, analysis, ahead)
+    _plots(run_dir, data, moments, analysis)
     rejected = "; ".join(f"{k}: {v}" for k, v in counts["rejected"].items()) or "none"
     lines = [
         "# spinup_mc Monte Carlo report",
