@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from conftest import random_cases
+from dop853 import angle, direction, momentum
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
@@ -32,6 +33,22 @@ def test_symmetric_body_equals_bodewadt():
     a, b = sm.final_state(cases), sm.final_state(cases, method="bodewadt")
     for col in sm.OUTPUTS:
         np.testing.assert_allclose(a[col], b[col], rtol=1e-12, atol=1e-15)
+
+
+def test_bodewadt_momentum_is_that_of_the_own_inertia():
+    """Bodewadt propagates the symmetric body I_T = sqrt(Ix Iy) (eq. 15), but H, its angle and the
+    nutation are those of the case's own inertia at the end state it gives."""
+    cases = random_cases(16, seed=5)  # Ix != Iy
+    out = sm.final_state(cases, method="bodewadt")
+    for i in range(16):
+        inertia = [cases[k][i] for k in ("Ix", "Iy", "Iz")]
+        end = [out[k][i] for k in ("wx", "wy", "wz", "phi_x", "phi_y", "phi_z")]
+        start = [cases[k][i] for k in ("wx0", "wy0", "wz0", "phi_x0", "phi_y0", "phi_z0")]
+        h, h0 = momentum(inertia, end), momentum(inertia, start)
+        np.testing.assert_allclose([out[k][i] for k in ("hx", "hy", "hz")], direction(h), atol=1e-14)
+        assert out["h_angle"][i] == pytest.approx(angle(h, h0), rel=1e-9, abs=1e-15)
+        h_body = np.asarray(inertia) * end[:3]
+        assert out["nutation"][i] == pytest.approx(np.arctan2(np.hypot(*h_body[:2]), abs(h_body[2])), rel=1e-9)
 
 
 def test_no_transverse_excitation_gives_no_transverse_motion():

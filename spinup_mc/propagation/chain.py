@@ -37,8 +37,9 @@ class _End(NamedTuple):
 class _Chain:
     """The state of every case of a batch through a maneuver (rows and the largest tilt so far)."""
 
-    def __init__(self, cols, inertia, options):
+    def __init__(self, cols, inertia, options, own_inertia=True):
         self.inertia, self.o = inertia, options
+        self.own_inertia = own_inertia  # False for Bodewadt's symmetric body: its H is not the case's
         self.start = {k: cols[k] for k in START}
         self.row = {name: cols[start].copy() for name, start in zip(STATE, START)}
         self.tilt = np.maximum(np.abs(cols["phi_x0"]), np.abs(cols["phi_y0"]))
@@ -53,13 +54,15 @@ class _Chain:
         cols.update(dict(zip(("Mx", "My", "Mz"), torque)), duration=duration)
         if offsets is not None:
             cols.update(offsets=offsets, inside=inside)
-        far = program is segments.far
-        if far:  # its end row's momentum outputs beside it, which read the start row
+        if program is segments.far:  # its end row's momentum outputs beside it read the start row
             cols.update({k: v[rows] for k, v in self.start.items()})
         out = run(program, cols, self.o.chunk_size, self.o.reuse, **static)
-        for k in STATE + (MOMENTUM if far else ()):
-            (self.momentum if k in MOMENTUM else self.row)[k][rows] = out[k]
-        self.known[rows] = far
+        for k in STATE:
+            self.row[k][rows] = out[k]
+        known = program is segments.far and self.own_inertia
+        for k in MOMENTUM if known else ():
+            self.momentum[k][rows] = out[k]
+        self.known[rows] = known
         self.tilt[rows] = np.maximum(self.tilt[rows], out["tilt"])
 
     def coast(self, duration):
@@ -144,10 +147,10 @@ class Options(NamedTuple):
 
 def _ends(cols, sequence, o):
     """The state rows at the end of every phase, and the largest tilt of the whole maneuver."""
-    inertia = {k: cols[k] for k in ("Ix", "Iy", "Iz")}
-    if o.method == "bodewadt":  # the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
+    inertia, symmetric = {k: cols[k] for k in ("Ix", "Iy", "Iz")}, o.method == "bodewadt"
+    if symmetric:  # the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
         inertia["Ix"] = inertia["Iy"] = np.sqrt(cols["Ix"] * cols["Iy"])
-    chain = _Chain(cols, inertia, o)
+    chain = _Chain(cols, inertia, o, own_inertia=not symmetric)
     layouts = None if o.method == "numerical" else _layouts(cols, sequence, o.layout)
     zero, ends = np.zeros(len(cols["Ix"])), []
     for i, phase in enumerate(sequence.phases):
