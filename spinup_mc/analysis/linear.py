@@ -21,7 +21,7 @@ from ..model.columns import OUTPUTS
 from ..model.longuski import case_layouts
 from ..model.sequence import phase_layouts
 from ..model.validation import as_columns
-from ..propagation.chain import propagate_columns
+from ..propagation.chain import Options, propagate_columns
 
 
 @dataclass(frozen=True)
@@ -154,7 +154,7 @@ def jacobian(
     )
     cols = as_columns({k: np.asarray(inputs[k], dtype=np.float64) for k in sequence.inputs}, sequence)
     options = dict(layout=_layout(cols, sequence), checkpoints=checkpoints, reuse=True)
-    out = propagate_columns(cols, sequence=sequence, chunk_size=chunk_size or 1 << 14, **options)
+    out = propagate_columns(cols, sequence=sequence, chunk_size=chunk_size or Options().chunk_size, **options)
     y = np.stack([out[k] for k in outputs], axis=1)
     f = y[1 : 1 + 4 * len(names)].reshape(len(names), 4, len(outputs))
     j = (8.0 * (f[:, 0] - f[:, 1]) - (f[:, 2] - f[:, 3])) / (12.0 * h[:, None])
