@@ -42,7 +42,17 @@ from .lazy import lazy_names  # noqa: E402
 # more, and each command pays only for what its stages use. Module -> the names it defines.
 _MODULES = {
     ".analysis": ("analysis",),  # sm.analysis: verdicts, linear covariance, budgets, Sobol
-    ".model.columns": ("INPUTS", "METHODS", "OPTIONAL_INPUTS", "OUTPUTS", "REQUIRED_INPUTS", "VALIDITY"),
+    ".model.columns": (
+        "INPUTS",
+        "METHODS",
+        "OPTIONAL_INPUTS",
+        "OUTPUTS",
+        "PRODUCTS",
+        "REQUIRED_INPUTS",
+        "STATE",
+        "TILTS",
+        "VALIDITY",
+    ),
     ".model.longuski": ("Layout", "rates_and_angles"),
     ".model.sequence": ("SINGLE_BURN", "Phase", "Sequence"),
     ".model.validation": ("ValidityLimits", "as_columns"),
@@ -70,6 +80,9 @@ __all__ = [
     "REQUIRED_INPUTS",
     "OPTIONAL_INPUTS",
     "OUTPUTS",
+    "STATE",
+    "PRODUCTS",
+    "TILTS",
     "VALIDITY",
     "METHODS",
 ]

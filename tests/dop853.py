@@ -4,7 +4,8 @@ that ``solve_ivp``'s DOP853 re-implements), restarted at every phase boundary wh
 
 Nothing here comes from ``spinup_mc``: the attitude matrix and the angular momentum are written out
 from the conventions of ``shared/paper/NOTES.md`` (``C_BN = R2(phi_y) R1(phi_x) R3(phi_z)``,
-``H_N = C_BN^T diag(I) w``).
+``H_N = C_BN^T diag(I) w``). ``inertia`` is the principal moments (3,) or, for a body frame that is not
+principal, the full matrix ``J`` (3, 3): then ``J w' = M - w x (J w)`` and ``H_N = C_BN^T J w``.
 """
 
 import math
@@ -15,7 +16,21 @@ from scipy.integrate import ode
 RTOL, ATOL = 1e-12, 1e-15
 
 
+def _full_rhs(j, torque):
+    j, j_inv, m = np.asarray(j, dtype=float), np.linalg.inv(j), np.asarray(torque, dtype=float)
+
+    def rhs(_, y):
+        w, (px, py, _) = np.asarray(y[:3]), y[3:]
+        cy, sy = math.cos(py), math.sin(py)
+        dpz = (cy * w[2] - sy * w[0]) / math.cos(px)
+        return [*(j_inv @ (m - np.cross(w, j @ w))), cy * w[0] + sy * w[2], w[1] - math.sin(px) * dpz, dpz]
+
+    return rhs
+
+
 def _rhs(inertia, torque):
+    if np.ndim(inertia) == 2:
+        return _full_rhs(inertia, torque)
     ix, iy, iz = inertia
     mx, my, mz = (m / i for m, i in zip(torque, inertia))
     ax, ay, az = (iy - iz) / ix, (iz - ix) / iy, (ix - iy) / iz
@@ -60,7 +75,8 @@ def dcm_312(phi_x, phi_y, phi_z):
 
 def momentum(inertia, y):
     """``H_N`` (N m s) of the state ``y``."""
-    return dcm_312(*y[3:6]).T @ (np.asarray(inertia) * np.asarray(y[:3]))
+    h = np.asarray(inertia) @ y[:3] if np.ndim(inertia) == 2 else np.asarray(inertia) * np.asarray(y[:3])
+    return dcm_312(*y[3:6]).T @ h
 
 
 def direction(v):

@@ -6,13 +6,16 @@ the body frame at t = 0 when the initial angles are zero; ``H_N = C_BN^T diag(I)
 
 import jax.numpy as jnp
 
+from .arrays import array_module
+
 
 def _dcm_rows(phi_x, phi_y, phi_z):
     """The rows of ``dcm_312`` as nested tuples: its users take it apart again, and from a stacked
     matrix XLA's fusion then recomputes the whole end state for every element (1.7x the kernel's time)."""
-    cx, sx = jnp.cos(phi_x), jnp.sin(phi_x)
-    cy, sy = jnp.cos(phi_y), jnp.sin(phi_y)
-    cz, sz = jnp.cos(phi_z), jnp.sin(phi_z)
+    xp = array_module(phi_x, phi_y, phi_z)
+    cx, sx = xp.cos(phi_x), xp.sin(phi_x)
+    cy, sy = xp.cos(phi_y), xp.sin(phi_y)
+    cz, sz = xp.cos(phi_z), xp.sin(phi_z)
     return (
         (cy * cz - sy * sx * sz, cy * sz + sy * sx * cz, -sy * cx),
         (-cx * sz, cx * cz, sx),
@@ -22,8 +25,9 @@ def _dcm_rows(phi_x, phi_y, phi_z):
 
 def dcm_312(phi_x, phi_y, phi_z):
     """``C_BN = R2(phi_y) R1(phi_x) R3(phi_z)`` (frame rotations: phi_z about 3, then phi_x about 1,
-    then phi_y about 2), multiplied out so that it vectorises without scatters."""
-    return jnp.stack([jnp.stack(row) for row in _dcm_rows(phi_x, phi_y, phi_z)])
+    then phi_y about 2), multiplied out so that it vectorises without scatters (NumPy for NumPy angles)."""
+    xp = array_module(phi_x, phi_y, phi_z)
+    return xp.stack([xp.stack(row) for row in _dcm_rows(phi_x, phi_y, phi_z)])
 
 
 def kinematics_312(phi, w):
@@ -44,23 +48,29 @@ def _to_inertial(c, v):
 def _angle_between(u, v):
     """Angle between two vectors, accurate at small angles (atan2 of |u x v| and u . v)."""
     cross = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
-    return jnp.arctan2(_norm(cross), u[0] * v[0] + u[1] * v[1] + u[2] * v[2])
+    return array_module(*u, *v).arctan2(_norm(cross), u[0] * v[0] + u[1] * v[1] + u[2] * v[2])
 
 
 def _norm(v):
-    return jnp.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    return array_module(*v).sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
 
 def momentum_outputs(inertia, w, phi, w0, phi0):
-    """Unit H_N, its angle from H_N(0), and the nutation angle (spin axis to H) at the end state.
+    """Unit H_N, its angle from H_N(0), and the nutation angle (spin axis to H) at the end state
+    (``inertia``: the principal moments; ``momentum_of`` for any body-frame H).
 
     When H_N(0) = 0 (start at rest) the reference direction is the inertial z axis.
     """
-    h_body = inertia * w
+    return momentum_of(inertia * w, phi, inertia * w0, phi0)
+
+
+def momentum_of(h_body, phi, h0_body, phi0):
+    """``momentum_outputs`` of the body-frame H at the angles ``phi``, H(0) at ``phi0``."""
+    xp = array_module(*h_body, *phi)
     h_n = _to_inertial(_dcm_rows(*phi), h_body)
-    h0 = _to_inertial(_dcm_rows(*phi0), inertia * w0)
+    h0 = _to_inertial(_dcm_rows(*phi0), h0_body)
     at_rest = h0[0] * h0[0] + h0[1] * h0[1] + h0[2] * h0[2] == 0
-    h0 = [jnp.where(at_rest, 0.0, h0[0]), jnp.where(at_rest, 0.0, h0[1]), jnp.where(at_rest, 1.0, h0[2])]
+    h0 = [xp.where(at_rest, 0.0, h0[0]), xp.where(at_rest, 0.0, h0[1]), xp.where(at_rest, 1.0, h0[2])]
     norm = _norm(h_n)
     return {
         "hx": h_n[0] / norm,
@@ -68,5 +78,5 @@ def momentum_outputs(inertia, w, phi, w0, phi0):
         "hz": h_n[2] / norm,
         "h_angle": _angle_between(h_n, h0),
         # nutation: half-cone angle between H and the spin axis (+z or -z, whichever spins)
-        "nutation": jnp.arctan2(jnp.hypot(h_body[0], h_body[1]), jnp.abs(h_body[2])),
+        "nutation": xp.arctan2(xp.hypot(h_body[0], h_body[1]), xp.abs(h_body[2])),
     }

@@ -3,6 +3,11 @@
 REQUIRED_INPUTS = ("Ix", "Iy", "Iz", "Mx", "My", "Mz", "wx0", "wy0", "wz0", "t_f")
 OPTIONAL_INPUTS = ("phi_x0", "phi_y0", "phi_z0")  # default 0
 INPUTS = REQUIRED_INPUTS + OPTIONAL_INPUTS
+# Mass properties (``inertia``): the products of inertia in the body frame, or the principal axes'
+# tilts from it; and the output of either, the angle between the principal and body z axes (rad).
+PRODUCTS = ("Ixy", "Ixz", "Iyz")
+TILTS = ("principal_tilt_x", "principal_tilt_y")
+PRINCIPAL_TILT = "principal_tilt"
 STATE = ("wx", "wy", "wz", "phi_x", "phi_y", "phi_z")
 MOMENTUM = ("hx", "hy", "hz", "h_angle", "nutation")
 OUTPUTS = STATE + MOMENTUM

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .columns import INPUTS, OPTIONAL_INPUTS, OUTPUTS
+from .columns import INPUTS, OPTIONAL_INPUTS, OUTPUTS, PRINCIPAL_TILT
 from .longuski import case_layouts
 
 BURN, COAST = "burn", "coast"
@@ -30,6 +30,7 @@ class Phase(NamedTuple):
 
 class Sequence(NamedTuple):
     phases: tuple[Phase, ...]
+    mass: tuple[str, ...] = ()  # the mass-property columns (``inertia.PRODUCTS`` or ``TILTS``), () for none
 
     @classmethod
     def of(cls, *phases: tuple[str, str]) -> "Sequence":
@@ -47,7 +48,7 @@ class Sequence(NamedTuple):
 
     @property
     def single(self) -> bool:
-        return self == SINGLE_BURN
+        return self.phases == SINGLE_BURN.phases
 
     @property
     def phase_inputs(self) -> tuple[str, ...]:
@@ -59,12 +60,19 @@ class Sequence(NamedTuple):
         """The kernel's input columns: ``INPUTS`` for ``SINGLE_BURN``; otherwise ``t_f`` is the total
         of the durations (derived, kept beside them)."""
         if self.single:
-            return INPUTS
-        return BASE_INPUTS + self.phase_inputs + ("t_f",) + OPTIONAL_INPUTS
+            return INPUTS + self.mass
+        return BASE_INPUTS + self.phase_inputs + ("t_f",) + OPTIONAL_INPUTS + self.mass
+
+    @property
+    def torques(self) -> tuple[tuple[str, str, str], ...]:
+        """The torque columns of every burn."""
+        return tuple(p.torque for p in self.phases if p.kind == BURN)
 
     @property
     def outputs(self) -> tuple[str, ...]:
-        return OUTPUTS + tuple(at(o, p.name) for p in self.phases[:-1] for o in OUTPUTS)
+        """The output columns; ``principal_tilt`` too where the mass properties tilt the principal axes."""
+        tilt = (PRINCIPAL_TILT,) if self.mass else ()
+        return OUTPUTS + tilt + tuple(at(o, p.name) for p in self.phases[:-1] for o in OUTPUTS)
 
 
 def at(output: str, phase: str) -> str:
@@ -120,4 +128,4 @@ def merged_layouts(layouts) -> tuple:
 
 def outputs_among(names) -> tuple[str, ...]:
     """The output columns among ``names`` (``OUTPUTS`` and ``<output>_at_<phase>``), in their order."""
-    return tuple(n for n in names if n in OUTPUTS or any(n.startswith(f"{o}_at_") for o in OUTPUTS))
+    return tuple(n for n in names if n in OUTPUTS + (PRINCIPAL_TILT,) or any(n.startswith(f"{o}_at_") for o in OUTPUTS))

@@ -13,11 +13,17 @@ def euler_rates(w, inertia, torque):
     return (torque - jnp.cross(w, inertia * w)) / inertia
 
 
+def full_euler_rates(w, j, j_inverse, torque):
+    """``J w' = M - w x (J w)`` with the full inertia matrix ``J`` of the body frame."""
+    return j_inverse @ (torque - jnp.cross(w, j @ w))
+
+
 def rigid_body_rhs(t, y, args):
-    """State ``y = (wx, wy, wz, phi_x, phi_y, phi_z)``; ``args = (inertia (3,), torque (3,))``."""
-    inertia, torque = args
+    """State ``y = (wx, wy, wz, phi_x, phi_y, phi_z)``; ``args = (inertia (3,), torque (3,))``, or
+    ``(J (3, 3), J^-1, torque)`` for a body frame that is not principal."""
     w, phi = y[:3], y[3:]
-    return jnp.concatenate([euler_rates(w, inertia, torque), kinematics_312(phi, w)])
+    rates = euler_rates(w, *args) if len(args) == 2 else full_euler_rates(w, *args)
+    return jnp.concatenate([rates, kinematics_312(phi, w)])
 
 
 def solve(rhs, y0, args, ts, rtol=DEFAULT_RTOL, atol=None, max_steps=2**20):
@@ -57,5 +63,7 @@ def solve(rhs, y0, args, ts, rtol=DEFAULT_RTOL, atol=None, max_steps=2**20):
 
 
 def integrate(inertia, torque, w0, phi0, ts, rtol=DEFAULT_RTOL, atol=None, max_steps=2**20):
-    """Rates and 3-1-2 angles at the times ``ts``; one case, vmap-able (see ``solve``)."""
-    return solve(rigid_body_rhs, jnp.concatenate([w0, phi0]), (inertia, torque), ts, rtol, atol, max_steps)
+    """Rates and 3-1-2 angles at the times ``ts``; one case, vmap-able (see ``solve``). ``inertia``:
+    the principal moments (3,), or the full matrix (3, 3) of a body frame that is not principal."""
+    args = (inertia, torque) if inertia.ndim == 1 else (inertia, jnp.linalg.inv(inertia), torque)
+    return solve(rigid_body_rhs, jnp.concatenate([w0, phi0]), args, ts, rtol, atol, max_steps)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from . import inertia
 from .columns import METHODS, OPTIONAL_INPUTS, REQUIRED_INPUTS
 from .sequence import BURN, SINGLE_BURN, Sequence, start_spins
 
@@ -43,9 +44,12 @@ def _required(sequence) -> tuple[str, ...]:
 
 def as_columns(cases, sequence: Sequence = SINGLE_BURN) -> dict[str, np.ndarray]:
     """Validated float64 columns (optional angles filled with 0) from a DataFrame or a mapping; for a
-    ``sequence`` of phases, ``t_f`` (the total of the durations) is derived and may be left out."""
+    ``sequence`` of phases, ``t_f`` (the total of the durations) is derived and may be left out. The
+    columns of a mass form (``Ixy, Ixz, Iyz`` or ``principal_tilt_x, principal_tilt_y``, see
+    ``inertia``) are taken where ``cases`` has any of them, the others of the form filled with 0."""
     if not isinstance(cases, (pd.DataFrame, Mapping)):
         raise ValueError(f"cases: must be a pandas DataFrame or a mapping of arrays, got {type(cases).__name__}")
+    sequence = sequence._replace(mass=sequence.mass or inertia.mass_form(cases))
     missing = [c for c in _required(sequence) if c not in cases]
     if missing:
         raise ValueError(f"cases: missing required columns {missing}")
@@ -66,7 +70,7 @@ def as_columns(cases, sequence: Sequence = SINGLE_BURN) -> dict[str, np.ndarray]
     n = lengths["Ix"]
     if n == 0:
         raise ValueError("cases: at least one case is required")
-    for name in OPTIONAL_INPUTS:
+    for name in OPTIONAL_INPUTS + sequence.mass:
         cols.setdefault(name, np.zeros(n))
     if not sequence.single:
         total = sum(cols[p.duration] for p in sequence.phases)
@@ -87,6 +91,9 @@ def physics_violations(
     with np.errstate(invalid="ignore", divide="ignore"):
         for name in ("Ix", "Iy", "Iz"):
             rules[f"{name}: inertia must be > 0"] = (name, ~(c[name] > 0))
+        mass = inertia.violations(c)
+        rules.update(mass)
+        c = _principal_moments(c, mass)
         for a, b, other in (("Ix", "Iy", "Iz"), ("Iy", "Iz", "Ix"), ("Iz", "Ix", "Iy")):
             rules[f"{other}: triangle inequality {a} + {b} >= {other} violated"] = (other, ~(c[a] + c[b] >= c[other]))
         if not sequence.single:
@@ -106,6 +113,22 @@ def physics_violations(
                 rule = f"{p.torque[2]}: the spin at the start of {p.name} and its torque cannot both be 0 (no spin)"
                 rules[rule] = (p.torque[2], (spin == 0) & (c[p.torque[2]] == 0))
     return rules
+
+
+def _principal_moments(c, mass_rules):
+    """``c`` with ``Ix, Iy, Iz`` the principal moments (the cases that break a mass rule: NaN), for
+    the rules on the moments; ``c`` itself without mass properties."""
+    if not mass_rules:
+        return c
+    bad = np.any([mask for _, mask in mass_rules.values()], axis=0) | ~np.all(
+        [np.isfinite(c[k]) for k in ("Ix", "Iy", "Iz") + inertia.mass_form(c)], axis=0
+    )
+    safe = {
+        k: np.where(bad, 1.0 if k in ("Ix", "Iy", "Iz") else 0.0, c[k])
+        for k in ("Ix", "Iy", "Iz") + inertia.mass_form(c)
+    }
+    moments = np.where(bad[:, None], np.nan, inertia.principal_frames(safe).moments)
+    return {**c, **dict(zip(("Ix", "Iy", "Iz"), moments.T))}
 
 
 def check_physics(c: Mapping[str, np.ndarray], sequence: Sequence = SINGLE_BURN) -> None:

@@ -9,6 +9,7 @@ import pandas as pd
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ..model.columns import KERNEL_METHODS, METHOD_USED, OUTPUTS, VALIDITY
+from ..model.inertia import mass_form
 from ..model.longuski import needs_core
 from ..model.sequence import BURN, SINGLE_BURN, Sequence, start_spins
 from ..model.truth import DEFAULT_RTOL
@@ -75,7 +76,7 @@ def final_state(
     else:
         out[METHOD_USED] = np.full(len(cols["Ix"]), method, dtype=object)
     index = cases.index if isinstance(cases, pd.DataFrame) else None
-    return _to_frame(out, index, sequence.outputs)
+    return _to_frame(out, index, sequence._replace(mass=mass_form(cols)).outputs)
 
 
 def _one_case(case):

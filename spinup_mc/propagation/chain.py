@@ -13,7 +13,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, STATE
+from ..model import inertia
+from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, PRINCIPAL_TILT, PRODUCTS, STATE, TILTS
 from ..model.longuski import Layout, case_layouts, segment_times
 from ..model.sequence import BURN, SINGLE_BURN, at, start_spins
 from ..model.truth import DEFAULT_RTOL
@@ -43,6 +44,8 @@ class _Chain:
         self.start = {k: cols[k] for k in START}
         self.row = {name: cols[start].copy() for name, start in zip(STATE, START)}
         self.tilt = np.maximum(np.abs(cols["phi_x0"]), np.abs(cols["phi_y0"]))
+        if "frame" in cols:  # a body frame that is not principal: the principal axes start at 0 (model frame)
+            self.tilt = np.zeros(len(self.tilt))
         self.momentum = {k: np.zeros(len(self.tilt)) for k in MOMENTUM}
         self.known = np.zeros(len(self.tilt), dtype=bool)
 
@@ -145,9 +148,13 @@ class Options(NamedTuple):
     reuse: bool = False
 
 
+_BODY_TRUTH = PRODUCTS + ("frame", "start_frame")  # the truth of a body frame that is not principal
+
+
 def _ends(cols, sequence, o):
     """The state rows at the end of every phase, and the largest tilt of the whole maneuver."""
-    inertia, symmetric = {k: cols[k] for k in ("Ix", "Iy", "Iz")}, o.method == "bodewadt"
+    names = ("Ix", "Iy", "Iz") + tuple(k for k in _BODY_TRUTH if k in cols)
+    inertia, symmetric = {k: cols[k] for k in names}, o.method == "bodewadt"
     if symmetric:  # the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
         inertia["Ix"] = inertia["Iy"] = np.sqrt(cols["Ix"] * cols["Iy"])
     chain = _Chain(cols, inertia, o, own_inertia=not symmetric)
@@ -163,7 +170,8 @@ def _ends(cols, sequence, o):
             chain.coast(cols[phase.duration])
         ends.append(chain.end())
         row = ends[-1].row
-        chain.tilt = np.maximum(chain.tilt, np.maximum(np.abs(row["phi_x"]), np.abs(row["phi_y"])))
+        if "frame" not in cols:  # (the truth's checkpoints hold the phase end, in principal axes)
+            chain.tilt = np.maximum(chain.tilt, np.maximum(np.abs(row["phi_x"]), np.abs(row["phi_y"])))
     return ends, chain.tilt
 
 
@@ -189,7 +197,40 @@ def _validity(cols, ends, tilt, limits):
     return {"phi_xy_max": tilt, "asymmetry": asymmetry, "spin_through_zero": crossed, "valid": valid}
 
 
+def _body_batch(cols, sequence, limits, o):
+    """``_batch`` of a body frame that is not principal (products of inertia, ``model.inertia``): the
+    closed form in each case's principal axes, rotated back; the truth in the body frame with the
+    full matrix. The outputs are the body frame's, from the inertial frame of the body at the start."""
+    frames = inertia.principal_frames(cols)
+    c_mn, n = inertia.start_frame(cols, frames), len(frames.c)
+    if o.method == "numerical":
+        j = inertia.inertia_matrix(cols)
+        model = {k: v for k, v in cols.items() if k not in TILTS}
+        model.update(
+            zip(("Ix", "Iy", "Iz") + PRODUCTS, (j[:, 0, 0], j[:, 1, 1], j[:, 2, 2], j[:, 0, 1], j[:, 0, 2], j[:, 1, 2]))
+        )
+        model.update(frame=frames.c.reshape(n, 9), start_frame=c_mn.reshape(n, 9))
+        ends, tilt = _ends(model, sequence, o)
+        rows = [end.row | inertia.body_momentum(*_split(end.row), cols) for end in ends]
+    else:
+        model = inertia.to_principal(cols, sequence.torques, frames)
+        ends, tilt = _ends(model, sequence, o)
+        rows = [inertia.to_body(end.row, cols, frames, c_mn) for end in ends]
+    moments = {"Ix": frames.moments[:, 0], "Iy": frames.moments[:, 1], "wz0": model["wz0"]}
+    out = rows[-1] | _validity(moments, ends, tilt, limits)
+    out[PRINCIPAL_TILT] = frames.tilt
+    for phase, row in zip(sequence.phases[:-1], rows[:-1]):
+        out.update({at(k, phase.name): v for k, v in row.items()})
+    return out
+
+
+def _split(row):
+    return [row[k] for k in ("wx", "wy", "wz")], [row[k] for k in ("phi_x", "phi_y", "phi_z")]
+
+
 def _batch(cols, sequence, limits, o):
+    if inertia.mass_form(cols):
+        return _body_batch(cols, sequence, limits, o)
     ends, tilt = _ends(cols, sequence, o)
     out = _state_outputs(cols, ends[-1], o) | _validity(cols, ends, tilt, limits)
     for phase, end in zip(sequence.phases[:-1], ends[:-1]):

@@ -26,6 +26,7 @@ from ..model import truth
 from ..model.attitude import momentum_outputs
 from ..model.coast import coast, coast_tilt
 from ..model.columns import MOMENTUM, STATE
+from ..model.inertia import principal_tilts
 from ..model.longuski import body_constants, core_piece, far_piece, start_state
 from .batching import over_cases
 from .programs import Program
@@ -68,14 +69,22 @@ def _coast_case(c, second_order):
 
 
 def _truth_case(c, checkpoints, rtol):
-    """One phase by the truth, saved at ``checkpoints`` even times (the last its end)."""
+    """One phase by the truth, saved at ``checkpoints`` even times (the last its end). With products
+    of inertia (``Ixy, Ixz, Iyz``) it integrates the body frame with the full matrix, and ``tilt`` is
+    that of the principal axes ``frame`` from the model's inertial frame ``start_frame``."""
     inertia = jnp.stack([c["Ix"], c["Iy"], c["Iz"]])
+    if "Ixy" in c:
+        xy, xz, yz = c["Ixy"], c["Ixz"], c["Iyz"]
+        inertia = jnp.stack([jnp.stack([c["Ix"], xy, xz]), jnp.stack([xy, c["Iy"], yz]), jnp.stack([xz, yz, c["Iz"]])])
     torque = jnp.stack([c["Mx"], c["My"], c["Mz"]])
     w, phi = jnp.stack([c["wx"], c["wy"], c["wz"]]), jnp.stack([c["phi_x"], c["phi_y"], c["phi_z"]])
     ts = c["duration"] * (jnp.arange(1, checkpoints + 1) / checkpoints)
     hist = truth.integrate(inertia, torque, w, phi, ts, rtol=rtol)
-    tilt = jnp.max(jnp.maximum(jnp.abs(hist[:, 3]), jnp.abs(hist[:, 4])))
-    return dict(zip(STATE, hist[-1])) | {"tilt": tilt}
+    if "frame" in c:
+        tilts = principal_tilts(tuple(hist[:, 3:].T), c["frame"].reshape(3, 3), c["start_frame"].reshape(3, 3))
+    else:
+        tilts = jnp.maximum(jnp.abs(hist[:, 3]), jnp.abs(hist[:, 4]))
+    return dict(zip(STATE, hist[-1])) | {"tilt": jnp.max(tilts)}
 
 
 def _outputs_case(c):

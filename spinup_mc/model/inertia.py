@@ -1,0 +1,195 @@
+"""Mass properties as a spacecraft has them: the inertia matrix in the body frame, where the
+thrusters, the sensors and the outputs are, and its principal axes, where Euler's equations (1)-(3)
+and the closed form hold.
+
+Two forms of the same thing (host-side NumPy; each case its own):
+
+* products: ``J = [[Ix, Ixy, Ixz], [Ixy, Iy, Iyz], [Ixz, Iyz, Iz]]`` in the body frame (kg m^2; a
+  product of inertia ``P_xy = int x y dm`` enters as ``Ixy = -P_xy``);
+* tilts (Basilisk's): ``Ix, Iy, Iz`` are the principal moments, and the principal frame is the body
+  frame turned by ``principal_tilt_x`` about body x, then ``principal_tilt_y`` about body y (rad):
+  ``J = Q diag(Ix, Iy, Iz) Q^T`` with ``Q = R_y(principal_tilt_y) R_x(principal_tilt_x)`` (active).
+
+``Frames.c`` holds the principal axes as rows in body components (``v_p = c v_b``): the principal z
+axis is the one nearest body z (its z component positive), and the transverse pair is the one turned
+least about it from body x and y (by at most 45 deg), so a case's frame moves continuously with its
+inputs except where the transverse moments swap labels (there, and where ``Ix = Iy`` leaves the pair
+arbitrary, the body-frame outputs do not depend on the choice beyond the model's accuracy).
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .arrays import array_module
+from .attitude import dcm_312, momentum_of
+from .columns import PRODUCTS, TILTS
+
+MAX_TILT = np.pi / 4  # rad: beyond it the spin axis is no longer body z's nearest principal axis
+
+
+def mass_form(names) -> tuple[str, ...]:
+    """The mass-property columns among ``names``: ``PRODUCTS``, ``TILTS`` or ``()`` (principal axes)."""
+    products, tilts = [n for n in PRODUCTS if n in names], [n for n in TILTS if n in names]
+    if products and tilts:
+        raise ValueError(
+            f"{products[0]}, {tilts[0]}: give the products of inertia {PRODUCTS} or the principal tilts "
+            f"{TILTS}, not both"
+        )
+    return PRODUCTS if products else TILTS if tilts else ()
+
+
+class Frames(NamedTuple):
+    """Each case's principal moments ``(n, 3)`` and principal axes ``c`` ``(n, 3, 3)`` (rows, body components)."""
+
+    moments: np.ndarray
+    c: np.ndarray
+
+    @property
+    def tilt(self) -> np.ndarray:
+        """``principal_tilt``: the angle between the principal and the body z axes (rad)."""
+        return np.arctan2(np.hypot(self.c[:, 2, 0], self.c[:, 2, 1]), self.c[:, 2, 2])
+
+
+def _rotation_x(a):
+    c, s, z, o = np.cos(a), np.sin(a), np.zeros_like(a), np.ones_like(a)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+
+
+def _rotation_y(a):
+    c, s, z, o = np.cos(a), np.sin(a), np.zeros_like(a), np.ones_like(a)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+
+
+def _tilted(cols) -> np.ndarray:
+    """``Q`` of the tilt form: its columns the principal axes in body components."""
+    return _rotation_y(cols["principal_tilt_y"]) @ _rotation_x(cols["principal_tilt_x"])
+
+
+def inertia_matrix(cols) -> np.ndarray:
+    """``J`` ``(n, 3, 3)`` in the body frame, of either form (the diagonal one without mass columns)."""
+    diagonal = np.stack([cols["Ix"], cols["Iy"], cols["Iz"]], -1)
+    form = mass_form(cols)
+    if form == TILTS:
+        q = _tilted(cols)
+        return (q * diagonal[:, None, :]) @ np.swapaxes(q, 1, 2)
+    j = diagonal[:, :, None] * np.eye(3)
+    if form == PRODUCTS:
+        for (a, b), name in zip(((0, 1), (0, 2), (1, 2)), PRODUCTS):
+            j[:, a, b] = j[:, b, a] = cols[name]
+    return j
+
+
+def _nearest_z(j):
+    """The unit eigenvector of each ``j`` nearest body z (z component >= 0), and all eigenvalues."""
+    values, vectors = np.linalg.eigh(j)
+    k = np.argmax(np.abs(vectors[:, 2, :]), axis=1)
+    e3 = np.take_along_axis(vectors, k[:, None, None], axis=2)[:, :, 0]
+    return e3 * np.where(e3[:, 2:] < 0, -1.0, 1.0), values
+
+
+def _least_turned(j, e3):
+    """The transverse principal axes: body x and y carried to ``e3`` by the least rotation, then
+    turned about ``e3`` to diagonalise the transverse block (by the angle in (-45, 45] deg)."""
+    a, b, c = e3[:, 0], e3[:, 1], e3[:, 2]
+    u = np.stack([1 - a * a / (1 + c), -a * b / (1 + c), -a], -1)
+    v = np.stack([-a * b / (1 + c), 1 - b * b / (1 + c), -b], -1)
+    quad = lambda x, y: np.einsum("ni,nij,nj->n", x, j, y)  # noqa: E731
+    theta = 0.5 * np.arctan2(2 * quad(u, v), quad(u, u) - quad(v, v))
+    theta = theta - np.pi / 2 * np.round(theta / (np.pi / 2) - 1e-12)  # into (-pi/4, pi/4]
+    cos, sin = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    return cos * u + sin * v, cos * v - sin * u
+
+
+def principal_frames(cols) -> Frames:
+    """Each case's principal moments and axes, of either form."""
+    if mass_form(cols) == TILTS:
+        c = np.swapaxes(_tilted(cols), 1, 2)
+        return Frames(np.stack([cols["Ix"], cols["Iy"], cols["Iz"]], -1), c)
+    j = inertia_matrix(cols)
+    e3, _ = _nearest_z(j)
+    e1, e2 = _least_turned(j, e3)
+    c = np.stack([e1, e2, e3], axis=1)
+    moments = np.einsum("nki,nij,nkj->nk", c, j, c)
+    return Frames(moments, c)
+
+
+def violations(cols) -> dict[str, tuple[str, np.ndarray]]:
+    """The mass properties' rules ``{rule: (field, mask)}``: ``J`` positive definite, its spin axis
+    (the principal z axis: the one nearest body z, or the tilt form's) within ``MAX_TILT`` of body z."""
+    form = mass_form(cols)
+    if not form:
+        return {}
+    finite = np.all([np.isfinite(cols[k]) for k in ("Ix", "Iy", "Iz") + form], axis=0)
+    safe = {k: np.where(finite, cols[k], 1.0 if k in ("Ix", "Iy", "Iz") else 0.0) for k in ("Ix", "Iy", "Iz") + form}
+    definite = np.linalg.eigvalsh(inertia_matrix(safe))[:, 0] > 0
+    safe = {k: np.where(definite, v, 1.0 if k in ("Ix", "Iy", "Iz") else 0.0) for k, v in safe.items()}
+    tilt = principal_frames(safe).tilt
+    names = ", ".join(form)
+    return {
+        f"{names}: the inertia matrix must be positive definite": (form[0], finite & ~definite),
+        f"{names}: the principal z axis (the spin axis) must be the one nearest body z, within 45 deg of it": (
+            form[0],
+            finite & definite & ~(tilt <= MAX_TILT),
+        ),
+    }
+
+
+def to_principal(cols, torques, frames: Frames) -> dict[str, np.ndarray]:
+    """The model's columns of body-frame ``cols``: the principal moments, each torque of ``torques``
+    (column triples) and the start rates in principal axes, and zero start angles, in the inertial
+    frame of the principal axes at the start (``start_frame``)."""
+    out = {k: v for k, v in cols.items() if k not in PRODUCTS + TILTS}
+    out.update(zip(("Ix", "Iy", "Iz"), frames.moments.T))
+    for names in torques + (("wx0", "wy0", "wz0"),):
+        out.update(zip(names, _apply(frames.c, [cols[k] for k in names])))
+    for k in ("phi_x0", "phi_y0", "phi_z0"):
+        out[k] = np.zeros(len(frames.c))
+    return out
+
+
+def _apply(m, v):
+    """``m v`` for stacks of matrices ``(n, 3, 3)`` and vectors given as three arrays."""
+    return list(np.einsum("nij,jn->in", m, np.stack(v)))
+
+
+def start_frame(cols, frames: Frames) -> np.ndarray:
+    """``C_MN = c C_BN(0)``: the model's inertial frame (the principal axes at the start) from the body's."""
+    return frames.c @ np.moveaxis(dcm_312(cols["phi_x0"], cols["phi_y0"], cols["phi_z0"]), (0, 1), (1, 2))
+
+
+def _angles_312(m, phi_z_near):
+    """The 3-1-2 angles of the DCMs ``m`` (``(..., 3, 3)``, ``dcm_312``), ``phi_z`` the one nearest
+    ``phi_z_near`` (NumPy or JAX)."""
+    xp = array_module(m)
+    phi_x = xp.arctan2(m[..., 1, 2], xp.hypot(m[..., 1, 0], m[..., 1, 1]))
+    phi_y = xp.arctan2(-m[..., 0, 2], m[..., 2, 2])
+    turn = xp.arctan2(-m[..., 1, 0], m[..., 1, 1]) - phi_z_near
+    return phi_x, phi_y, phi_z_near + xp.arctan2(xp.sin(turn), xp.cos(turn))
+
+
+def to_body(row, cols, frames: Frames, c_mn) -> dict[str, np.ndarray]:
+    """A row of the model (principal axes from the model's inertial frame) in the body frame, from
+    the inertial frame of the body at the start, with its momentum outputs from the full ``J``."""
+    w = _apply(np.swapaxes(frames.c, 1, 2), [row["wx"], row["wy"], row["wz"]])
+    c_pm = np.moveaxis(dcm_312(row["phi_x"], row["phi_y"], row["phi_z"]), (0, 1), (1, 2))
+    c_bn = np.swapaxes(frames.c, 1, 2) @ c_pm @ c_mn
+    phi = _angles_312(c_bn, row["phi_z"] + cols["phi_z0"])
+    return dict(zip(("wx", "wy", "wz", "phi_x", "phi_y", "phi_z"), (*w, *phi))) | body_momentum(w, phi, cols)
+
+
+def body_momentum(w, phi, cols) -> dict[str, np.ndarray]:
+    """The momentum outputs of body rates and angles with the full ``J`` (NumPy)."""
+    j = inertia_matrix(cols)
+    h0 = _apply(j, [cols["wx0"], cols["wy0"], cols["wz0"]])
+    return momentum_of(_apply(j, list(w)), list(phi), h0, [cols["phi_x0"], cols["phi_y0"], cols["phi_z0"]])
+
+
+def principal_tilts(phi, c, c_mn):
+    """``max(|phi_x|, |phi_y|)`` of the principal axes ``c`` (the model's small angles, from the
+    model's inertial frame ``c_mn``) at the body's 3-1-2 angles ``phi`` (three arrays; NumPy or JAX,
+    ``c`` and ``c_mn`` one case's or a stack)."""
+    xp = array_module(*phi, c)
+    c_bn = xp.moveaxis(dcm_312(*phi), (0, 1), (-2, -1))
+    phi_x, phi_y, _ = _angles_312(c @ c_bn @ xp.swapaxes(c_mn, -1, -2), 0.0 * phi[0])
+    return xp.maximum(xp.abs(phi_x), xp.abs(phi_y))
