@@ -3,10 +3,16 @@ back to the body frame, and the truth with the full matrix, against an independe
 integration of ``J w' = M - w x (J w)`` with the 3-1-2 kinematics of the body frame (``dop853``)."""
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
+from conftest import plan_and_run
 from dop853 import angle, dcm_312, direction, momentum, phase_ends
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 import spinup_mc as sm
 from spinup_mc.model import inertia
@@ -178,3 +184,77 @@ def test_a_spin_axis_over_45_deg_from_body_z_is_refused():
     cols = _columns((j[0, 0], j[1, 1], j[2, 2], j[0, 1], j[0, 2], j[1, 2]), (0.0, 0.0, 13.5), (0, 0, 0.33), 10.0)
     with pytest.raises(ValueError, match="within 45 deg"):
         sm.final_state(cols)
+
+
+def test_trajectory_with_products_matches_dop853_and_final_state():
+    body, torque, w0, t_f = CASES["prolate spin-up"]
+    cols = _columns(body, torque, w0, t_f)
+    t = np.linspace(0.0, t_f, 4)
+    refs = [_reference(_matrix(body), [(torque, s)], w0)[-1] for s in t[1:]]
+    for method, tol in (("analytic", 1e-5), ("numerical", 1e-9)):
+        hist = sm.trajectory({k: v[0] for k, v in cols.items()}, t, method=method)
+        for (_, row), ref in zip(hist.iloc[1:].iterrows(), refs):
+            for k in STATE + ("h_angle", "nutation"):
+                assert abs(row[k] - ref[k]) < (30 * tol if k == "phi_z" else tol), (method, k)
+        end = sm.final_state(cols, method=method).iloc[0]
+        for k in sm.OUTPUTS + ("principal_tilt",):
+            assert hist.iloc[-1][k] == pytest.approx(end[k], rel=1e-9, abs=1e-12), (method, k)
+
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "pipelines"))
+import run_mc  # noqa: E402
+from _run_mc.schema import register  # noqa: E402
+
+register()
+
+
+def _compose(*overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose(config_name="config", overrides=["experiment=ci_smoke", *overrides])
+
+
+def _plain(*overrides):
+    return OmegaConf.to_container(_compose(*overrides), resolve=True)
+
+
+def test_a_spacecraft_with_zero_products_is_todays_plan():
+    """Zero products (and none dispersed) take today's inputs, sampler and kernel: the same plan."""
+    zero = ("spacecraft.Ixy=0.0", "spacecraft.Ixz=0", "spacecraft.Iyz=0.0")
+    assert plan_and_run(_plain(*zero))[0] == plan_and_run(_plain())[0]
+    assert plan_and_run(_plain())[0].mass == ()
+
+
+def test_the_imbalanced_example_disperses_the_products_and_budgets_them(tmp_path):
+    example = ("spacecraft=galileo_imbalanced", "uncertainty=galileo_mass_properties")
+    plan, run = plan_and_run(_plain(*example))
+    assert plan.mass == sm.PRODUCTS and plan.inputs[-3:] == sm.PRODUCTS
+    assert "principal_tilt" in plan.outputs
+    overrides = (*example, "n_samples=200", "truth_check.n_cases=8")
+    assert run_mc.run(_compose(*overrides), tmp_path, list(overrides)) is not None
+    cases = pd.read_parquet(tmp_path / "cases")
+    assert cases[list(sm.PRODUCTS)].std().between([5.0, 2.5, 2.5], [20.0, 10.0, 10.0]).all()
+    # every case against the truth with the full matrix: the truth check
+    check = pd.read_parquet(tmp_path / "truth_check.parquet")
+    assert (check["h_angle_error"].abs() < 1e-5).all() and (check["wz_error"].abs() < 2e-6).all()
+    budget = pd.read_parquet(tmp_path / "budget.parquet")
+    assert {"Ixy", "Ixz", "Iyz"} <= set(budget[budget.variable == "h_angle"].source)
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (("spacecraft.Ixz=4000.0",), r"spacecraft \(nominal\): Ixy, Ixz, Iyz: the inertia matrix must be positive"),
+        (("spacecraft.Ixz=1.0", "spacecraft.principal_tilt_x=0.01"), "spacecraft.Ixz: .*not both"),
+        (("+uncertainty.dispersions.principal_tilt_y={dist: normal, scale: 0.01}", "spacecraft.Ixz=1.0"), "not both"),
+        (("spacecraft.principal_tilt_x=0.9",), "principal_tilt_x, principal_tilt_y: the principal z axis"),
+    ],
+)
+def test_bad_mass_properties_fail_at_plan_time(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        plan_and_run(_plain(*overrides))
+
+
+def test_a_dispersed_tilt_alone_gives_the_tilt_form():
+    plan, _ = plan_and_run(_plain("+uncertainty.dispersions.principal_tilt_x={dist: normal, scale: 1.0e-3}"))
+    assert plan.mass == sm.TILTS and plan.nominal_dict["principal_tilt_x"] == 0.0

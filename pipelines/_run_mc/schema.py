@@ -18,9 +18,17 @@ class ThrusterConf:
 @dataclass
 class SpacecraftConf:
     name: str = MISSING
-    Ix: float = MISSING  # kg m^2, principal axes; z is the spin axis
+    Ix: float = MISSING  # kg m^2, the diagonal of the inertia matrix J in the body frame; z is the spin axis
     Iy: float = MISSING
     Iz: float = MISSING
+    # J's off-diagonal entries in the body frame (kg m^2; a product P_xy = int x y dm enters as Ixy = -P_xy);
+    # or (Basilisk's form) Ix, Iy, Iz principal and the principal frame turned from the body frame by
+    # principal_tilt_x about body x, then principal_tilt_y about body y (rad). None: principal body axes.
+    Ixy: float | None = None
+    Ixz: float | None = None
+    Iyz: float | None = None
+    principal_tilt_x: float | None = None
+    principal_tilt_y: float | None = None
     Mx: float | None = None  # N m, body-fixed (required unless torque_model=thrusters)
     My: float | None = None
     Mz: float | None = None

@@ -17,6 +17,7 @@ import pandas as pd
 
 from ..dispersions.phases import sequence_of
 from ..dispersions.sampling import Plan, kernel_inputs, variance
+from ..model import inertia
 from ..model.columns import OUTPUTS
 from ..model.longuski import case_layouts
 from ..model.sequence import phase_layouts
@@ -84,7 +85,7 @@ def _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases):
     if wz_final is not None:
         values.setdefault("t_f", 0.0)  # replaced by kernel_inputs
     cols = kernel_inputs({k: np.array([v]) for k, v in values.items()}, torque_model, wz_final, thrusters, phases)
-    sequence = sequence_of(phases)
+    sequence = sequence_of(phases)._replace(mass=inertia.mass_form(values))
     return values, as_columns({k: np.asarray(cols[k]) for k in sequence.inputs if k in cols}, sequence)
 
 
@@ -95,7 +96,9 @@ def nominal_columns(plan: Plan) -> dict:
 
 def _layout(cols, sequence):
     """The nominal's own layout, kept at every difference point: the closed form is then one smooth
-    function of the inputs there, as it is for ``jax.jacfwd``."""
+    function of the inputs there, as it is for ``jax.jacfwd`` (of its principal axes, with products of inertia)."""
+    if sequence.mass:
+        cols = inertia.to_principal(cols, sequence.torques, inertia.principal_frames(cols))
     codes, layouts = case_layouts(cols) if sequence.single else phase_layouts(cols, sequence)
     return layouts[codes[0]]
 
@@ -129,7 +132,7 @@ def jacobian(
     ``checkpoints``, ``chunk_size``: the run's (the outputs do not depend on them; the programs'
     shapes do: the points are padded to a whole chunk)."""
     values, cols = _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases)
-    sequence = sequence_of(phases)
+    sequence = sequence_of(phases)._replace(mass=inertia.mass_form(values))
     names = list(names)
     unknown = [n for n in names if n not in values and n not in sequence.inputs]
     if unknown:

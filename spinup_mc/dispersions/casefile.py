@@ -75,6 +75,12 @@ def _format(path: str) -> str:
     return fmt
 
 
+def column_names(path) -> list[str]:
+    """The columns of a case file (none for a path that is not a file: ``open_cases`` says so)."""
+    path = str(Path(path).resolve())
+    return _names(path) if Path(path).is_file() else []
+
+
 def _names(path: str) -> list[str]:
     if _format(path) == "parquet":
         return pq.read_schema(path).names

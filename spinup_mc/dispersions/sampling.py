@@ -30,8 +30,9 @@ from jax.scipy.special import ndtr, ndtri
 
 from ..model import thrusters as thr
 from ..model.arrays import array_module
-from ..model.columns import INPUTS
-from ..model.sequence import Sequence
+from ..model.columns import INPUTS, PRODUCTS, TILTS
+from ..model.inertia import mass_form
+from ..model.sequence import SINGLE_BURN, Sequence
 from ..model.validation import check_physics
 from .checks import check_mapping, fail
 from .phases import PhaseSpec, check_names, dispersible, parse_phases, sequence_inputs, sequence_of
@@ -52,7 +53,12 @@ VARIABLES = (
     "phi_y0",
     "phi_z0",
     "t_f",
-)  # order = stream index
+    "Ixy",
+    "Ixz",
+    "Iyz",
+    "principal_tilt_x",
+    "principal_tilt_y",
+)  # order = stream index (new variables go at the end: the streams of the others stay)
 DISTRIBUTIONS = ("fixed", "normal", "truncnormal", "uniform", "lognormal")
 TORQUE_MODELS = ("components", "misalignment", "thrusters")
 _GROUP_STREAM = 1000  # correlated groups use streams 1000, 1001, ...
@@ -90,6 +96,7 @@ class Plan:
     wz_final: float | None  # set when t_f follows each case's spin rate (cutoff: spin_rate)
     thrusters: tuple[thr.Thruster, ...] = ()  # torque_model: thrusters
     phases: tuple[PhaseSpec, ...] = ()  # maneuver.phases; () for a single burn
+    mass: tuple[str, ...] = ()  # the mass-property inputs (PRODUCTS or TILTS); () for principal body axes
 
     @property
     def nominal_dict(self):
@@ -97,7 +104,7 @@ class Plan:
 
     @property
     def sequence(self) -> Sequence:
-        return sequence_of(self.phases)
+        return sequence_of(self.phases)._replace(mass=self.mass)
 
     @property
     def inputs(self) -> tuple[str, ...]:
@@ -118,9 +125,25 @@ class Plan:
 _fail, _mapping = fail, check_mapping
 
 
-def nominal_inputs(spacecraft, maneuver):
+def mass_inputs(spacecraft, varying=()) -> tuple[str, ...]:
+    """The mass-property inputs of a spacecraft (``PRODUCTS``, ``TILTS`` or none): those of its
+    nonzero entries, or of the ``varying`` names (dispersed, or a case file's columns). A spacecraft
+    without any takes its principal axes as the body axes (today's kernel, bit for bit)."""
+    for k in PRODUCTS + TILTS:
+        if spacecraft.get(k) is not None:
+            _number(spacecraft[k], f"spacecraft.{k}", "kg m^2" if k in PRODUCTS else "rad")
+    given = [k for k in PRODUCTS + TILTS if spacecraft.get(k) not in (None, 0, 0.0)]
+    named = given + [k for k in varying if k in PRODUCTS + TILTS]
+    try:
+        return mass_form(named)
+    except ValueError as err:
+        field = f"spacecraft.{given[0]}" if given else "uncertainty"
+        _fail(field, str(err))
+
+
+def nominal_inputs(spacecraft, maneuver, mass=()):
     """Nominal input columns (1 case) and t_f from the maneuver; checked against the model."""
-    values = {k: float(spacecraft.get(k, 0.0)) for k in INPUTS if k != "t_f"}
+    values = {k: float(spacecraft.get(k) or 0.0) for k in INPUTS + mass if k != "t_f"}
     kind = maneuver.get("kind", "final_spin")
     if kind == "duration":
         t_f = float(maneuver["duration"])
@@ -137,7 +160,7 @@ def nominal_inputs(spacecraft, maneuver):
         _fail("maneuver.kind", f"must be 'final_spin' or 'duration', got {kind!r}")
     values["t_f"] = t_f
     try:
-        check_physics({k: np.array([v]) for k, v in values.items()})
+        check_physics({k: np.array([v]) for k, v in values.items()}, SINGLE_BURN._replace(mass=mass))
     except ValueError as err:
         raise ValueError(f"spacecraft (nominal): {err}") from None
     return values
@@ -259,9 +282,9 @@ def _torque(spacecraft, model):
     return {**spacecraft, **torque}, thrusters, values
 
 
-def _single_burn(spacecraft, maneuver, model, thruster_nominal):
+def _single_burn(spacecraft, maneuver, model, thruster_nominal, mass):
     """``(nominal, allowed, wz_final, phases)`` of a one-burn maneuver (no ``phases``)."""
-    nominal = nominal_inputs(spacecraft, maneuver)
+    nominal = nominal_inputs(spacecraft, maneuver, mass)
     nominal.update(thruster_nominal)
     _misalignment(nominal)
     cutoff = maneuver.get("cutoff", "timer")
@@ -277,7 +300,7 @@ def _single_burn(spacecraft, maneuver, model, thruster_nominal):
     }[model]
     if cutoff == "spin_rate":
         unused = unused + ("t_f",)
-    allowed = [v for v in VARIABLES if v not in unused] + list(thruster_nominal)
+    allowed = [v for v in VARIABLES if v not in unused + _other_mass(mass)] + list(thruster_nominal)
     return nominal, allowed, float(maneuver["wz_final"]) if cutoff == "spin_rate" else None, ()
 
 
@@ -289,17 +312,22 @@ def _misalignment(nominal):
 _BODY = ("Ix", "Iy", "Iz", "wx0", "wy0", "wz0", "phi_x0", "phi_y0", "phi_z0")
 
 
-def _sequence(spacecraft, maneuver, model, thrusters, thruster_nominal):
+def _other_mass(mass) -> tuple[str, ...]:
+    """The mass-property variables of the form a plan does not take."""
+    return TILTS if mass == PRODUCTS else PRODUCTS if mass == TILTS else PRODUCTS + TILTS
+
+
+def _sequence(spacecraft, maneuver, model, thrusters, thruster_nominal, mass):
     """``(nominal, allowed, None, phases)`` of a maneuver with ``phases``."""
-    nominal = {k: float(spacecraft.get(k, 0.0)) for k in _BODY + ("Mx", "My", "Mz")}
+    nominal = {k: float(spacecraft.get(k) or 0.0) for k in _BODY + ("Mx", "My", "Mz") + mass}
     nominal.update(thruster_nominal)
     _misalignment(nominal)
     phases, values = parse_phases(maneuver, nominal, model, thrusters)
     nominal.update(values)
-    allowed = list(_BODY) + dispersible(phases, model, thrusters)
+    allowed = list(_BODY + mass) + dispersible(phases, model, thrusters)
     check_names(phases, allowed)
     cols = sequence_inputs({k: np.array([v]) for k, v in nominal.items()}, phases, thrusters)
-    sequence = sequence_of(phases)
+    sequence = sequence_of(phases)._replace(mass=mass)
     try:
         check_physics({k: np.asarray(cols[k]) for k in sequence.inputs}, sequence)
     except ValueError as err:
@@ -308,18 +336,22 @@ def _sequence(spacecraft, maneuver, model, thrusters, thruster_nominal):
     return nominal, allowed, None, phases
 
 
-def make_plan(spacecraft, maneuver, uncertainty) -> Plan:
-    """Validate the three config groups (plain dicts) and build the sampling plan."""
+def make_plan(spacecraft, maneuver, uncertainty, columns=()) -> Plan:
+    """Validate the three config groups (plain dicts) and build the sampling plan (``columns``: a
+    case file's, which may hold mass properties the spacecraft does not)."""
     model = spacecraft.get("torque_model", "components")
     if model not in TORQUE_MODELS:
         _fail("spacecraft.torque_model", f"must be one of {TORQUE_MODELS}, got {model!r}")
     spacecraft, thrusters, thruster_nominal = _torque(spacecraft, model)
-    if maneuver.get("phases"):
-        nominal, allowed, wz_final, phases = _sequence(spacecraft, maneuver, model, thrusters, thruster_nominal)
-    else:
-        nominal, allowed, wz_final, phases = _single_burn(spacecraft, maneuver, model, thruster_nominal)
     disp_specs = dict(uncertainty.get("dispersions") or {})
     group_specs = list(uncertainty.get("correlated") or [])
+    dispersed = [k for k, v in disp_specs.items() if not (isinstance(v, dict) and v.get("dist") == "fixed")]
+    grouped = [n for g in group_specs if isinstance(g, dict) for n in (g.get("names") or ())]
+    mass = mass_inputs(spacecraft, dispersed + grouped + list(columns))
+    if maneuver.get("phases"):
+        nominal, allowed, wz_final, phases = _sequence(spacecraft, maneuver, model, thrusters, thruster_nominal, mass)
+    else:
+        nominal, allowed, wz_final, phases = _single_burn(spacecraft, maneuver, model, thruster_nominal, mass)
     seen = []
     for name in list(disp_specs) + [n for g in group_specs for n in g["names"]]:
         if name not in allowed:
@@ -331,7 +363,7 @@ def make_plan(spacecraft, maneuver, uncertainty) -> Plan:
             seen.append(name)
     dispersions = tuple(_dispersion(k, v, nominal[k]) for k, v in disp_specs.items())
     groups = tuple(_group(i, g, nominal) for i, g in enumerate(group_specs))
-    return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final, thrusters, phases)
+    return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final, thrusters, phases, mass)
 
 
 def _draw_one(d: Dispersion, key, nominal):

@@ -13,6 +13,15 @@ def euler_rates(w, inertia, torque):
     return (torque - jnp.cross(w, inertia * w)) / inertia
 
 
+def inertia_of(c):
+    """The truth's inertia of the columns ``c`` (one case): the principal moments ``Ix, Iy, Iz``, or
+    with products of inertia ``Ixy, Ixz, Iyz`` the full matrix of the body frame."""
+    if "Ixy" not in c:
+        return jnp.stack([c["Ix"], c["Iy"], c["Iz"]])
+    xy, xz, yz = c["Ixy"], c["Ixz"], c["Iyz"]
+    return jnp.stack([jnp.stack([c["Ix"], xy, xz]), jnp.stack([xy, c["Iy"], yz]), jnp.stack([xz, yz, c["Iz"]])])
+
+
 def full_euler_rates(w, j, j_inverse, torque):
     """``J w' = M - w x (J w)`` with the full inertia matrix ``J`` of the body frame."""
     return j_inverse @ (torque - jnp.cross(w, j @ w))

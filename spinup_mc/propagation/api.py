@@ -8,7 +8,8 @@ import numpy as np
 import pandas as pd
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ..model.columns import KERNEL_METHODS, METHOD_USED, OUTPUTS, VALIDITY
+from ..model import inertia
+from ..model.columns import KERNEL_METHODS, METHOD_USED, OUTPUTS, PRINCIPAL_TILT, STATE, TILTS, VALIDITY
 from ..model.inertia import mass_form
 from ..model.longuski import needs_core
 from ..model.sequence import BURN, SINGLE_BURN, Sequence, start_spins
@@ -102,6 +103,14 @@ def trajectory(
         raise ValueError(f"t: must be a non-empty 1-D array of times, got shape {t.shape}")
     if not np.all(np.isfinite(t)) or t[0] < 0 or np.any(np.diff(t) <= 0):
         raise ValueError("t: times must be finite, >= 0 and strictly increasing")
+    options = dict(method=method, rtol=rtol, limits=limits, sequence=sequence, second_order=second_order)
+    if mass_form(_one_case(case)):
+        return _body_trajectory(case, t, **options)
+    return _frame_trajectory(case, t, **options)
+
+
+def _frame_trajectory(case, t, method, rtol, limits, sequence, second_order):
+    """``trajectory`` in the frame ``case`` is given in (principal axes, or the truth of a body frame)."""
     if not sequence.single:
         return _sequence_trajectory(case, t, method, rtol, limits, sequence)
     raw = _one_case(case)
@@ -113,6 +122,42 @@ def trajectory(
     out = kernels.history(params, t, **options)
     frame = _to_frame(out)
     frame.insert(0, "t", t)
+    return frame
+
+
+def _body_trajectory(case, t, method, rtol, limits, sequence, second_order):
+    """``trajectory`` of a case with products of inertia (``model.inertia``): the closed form in its
+    principal axes, each row rotated back to the body frame; the truth in the body frame with the
+    full matrix. ``phi_xy_max`` is of the principal axes, as in ``final_state``."""
+    raw = _one_case(case)
+    if sequence.single:
+        raw["t_f"] = np.atleast_1d(t[-1] if t[-1] > 0 else 1.0)
+    cols = as_columns({k: v for k, v in raw.items() if sequence.single or k != "t_f"}, sequence)
+    frames = inertia.principal_frames(cols)
+    c_mn = inertia.start_frame(cols, frames)
+    options = dict(method=method, rtol=rtol, limits=limits, sequence=sequence, second_order=second_order)
+    each = {k: np.repeat(v, len(t)) for k, v in cols.items()}
+    frames_t, c_mn_t = inertia.Frames(*(np.repeat(a, len(t), axis=0) for a in frames)), np.repeat(c_mn, len(t), 0)
+    if method == "numerical":
+        j = inertia.inertia_matrix(cols)[0]
+        body = {k: v for k, v in cols.items() if k not in TILTS}
+        body.update(Ix=j[0, 0], Iy=j[1, 1], Iz=j[2, 2], Ixy=j[0, 1], Ixz=j[0, 2], Iyz=j[1, 2])
+        frame = _frame_trajectory(body, t, **options)
+        w, phi = ([frame[k].to_numpy() for k in names] for names in (STATE[:3], STATE[3:]))
+        for k, v in inertia.body_momentum(w, phi, each).items():
+            frame[k] = v
+        tilt = np.maximum.accumulate(inertia.principal_tilts(phi, frames_t.c, c_mn_t))
+        frame["phi_xy_max"] = tilt
+        frame["asymmetry"] = np.abs(np.subtract(*frames.moments[0, :2])) / np.sum(frames.moments[0, :2])
+        frame["valid"] = (tilt <= limits.small_angle) & (frame["asymmetry"] <= limits.asymmetry)
+        if not limits.allow_spin_through_zero:
+            frame["valid"] &= ~frame["spin_through_zero"]
+    else:
+        model = inertia.to_principal(cols, sequence.torques, frames)
+        frame = _frame_trajectory({k: v for k, v in model.items() if sequence.single or k != "t_f"}, t, **options)
+        for k, v in inertia.to_body({k: frame[k].to_numpy() for k in STATE}, each, frames_t, c_mn_t).items():
+            frame[k] = v
+    frame.insert(frame.columns.get_loc("nutation") + 1, PRINCIPAL_TILT, np.repeat(frames.tilt, len(t)))
     return frame
 
 

@@ -99,7 +99,7 @@ def _truth_ends(p, sequence, checkpoints, rtol):
 
 def _history(p, ts, method, layout, rtol, second_order=True):
     if method == "numerical":
-        inertia = jnp.stack([p["Ix"], p["Iy"], p["Iz"]])
+        inertia = truth.inertia_of(p)
         torque = jnp.stack([p["Mx"], p["My"], p["Mz"]])
         w0, phi0 = jnp.stack([p["wx0"], p["wy0"], p["wz0"]]), jnp.stack([p["phi_x0"], p["phi_y0"], p["phi_z0"]])
         return truth.integrate(inertia, torque, w0, phi0, ts, rtol=rtol)
@@ -223,7 +223,7 @@ def _closed_form_sequence_history(p, ts, sequence, generals, symmetric):
 
 def _truth_sequence_history(p, ts, sequence, rtol):
     """Rows at the times ``ts`` of a sequence by the truth, integrated phase by phase."""
-    inertia = jnp.stack([p["Ix"], p["Iy"], p["Iz"]])
+    inertia = truth.inertia_of(p)
     w, phi = jnp.stack([p["wx0"], p["wy0"], p["wz0"]]), jnp.stack([p["phi_x0"], p["phi_y0"], p["phi_z0"]])
     starts, durations = _phase_starts(p, sequence)
     rows = None

@@ -72,10 +72,7 @@ def _truth_case(c, checkpoints, rtol):
     """One phase by the truth, saved at ``checkpoints`` even times (the last its end). With products
     of inertia (``Ixy, Ixz, Iyz``) it integrates the body frame with the full matrix, and ``tilt`` is
     that of the principal axes ``frame`` from the model's inertial frame ``start_frame``."""
-    inertia = jnp.stack([c["Ix"], c["Iy"], c["Iz"]])
-    if "Ixy" in c:
-        xy, xz, yz = c["Ixy"], c["Ixz"], c["Iyz"]
-        inertia = jnp.stack([jnp.stack([c["Ix"], xy, xz]), jnp.stack([xy, c["Iy"], yz]), jnp.stack([xz, yz, c["Iz"]])])
+    inertia = truth.inertia_of(c)
     torque = jnp.stack([c["Mx"], c["My"], c["Mz"]])
     w, phi = jnp.stack([c["wx"], c["wy"], c["wz"]]), jnp.stack([c["phi_x"], c["phi_y"], c["phi_z"]])
     ts = c["duration"] * (jnp.arange(1, checkpoints + 1) / checkpoints)

@@ -12,7 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 from ..analysis.quantiles import bins_per_octave
 from ..analysis.requirements import Requirement, parse_requirements
 from ..analysis.stopping import PrecisionTarget, look_sizes, parse_precision
-from ..dispersions.casefile import CaseFile, open_cases
+from ..dispersions.casefile import CaseFile, column_names, open_cases
 from ..dispersions.sampling import Plan, make_plan
 from ..model.columns import METHODS, OUTPUTS
 
@@ -273,7 +273,7 @@ def _plan(cfg: dict, run: RunSettings) -> tuple[Plan, RunSettings]:
         return make_plan(cfg["spacecraft"], cfg["maneuver"], uncertainty), run
     if uncertainty.get("dispersions") or uncertainty.get("correlated"):
         raise ValueError("uncertainty.path: cases from a file take no dispersions or correlated groups")
-    plan = make_plan(cfg["spacecraft"], cfg["maneuver"], {})
+    plan = make_plan(cfg["spacecraft"], cfg["maneuver"], {}, column_names(uncertainty["path"]))
     spin_cutoff = cfg["maneuver"].get("cutoff", "timer") in ("spin_rate", "rate")
     cases = open_cases(uncertainty["path"], plan, plan.wz_final if spin_cutoff else None)
     return plan, replace(run, n_samples=cases.n_rows, cases=cases)
