@@ -91,7 +91,7 @@ def test_bench_tiny(tmp_path):
     assert (out / "bench.png").stat().st_size > 0
     assert "## 5. Monte Carlo" in (out / "summary.md").read_text()
     regimes = tables["regimes"].set_index("regime")
-    assert len(regimes) == 6 and (regimes.cases_per_s > 0).all()
+    assert len(regimes) == 7 and (regimes.cases_per_s > 0).all()
     assert regimes.core_cases.iloc[0] == 0 and regimes.core_cases.iloc[1] == 1000  # Galileo; from rest
     assert 0 < regimes.core_cases.iloc[5] < 100  # about 1 % from rest
     profile = tables["profile"]

@@ -203,6 +203,7 @@ def test_trajectory_with_products_matches_dop853_and_final_state():
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "pipelines"))
+import rerun  # noqa: E402
 import run_mc  # noqa: E402
 from _run_mc.schema import register  # noqa: E402
 
@@ -239,6 +240,22 @@ def test_the_imbalanced_example_disperses_the_products_and_budgets_them(tmp_path
     assert (check["h_angle_error"].abs() < 1e-5).all() and (check["wz_error"].abs() < 2e-6).all()
     budget = pd.read_parquet(tmp_path / "budget.parquet")
     assert {"Ixy", "Ixz", "Iyz"} <= set(budget[budget.variable == "h_angle"].source)
+    # rerun.py re-creates a case bit for bit (it raises otherwise), and its trajectories end at its row
+    (case_dir,) = rerun.rerun(tmp_path, [3], points=5)
+    hist, row = pd.read_parquet(case_dir / "trajectory.parquet"), cases.set_index("case_id").loc[3]
+    assert hist["h_angle_analytic"].iloc[-1] == pytest.approx(row["h_angle"], rel=1e-9)
+    assert abs(hist["h_angle_numerical"].iloc[-1] - row["h_angle"]) < 1e-5
+
+
+def test_a_case_file_with_products_takes_them(tmp_path):
+    path = tmp_path / "cases.csv"
+    pd.DataFrame({"Ixz": [0.0, 4.2, -8.0], "wz0": [0.33, 0.331, 0.329]}).to_csv(path, index=False)
+    plan, run = plan_and_run(_plain("uncertainty=from_file", f"uncertainty.path={path}"))
+    assert plan.mass == sm.PRODUCTS and run.n_samples == 3
+    bad = tmp_path / "bad.csv"
+    pd.DataFrame({"Ixz": [0.0, 4000.0]}).to_csv(bad, index=False)
+    with pytest.raises(ValueError, match="row 1.*positive definite"):
+        plan_and_run(_plain("uncertainty=from_file", f"uncertainty.path={bad}"))
 
 
 @pytest.mark.parametrize(
