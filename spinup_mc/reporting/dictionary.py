@@ -14,10 +14,10 @@ from ..analysis.moments import PERCENTILES
 # name: (unit, description); "-" is dimensionless
 COLUMNS = {
     "case_id": ("-", "case number: the draw of case i depends only on (seed, i); or the file's case_id / row"),
-    "Ix": ("kg m^2", "moment of inertia about body x (principal unless Ixy, Ixz or Iyz are inputs)"),
-    "Iy": ("kg m^2", "moment of inertia about body y (principal unless Ixy, Ixz or Iyz are inputs)"),
-    "Iz": ("kg m^2", "moment of inertia about the spin axis z (principal unless Ixy, Ixz or Iyz are inputs)"),
-    "Ixy": ("kg m^2", "inertia matrix entry J_xy in the body frame (= -int x y dm)"),
+    "Ix": ("kg m^2", "principal moment of inertia about body x"),
+    "Iy": ("kg m^2", "principal moment of inertia about body y"),
+    "Iz": ("kg m^2", "principal moment of inertia about the spin axis z"),
+    "Ixy": ("kg m^2", "inertia matrix entry J_xy in the body frame (= -int x y dm; Ix, Iy, Iz are then J's diagonal)"),
     "Ixz": ("kg m^2", "inertia matrix entry J_xz in the body frame (= -int x z dm)"),
     "Iyz": ("kg m^2", "inertia matrix entry J_yz in the body frame (= -int y z dm)"),
     "principal_tilt_x": (
@@ -25,7 +25,11 @@ COLUMNS = {
         "principal frame turned from the body frame about body x (first; Ix, Iy, Iz principal)",
     ),
     "principal_tilt_y": ("rad", "principal frame turned about body y (second; after principal_tilt_x)"),
-    "principal_tilt": ("rad", "angle between the principal z axis (the spin axis of eqs. 1-3) and body z"),
+    "principal_tilt": (
+        "rad",
+        "angle between the principal z axis and body z (nutation is then from body z, phi_xy_max and "
+        "asymmetry of the principal axes)",
+    ),
     "Mx": ("N m", "body-fixed torque about x (transverse, from thrust misalignment)"),
     "My": ("N m", "body-fixed torque about y (transverse)"),
     "Mz": ("N m", "body-fixed torque about the spin axis z (spin-up if of the sign of wz0)"),
@@ -48,12 +52,9 @@ COLUMNS = {
     "hy": ("-", "final unit angular momentum H, inertial y"),
     "hz": ("-", "final unit angular momentum H, inertial z"),
     "h_angle": ("rad", "angle of the final H from H(0)"),
-    "nutation": ("rad", "final half-cone angle between the body z axis and H (with products: the static tilt too)"),
-    "phi_xy_max": (
-        "rad",
-        "largest |phi_x|, |phi_y| of the principal axes at the tilt checkpoints (small-angle validity)",
-    ),
-    "asymmetry": ("-", "|Ix - Iy| / (Ix + Iy) of the principal moments (near-symmetry validity)"),
+    "nutation": ("rad", "final half-cone angle between the spin axis z and H"),
+    "phi_xy_max": ("rad", "largest |phi_x|, |phi_y| at the tilt checkpoints (small-angle validity)"),
+    "asymmetry": ("-", "|Ix - Iy| / (Ix + Iy) (near-symmetry validity)"),
     "spin_through_zero": ("-", "true if wz changes sign during the maneuver"),
     "valid": ("-", "true if inside sm.ValidityLimits (phi_xy_max <= 0.1 rad, asymmetry <= 0.1)"),
     "method_used": ("-", "method that produced the row: analytic, numerical (diffrax truth) or bodewadt"),

@@ -14,7 +14,7 @@ from ..analysis.requirements import Requirement, parse_requirements
 from ..analysis.stopping import PrecisionTarget, look_sizes, parse_precision
 from ..dispersions.casefile import CaseFile, column_names, open_cases
 from ..dispersions.sampling import Plan, make_plan
-from ..model.columns import METHODS, OUTPUTS
+from ..model.columns import METHODS, OUTPUTS, PRODUCTS, TILTS
 
 REQUIREMENT_VARIABLES = OUTPUTS + ("phi_xy_max",)
 # keys that do not change a run's numbers: left out of the configuration stored in its parts
@@ -294,6 +294,9 @@ def load_settings(cfg: dict | DictConfig) -> Settings:
     identity = {k: v for k, v in plain.items() if k not in _NOT_IDENTITY}
     if run.stopping.rule == "fixed":
         identity.pop("stopping", None)  # a fixed run's identity (and so its files) as before the rule existed
+    if isinstance(identity.get("spacecraft"), dict):  # unset mass properties: the identity (and files) of before them
+        unset = [k for k in PRODUCTS + TILTS if k in identity["spacecraft"] and identity["spacecraft"][k] is None]
+        identity["spacecraft"] = {k: v for k, v in identity["spacecraft"].items() if k not in unset}
     if "shard" in identity:
         identity["shard"] = {"count": shard.count}  # every shard of a run has the same identity
     identity["n_samples"] = run.n_samples  # the number of rows, for cases from a file
