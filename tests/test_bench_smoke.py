@@ -93,7 +93,7 @@ def test_bench_tiny(tmp_path):
     regimes = tables["regimes"].set_index("regime")
     assert len(regimes) == 7 and (regimes.cases_per_s > 0).all()
     assert regimes.core_cases.iloc[0] == 0 and regimes.core_cases.iloc[1] == 1000  # Galileo; from rest
-    assert 0 < regimes.core_cases.iloc[5] < 100  # about 1 % from rest
+    assert 0 < regimes.core_cases.iloc[-1] < 100  # about 1 % from rest
     profile = tables["profile"]
     assert len(profile) == 4 and (profile.cases_per_s > 0).all() and profile.share_of_whole.iloc[0] == 0
     seq = tables["sequences"]

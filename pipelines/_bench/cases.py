@@ -57,7 +57,8 @@ def _with(cases, **changes):
 
 
 def regimes(n, seed):
-    """The seven regimes of the regime table: ``{name: cases}``, each dispersed like ``galileo_like``."""
+    """The seven regimes of the regime table: ``{name: cases}``, each dispersed like ``galileo_like``
+    (the mixed batch last: the report quotes it)."""
     base = galileo_like(n, seed)
     rng = np.random.default_rng(seed + 1)
     at_rest = rng.random(n) < 0.01
@@ -69,7 +70,6 @@ def regimes(n, seed):
         "prolate body (Iz = 2000), fast spin": _with(
             base, Iz=2000.0 * base["Iz"] / GALILEO["Iz"], wz0=3.0 * base["wz0"]
         ),
-        "Galileo batch with 1 % of its cases starting from rest": _with(base, wz0=np.where(at_rest, 0.0, base["wz0"])),
         # conf/spacecraft/galileo_imbalanced.yaml's products, dispersed as conf/uncertainty/galileo_mass_properties.yaml
         "Galileo with products of inertia (0.3 deg tilt)": _with(
             base,
@@ -77,6 +77,7 @@ def regimes(n, seed):
             Ixz=4.2 + 5.0 * rng.standard_normal(n),
             Iyz=-5.7 + 5.0 * rng.standard_normal(n),
         ),
+        "Galileo batch with 1 % of its cases starting from rest": _with(base, wz0=np.where(at_rest, 0.0, base["wz0"])),
     }
 
 

@@ -80,12 +80,46 @@ def inertia_matrix(cols) -> np.ndarray:
     return j
 
 
+_PAIRS = ((0, 1), (0, 2), (1, 2))
+
+
+def _eigenvectors(j, sweeps=12):
+    """The eigenvectors (columns) of symmetric ``j`` ``(n, 3, 3)`` by cyclic Jacobi rotations: a
+    products-of-inertia matrix is near diagonal, so two or three sweeps converge, 3x LAPACK's batched
+    ``eigh`` here. A case's rotation is skipped once its entry is below rounding, so it gets the same
+    numbers whatever else is in its batch (and the sweeps stop when no case rotates)."""
+    a, v = j.copy(), np.broadcast_to(np.eye(3), j.shape).copy()
+    for _ in range(sweeps):
+        rotated = False
+        for p, q in _PAIRS:
+            apq, app, aqq = a[:, p, q], a[:, p, p], a[:, q, q]
+            turn = np.abs(apq) > 1e-18 * (np.abs(app) + np.abs(aqq))
+            if not turn.any():
+                continue
+            rotated = True
+            tau = (aqq - app) / (2 * np.where(turn, apq, 1.0))
+            t = np.where(turn, np.where(tau >= 0, 1.0, -1.0) / (np.abs(tau) + np.sqrt(1 + tau * tau)), 0.0)
+            c = 1 / np.sqrt(1 + t * t)
+            s = t * c
+            r = 3 - p - q  # the third axis
+            arp, arq = a[:, r, p].copy(), a[:, r, q].copy()
+            a[:, r, p] = a[:, p, r] = c * arp - s * arq
+            a[:, r, q] = a[:, q, r] = s * arp + c * arq
+            a[:, p, p], a[:, q, q] = app - t * apq, aqq + t * apq
+            a[:, p, q] = a[:, q, p] = np.where(turn, 0.0, apq)
+            vp, vq = v[:, :, p].copy(), v[:, :, q].copy()
+            v[:, :, p], v[:, :, q] = c[:, None] * vp - s[:, None] * vq, s[:, None] * vp + c[:, None] * vq
+        if not rotated:
+            break
+    return v
+
+
 def _nearest_z(j):
-    """The unit eigenvector of each ``j`` nearest body z (z component >= 0), and all eigenvalues."""
-    values, vectors = np.linalg.eigh(j)
+    """The unit eigenvector of each ``j`` nearest body z (z component >= 0)."""
+    vectors = _eigenvectors(j)
     k = np.argmax(np.abs(vectors[:, 2, :]), axis=1)
     e3 = np.take_along_axis(vectors, k[:, None, None], axis=2)[:, :, 0]
-    return e3 * np.where(e3[:, 2:] < 0, -1.0, 1.0), values
+    return e3 * np.where(e3[:, 2:] < 0, -1.0, 1.0)
 
 
 def _least_turned(j, e3):
@@ -107,32 +141,38 @@ def principal_frames(cols) -> Frames:
         c = np.swapaxes(_tilted(cols), 1, 2)
         return Frames(np.stack([cols["Ix"], cols["Iy"], cols["Iz"]], -1), c)
     j = inertia_matrix(cols)
-    e3, _ = _nearest_z(j)
+    e3 = _nearest_z(j)
     e1, e2 = _least_turned(j, e3)
     c = np.stack([e1, e2, e3], axis=1)
-    moments = np.einsum("nki,nij,nkj->nk", c, j, c)
-    return Frames(moments, c)
+    return Frames(np.sum(c * (c @ j), axis=2), c)  # e_k^T J e_k (J symmetric)
 
 
-def violations(cols) -> dict[str, tuple[str, np.ndarray]]:
-    """The mass properties' rules ``{rule: (field, mask)}``: ``J`` positive definite, its spin axis
-    (the principal z axis: the one nearest body z, or the tilt form's) within ``MAX_TILT`` of body z."""
+def _positive_definite(j):
+    """Sylvester's criterion: the leading principal minors of ``j`` are positive."""
+    minor2 = j[:, 0, 0] * j[:, 1, 1] - j[:, 0, 1] ** 2
+    return (j[:, 0, 0] > 0) & (minor2 > 0) & (np.linalg.det(j) > 0)
+
+
+def checked_frames(cols) -> tuple[dict[str, tuple[str, np.ndarray]], Frames | None]:
+    """``(rules, frames)``: the mass properties' rules ``{rule: (field, mask)}`` (``J`` positive
+    definite, its spin axis, the principal z axis, within ``MAX_TILT`` of body z) and each case's
+    frames (those of the cases that break a rule: of the identity); ``({}, None)`` without mass columns."""
     form = mass_form(cols)
     if not form:
-        return {}
-    finite = np.all([np.isfinite(cols[k]) for k in ("Ix", "Iy", "Iz") + form], axis=0)
-    safe = {k: np.where(finite, cols[k], 1.0 if k in ("Ix", "Iy", "Iz") else 0.0) for k in ("Ix", "Iy", "Iz") + form}
-    definite = np.linalg.eigvalsh(inertia_matrix(safe))[:, 0] > 0
-    safe = {k: np.where(definite, v, 1.0 if k in ("Ix", "Iy", "Iz") else 0.0) for k, v in safe.items()}
-    tilt = principal_frames(safe).tilt
-    names = ", ".join(form)
+        return {}, None
+    names = ("Ix", "Iy", "Iz") + form
+    with np.errstate(invalid="ignore"):
+        finite = np.all([np.isfinite(cols[k]) for k in names], axis=0)
+        definite = finite & _positive_definite(inertia_matrix({k: np.where(finite, cols[k], 1.0) for k in names}))
+        frames = principal_frames({k: np.where(definite, cols[k], 1.0 if k in names[:3] else 0.0) for k in names})
+    fields = ", ".join(form)
     return {
-        f"{names}: the inertia matrix must be positive definite": (form[0], finite & ~definite),
-        f"{names}: the principal z axis (the spin axis) must be the one nearest body z, within 45 deg of it": (
+        f"{fields}: the inertia matrix must be positive definite": (form[0], finite & ~definite),
+        f"{fields}: the principal z axis (the spin axis) must be the one nearest body z, within 45 deg of it": (
             form[0],
-            finite & definite & ~(tilt <= MAX_TILT),
+            definite & ~(frames.tilt <= MAX_TILT),
         ),
-    }
+    }, frames
 
 
 def to_principal(cols, torques, frames: Frames) -> dict[str, np.ndarray]:

@@ -91,9 +91,9 @@ def physics_violations(
     with np.errstate(invalid="ignore", divide="ignore"):
         for name in ("Ix", "Iy", "Iz"):
             rules[f"{name}: inertia must be > 0"] = (name, ~(c[name] > 0))
-        mass = inertia.violations(c)
+        mass, frames = inertia.checked_frames(c)
         rules.update(mass)
-        c = _principal_moments(c, mass)
+        c = _principal_moments(c, mass, frames)
         for a, b, other in (("Ix", "Iy", "Iz"), ("Iy", "Iz", "Ix"), ("Iz", "Ix", "Iy")):
             rules[f"{other}: triangle inequality {a} + {b} >= {other} violated"] = (other, ~(c[a] + c[b] >= c[other]))
         if not sequence.single:
@@ -115,19 +115,13 @@ def physics_violations(
     return rules
 
 
-def _principal_moments(c, mass_rules):
-    """``c`` with ``Ix, Iy, Iz`` the principal moments (the cases that break a mass rule: NaN), for
-    the rules on the moments; ``c`` itself without mass properties."""
-    if not mass_rules:
+def _principal_moments(c, mass_rules, frames):
+    """``c`` with ``Ix, Iy, Iz`` the principal moments (NaN for the cases that break a mass rule),
+    for the rules on the moments; ``c`` itself without mass properties."""
+    if frames is None:
         return c
-    bad = np.any([mask for _, mask in mass_rules.values()], axis=0) | ~np.all(
-        [np.isfinite(c[k]) for k in ("Ix", "Iy", "Iz") + inertia.mass_form(c)], axis=0
-    )
-    safe = {
-        k: np.where(bad, 1.0 if k in ("Ix", "Iy", "Iz") else 0.0, c[k])
-        for k in ("Ix", "Iy", "Iz") + inertia.mass_form(c)
-    }
-    moments = np.where(bad[:, None], np.nan, inertia.principal_frames(safe).moments)
+    bad = np.any([mask for _, mask in mass_rules.values()], axis=0)
+    moments = np.where(bad[:, None], np.nan, frames.moments)
     return {**c, **dict(zip(("Ix", "Iy", "Iz"), moments.T))}
 
 
