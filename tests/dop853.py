@@ -17,13 +17,19 @@ RTOL, ATOL = 1e-12, 1e-15
 
 
 def _full_rhs(j, torque):
-    j, j_inv, m = np.asarray(j, dtype=float), np.linalg.inv(j), np.asarray(torque, dtype=float)
+    (a, b, c), (d, e, f), (g, h, i) = np.asarray(j, dtype=float).tolist()
+    inv = np.linalg.inv(j).tolist()
+    mx, my, mz = (float(m) for m in torque)
+    cos, sin = math.cos, math.sin
 
     def rhs(_, y):
-        w, (px, py, _) = np.asarray(y[:3]), y[3:]
-        cy, sy = math.cos(py), math.sin(py)
-        dpz = (cy * w[2] - sy * w[0]) / math.cos(px)
-        return [*(j_inv @ (m - np.cross(w, j @ w))), cy * w[0] + sy * w[2], w[1] - math.sin(px) * dpz, dpz]
+        wx, wy, wz, px, py, _ = y
+        hx, hy, hz = a * wx + b * wy + c * wz, d * wx + e * wy + f * wz, g * wx + h * wy + i * wz
+        r = (mx - (wy * hz - wz * hy), my - (wz * hx - wx * hz), mz - (wx * hy - wy * hx))  # M - w x (J w)
+        dw = [inv[k][0] * r[0] + inv[k][1] * r[1] + inv[k][2] * r[2] for k in range(3)]
+        cy, sy = cos(py), sin(py)
+        dpz = (cy * wz - sy * wx) / cos(px)
+        return [*dw, cy * wx + sy * wz, wy - sin(px) * dpz, dpz]
 
     return rhs
 
