@@ -189,7 +189,7 @@ def test_a_spin_axis_over_45_deg_from_body_z_is_refused():
 def test_trajectory_with_products_matches_dop853_and_final_state():
     body, torque, w0, t_f = CASES["prolate spin-up"]
     cols = _columns(body, torque, w0, t_f)
-    t = np.linspace(0.0, t_f, 4)
+    t = np.linspace(0.0, t_f, 5)  # the shape of the rerun's below: one program for both
     refs = [_reference(_matrix(body), [(torque, s)], w0)[-1] for s in t[1:]]
     for method, tol in (("analytic", 1e-5), ("numerical", 1e-9)):
         hist = sm.trajectory({k: v[0] for k, v in cols.items()}, t, method=method)
@@ -275,3 +275,9 @@ def test_bad_mass_properties_fail_at_plan_time(overrides, message):
 def test_a_dispersed_tilt_alone_gives_the_tilt_form():
     plan, _ = plan_and_run(_plain("+uncertainty.dispersions.principal_tilt_x={dist: normal, scale: 1.0e-3}"))
     assert plan.mass == sm.TILTS and plan.nominal_dict["principal_tilt_x"] == 0.0
+
+
+def test_the_fused_kernel_refuses_products():
+    cols = _columns(*CASES["oblate spin-up"])
+    with pytest.raises(ValueError, match="Ixy: propagate takes principal axes"):
+        sm.propagate({k: v for k, v in sm.as_columns(cols).items()})

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 from ..model import truth
 from ..model.attitude import momentum_outputs
 from ..model.coast import coast, coast_tilt
+from ..model.columns import PRODUCTS, TILTS
 from ..model.longuski import Layout, body_constants, burn_piece, rates_and_angles, start_state
 from ..model.sequence import BURN, COAST, SINGLE_BURN, at
 from ..model.validation import ValidityLimits
@@ -192,7 +193,11 @@ def propagate(
     ``fall`` and ``rise`` pick the closed form's layout of a single burn: pass
     ``**Layout.of(columns)._asdict()`` (the fastest one exact for every case; ``final_state`` groups
     the cases by their own layouts instead). A ``sequence`` of phases takes ``layouts``, one per
-    phase (``sequence.phase_layouts``). ``second_order=False``: eqs. (4)-(5), (68)-(70) as they stand."""
+    phase (``sequence.phase_layouts``). ``second_order=False``: eqs. (4)-(5), (68)-(70) as they stand.
+    Principal body axes only: products of inertia go through ``final_state``."""
+    given = [k for k in PRODUCTS + TILTS if k in params]
+    if given:  # (a static check: the keys of the dict, at trace time)
+        raise ValueError(f"{given[0]}: propagate takes principal axes; pass products of inertia to final_state")
     if layouts is None:
         layouts = (Layout(general, tuple(series), fall, rise) if general else Layout(False, tuple(series)),)
     options = dict(method=method, checkpoints=checkpoints, rtol=rtol, limits=limits, sequence=sequence)
