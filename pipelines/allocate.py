@@ -29,12 +29,13 @@ def allocate(cfg: DictConfig, out_dir: Path, command: str = "python pipelines/al
     grant_xla_devices()
     from spinup_mc.analysis.allocation import allocate as search
     from spinup_mc.propagation.compilation import use_compilation_cache
-    from spinup_mc.settings import load_settings
+    from spinup_mc.settings import cache_settings, load_settings
 
-    settings = load_settings(cfg)  # every input error is raised here, before JAX work
+    cache = cache_settings(cfg)
+    use_compilation_cache(cache.enabled, cache.dir)  # before load_settings, which times the burns
+    settings = load_settings(cfg)  # every input error is raised here, before any case is drawn
     if not settings.allocate.groups:
         raise ValueError("allocate.groups: name at least one group of dispersed inputs (or [all])")
-    use_compilation_cache(settings.cache.enabled, settings.cache.dir)
     a, run = settings.allocate, settings.run
     start = time.perf_counter()
     result = search(

@@ -59,10 +59,11 @@ def _run(cfg, run_dir, overrides, multirun):
     from spinup_mc.montecarlo.looks import run_decided
     from spinup_mc.montecarlo.shards import IncompleteRunError, claim, shard_label
     from spinup_mc.propagation.compilation import use_compilation_cache
-    from spinup_mc.settings import load_settings
+    from spinup_mc.settings import cache_settings, load_settings
 
-    settings = load_settings(cfg)  # every input error is raised here, before JAX work
-    use_compilation_cache(settings.cache.enabled, settings.cache.dir)
+    cache = cache_settings(cfg)
+    use_compilation_cache(cache.enabled, cache.dir)  # before load_settings, which times the burns
+    settings = load_settings(cfg)  # every input error is raised here, before any case is drawn
     s, shard = settings.run, settings.shard
     claim(run_dir, settings.config_yaml, s.n_chunks, shard.count, list(overrides))
     name = shard_label(shard.index, shard.count)

@@ -32,6 +32,7 @@ class PhaseSpec:
     torque: str | None = None  # SPACECRAFT, OWN or THRUSTERS (burns)
     thrusters: tuple[str, ...] = ()  # THRUSTERS: the ones that fire
     wz_final: float | None = None  # set where the burn stops at this spin rate (its duration derived)
+    timer: float | None = None  # set where the burn is timed to end the nominal at this spin (``timers``)
 
     @property
     def duration(self) -> str:
@@ -159,9 +160,8 @@ def parse_phases(maneuver, nominal, model, thrusters) -> tuple[tuple[PhaseSpec, 
                     f"{wz_f} rad/s cannot be reached from the phase's start spin {spin:.6g} rad/s with its "
                     f"torque Mz = {mz:.6g} N m (sign of Mz)",
                 )
-            duration = (wz_f - spin) * nominal["Iz"] / mz
-            if cutoff != "timer":
-                spec = PhaseSpec(name, BURN, source, names, wz_f)
+            duration = (wz_f - spin) * nominal["Iz"] / mz  # eq. (4): ``timers`` refines it
+            spec = PhaseSpec(name, BURN, source, names, *((None, wz_f) if cutoff == "timer" else (wz_f, None)))
         values[spec.duration] = duration
         values[spec.scale] = scale
         if source == OWN:

@@ -32,7 +32,7 @@ from ..model import thrusters as thr
 from ..model.arrays import array_module
 from ..model.columns import INPUTS, PRODUCTS, TILTS
 from ..model.inertia import mass_form
-from ..model.sequence import SINGLE_BURN, Sequence
+from ..model.sequence import SINGLE_BURN, Sequence, at
 from ..model.validation import check_physics
 from .checks import check_mapping, fail
 from .phases import PhaseSpec, check_names, dispersible, parse_phases, sequence_inputs, sequence_of
@@ -97,6 +97,7 @@ class Plan:
     thrusters: tuple[thr.Thruster, ...] = ()  # torque_model: thrusters
     phases: tuple[PhaseSpec, ...] = ()  # maneuver.phases; () for a single burn
     mass: tuple[str, ...] = ()  # the mass-property inputs (PRODUCTS or TILTS); () for principal body axes
+    timer: float | None = None  # a single burn timed to end the nominal at this spin (cutoff: timer)
 
     @property
     def nominal_dict(self):
@@ -115,6 +116,19 @@ class Plan:
     def outputs(self) -> tuple[str, ...]:
         """The output columns: ``OUTPUTS``, and ``<output>_at_<phase>`` for a sequence."""
         return self.sequence.outputs
+
+    @property
+    def timers(self) -> tuple[tuple[str, str, float, str], ...]:
+        """The timed burns, ``(duration column, output of its end spin, target spin, its torque's z
+        column)`` each, in phase order (``timers.timed`` sets their nominal durations)."""
+        if not self.phases:
+            return (("t_f", "wz", self.timer, "Mz"),) if self.timer is not None else ()
+        last = self.phases[-1].name
+        return tuple(
+            (p.duration, "wz" if p.name == last else at("wz", p.name), p.timer, p.applied[2])
+            for p in self.phases
+            if p.timer is not None
+        )
 
     @property
     def dispersed(self) -> tuple[str, ...]:
@@ -283,7 +297,7 @@ def _torque(spacecraft, model):
 
 
 def _single_burn(spacecraft, maneuver, model, thruster_nominal, mass):
-    """``(nominal, allowed, wz_final, phases)`` of a one-burn maneuver (no ``phases``)."""
+    """``(nominal, allowed, wz_final, phases, timer)`` of a one-burn maneuver (no ``phases``)."""
     nominal = nominal_inputs(spacecraft, maneuver, mass)
     nominal.update(thruster_nominal)
     _misalignment(nominal)
@@ -301,7 +315,8 @@ def _single_burn(spacecraft, maneuver, model, thruster_nominal, mass):
     if cutoff == "spin_rate":
         unused = unused + ("t_f",)
     allowed = [v for v in VARIABLES if v not in unused + _other_mass(mass)] + list(thruster_nominal)
-    return nominal, allowed, float(maneuver["wz_final"]) if cutoff == "spin_rate" else None, ()
+    wz_final = float(maneuver["wz_final"]) if maneuver.get("kind", "final_spin") == "final_spin" else None
+    return nominal, allowed, wz_final if cutoff == "spin_rate" else None, (), wz_final if cutoff == "timer" else None
 
 
 def _misalignment(nominal):
@@ -318,7 +333,7 @@ def _other_mass(mass) -> tuple[str, ...]:
 
 
 def _sequence(spacecraft, maneuver, model, thrusters, thruster_nominal, mass):
-    """``(nominal, allowed, None, phases)`` of a maneuver with ``phases``."""
+    """``(nominal, allowed, None, phases, None)`` of a maneuver with ``phases``."""
     nominal = {k: float(spacecraft.get(k) or 0.0) for k in _BODY + ("Mx", "My", "Mz") + mass}
     nominal.update(thruster_nominal)
     _misalignment(nominal)
@@ -333,7 +348,7 @@ def _sequence(spacecraft, maneuver, model, thrusters, thruster_nominal, mass):
     except ValueError as err:
         raise ValueError(f"spacecraft and maneuver (nominal): {err}") from None
     nominal.update({k: float(cols[k][0]) for k in sequence.inputs})  # the derived torques and t_f too
-    return nominal, allowed, None, phases
+    return nominal, allowed, None, phases, None
 
 
 def make_plan(spacecraft, maneuver, uncertainty, columns=()) -> Plan:
@@ -349,9 +364,11 @@ def make_plan(spacecraft, maneuver, uncertainty, columns=()) -> Plan:
     grouped = [n for g in group_specs if isinstance(g, dict) for n in (g.get("names") or ())]
     mass = mass_inputs(spacecraft, dispersed + grouped + list(columns))
     if maneuver.get("phases"):
-        nominal, allowed, wz_final, phases = _sequence(spacecraft, maneuver, model, thrusters, thruster_nominal, mass)
+        nominal, allowed, wz_final, phases, timer = _sequence(
+            spacecraft, maneuver, model, thrusters, thruster_nominal, mass
+        )
     else:
-        nominal, allowed, wz_final, phases = _single_burn(spacecraft, maneuver, model, thruster_nominal, mass)
+        nominal, allowed, wz_final, phases, timer = _single_burn(spacecraft, maneuver, model, thruster_nominal, mass)
     seen = []
     for name in list(disp_specs) + [n for g in group_specs for n in g["names"]]:
         if name not in allowed:
@@ -363,7 +380,7 @@ def make_plan(spacecraft, maneuver, uncertainty, columns=()) -> Plan:
             seen.append(name)
     dispersions = tuple(_dispersion(k, v, nominal[k]) for k, v in disp_specs.items())
     groups = tuple(_group(i, g, nominal) for i, g in enumerate(group_specs))
-    return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final, thrusters, phases, mass)
+    return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final, thrusters, phases, mass, timer)
 
 
 def _draw_one(d: Dispersion, key, nominal):

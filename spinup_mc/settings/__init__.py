@@ -16,6 +16,7 @@ from .config import (
     Shard,
     StoppingSettings,
     analysis_settings,
+    cache_settings,
     load_settings,
 )
 
@@ -29,5 +30,6 @@ __all__ = [
     "Shard",
     "StoppingSettings",
     "load_settings",
+    "cache_settings",
     "analysis_settings",
 ]

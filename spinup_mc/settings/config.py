@@ -14,6 +14,7 @@ from ..analysis.requirements import Requirement, parse_requirements
 from ..analysis.stopping import PrecisionTarget, look_sizes, parse_precision
 from ..dispersions.casefile import CaseFile, column_names, open_cases
 from ..dispersions.sampling import Plan, make_plan
+from ..dispersions.timers import timed
 from ..model.columns import METHODS, OUTPUTS, PRODUCTS, TILTS
 
 REQUIREMENT_VARIABLES = OUTPUTS + ("phi_xy_max",)
@@ -279,10 +280,29 @@ def _plan(cfg: dict, run: RunSettings) -> tuple[Plan, RunSettings]:
     return plan, replace(run, n_samples=cases.n_rows, cases=cases)
 
 
+def cache_settings(cfg: dict | DictConfig) -> CacheSettings:
+    """The persistent compilation cache of a config: an entry point turns it on before ``load_settings``,
+    which propagates the nominal to time its burns (``dispersions.timers``)."""
+    cache = cfg.get("compilation_cache") or {}
+    return CacheSettings(bool(cache.get("enabled", True)), cache.get("dir"))
+
+
+def _timed(plan: Plan, run: RunSettings) -> tuple[Plan, RunSettings]:
+    """The plan with its timed burns' nominal durations from the closed form (the cases file's filled
+    columns with them)."""
+    timed_plan = timed(plan, run.chunk_size, run.checkpoints)
+    if run.cases is not None and timed_plan is not plan:
+        nominal = timed_plan.nominal_dict
+        filled = tuple((name, nominal[name]) for name, _ in run.cases.filled)
+        run = replace(run, cases=replace(run.cases, filled=filled, plan=timed_plan))
+    return timed_plan, run
+
+
 def load_settings(cfg: dict | DictConfig) -> Settings:
     """Validated settings from a Monte Carlo config (a ``DictConfig`` is resolved first). Every input
     error is raised here, before any case is drawn or any kernel compiled; a cases file is validated
-    in one streaming pass."""
+    in one streaming pass. Then the timed burns' durations come from the closed form's nominal
+    (``dispersions.timers``: the run's first programs, so turn the compilation cache on before)."""
     plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
     shard = Shard(**(plain.get("shard") or {})).check()
     run = _run_settings(plain)
@@ -290,7 +310,6 @@ def load_settings(cfg: dict | DictConfig) -> Settings:
     analysis = analysis_settings(plain, plan.outputs + ("phi_xy_max",))  # before any case is drawn
     run = replace(run, stopping=_stopping(plain, plan.outputs))
     _check_stopping(run, analysis, shard)
-    cache = plain.get("compilation_cache") or {}
     identity = {k: v for k, v in plain.items() if k not in _NOT_IDENTITY}
     if run.stopping.rule == "fixed":
         identity.pop("stopping", None)  # a fixed run's identity (and so its files) as before the rule existed
@@ -300,14 +319,16 @@ def load_settings(cfg: dict | DictConfig) -> Settings:
     if "shard" in identity:
         identity["shard"] = {"count": shard.count}  # every shard of a run has the same identity
     identity["n_samples"] = run.n_samples  # the number of rows, for cases from a file
+    allocate = allocate_settings(plain, plan, analysis)
+    plan, run = _timed(plan, run)  # last: every input error is raised before it
     return Settings(
         plan=plan,
         run=run,
         analysis=analysis,
         shard=shard,
-        cache=CacheSettings(bool(cache.get("enabled", True)), cache.get("dir")),
+        cache=cache_settings(plain),
         progress=bool(plain.get("progress", True)),
         run_dir=plain.get("run_dir"),
-        allocate=allocate_settings(plain, plan, analysis),
+        allocate=allocate,
         identity=identity,
     )

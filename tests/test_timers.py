@@ -1,0 +1,78 @@
+"""Timers on the model's own spin (``dispersions.timers``): every ``final_spin`` burn with ``cutoff: timer``
+of the examples ends its nominal at ``wz_final``, by the closed form and by an independent DOP853."""
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import plan_and_run
+from dop853 import phase_ends
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from spinup_mc.dispersions.sampling import make_plan
+from spinup_mc.dispersions.timers import end_spins, nominal_columns
+from spinup_mc.model.sequence import BURN
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "pipelines"))
+from _run_mc.schema import register  # noqa: E402
+
+register()
+
+ACCURACY = 2e-6  # rad/s: the spin's accuracy at a phase end (docs/library.md)
+EXAMPLES = {
+    "spin-up": (),
+    "spin-down": ("maneuver=galileo_spin_down", "spacecraft.wz0=1.047", "spacecraft.Mz=-13.5"),
+    "blowdown": ("maneuver=blowdown_spin_up", "uncertainty=galileo_blowdown"),
+    "blowdown on thrusters": ("maneuver=blowdown_spin_up", "uncertainty=none", "spacecraft=galileo_thrusters"),
+    "up-coast-down": (
+        "spacecraft=galileo_thrusters_updown",
+        "uncertainty=galileo_thrusters_updown",
+        "maneuver=galileo_up_coast_down",
+        "requirements=galileo_up_coast_down",
+    ),
+    "imbalanced spin-up": ("spacecraft=galileo_imbalanced",),
+}
+
+
+def _plain(*overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["chunk_size=256", *overrides])
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+def _dop853_end_spins(plan):
+    """The spin at the end of each timed burn of the nominal, by DOP853 (principal axes)."""
+    c = {k: float(v[0]) for k, v in nominal_columns(plan).items()}
+    y0 = [c["wx0"], c["wy0"], c["wz0"], c["phi_x0"], c["phi_y0"], c["phi_z0"]]
+    inertia = (c["Ix"], c["Iy"], c["Iz"])
+    if plan.mass:
+        xy, xz, yz = c["Ixy"], c["Ixz"], c["Iyz"]
+        inertia = np.array([[c["Ix"], xy, xz], [xy, c["Iy"], yz], [xz, yz, c["Iz"]]])
+    phases = [([c[k] for k in p.torque] if p.kind == BURN else [0.0] * 3, c[p.duration]) for p in plan.sequence.phases]
+    ends = dict(zip((p.duration for p in plan.sequence.phases), phase_ends(inertia, phases, y0)))
+    return np.array([ends[duration][2] for duration, *_ in plan.timers])
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_timed_burns_end_the_nominal_at_their_target_spin(name):
+    plan, run = plan_and_run(_plain(*EXAMPLES[name]))
+    targets = np.array([target for _, _, target, _ in plan.timers])
+    assert len(targets)
+    closed = end_spins(plan, run.chunk_size, run.checkpoints)
+    assert np.abs(closed - targets).max() < 1e-10
+    assert np.abs(_dop853_end_spins(plan) - targets).max() < ACCURACY
+
+
+def test_eq_4_alone_falls_short_of_the_target():
+    """The first guess, eq. (4), as the plan had it: its nominal misses 1.047 rad/s by 20x the accuracy (4.1e-5 rad/s)."""
+    cfg = _plain(*EXAMPLES["blowdown"])
+    first_guess = make_plan(cfg["spacecraft"], cfg["maneuver"], cfg["uncertainty"])
+    timed, _ = plan_and_run(cfg)
+    miss = 1.047 - _dop853_end_spins(first_guess)[0]
+    assert 10 * ACCURACY < miss < 40 * ACCURACY  # 4.1e-5 rad/s
+    assert timed.nominal_dict["duration_burn_4"] - first_guess.nominal_dict["duration_burn_4"] > 0.01
+    assert replace(timed, nominal=first_guess.nominal) == first_guess  # only the durations (and t_f) moved
