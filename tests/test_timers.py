@@ -68,7 +68,7 @@ def test_timed_burns_end_the_nominal_at_their_target_spin(name):
 
 
 def test_eq_4_alone_falls_short_of_the_target():
-    """The first guess, eq. (4), as the plan had it: its nominal misses 1.047 rad/s by 20x the accuracy (4.1e-5 rad/s)."""
+    """The first guess, eq. (4), as the plan had it: its nominal misses 1.047 rad/s by 4.1e-5 rad/s."""
     cfg = _plain(*EXAMPLES["blowdown"])
     first_guess = make_plan(cfg["spacecraft"], cfg["maneuver"], cfg["uncertainty"])
     timed, _ = plan_and_run(cfg)
