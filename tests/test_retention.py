@@ -102,8 +102,9 @@ def _flip_middle_byte(path):
     """Flip one bit in the middle of the data pages (the footer holds no pages: no checksum covers it)."""
     meta = pq.ParquetFile(path).metadata
     column = meta.row_group(0).column(meta.num_columns // 2)
+    start = column.dictionary_page_offset or column.data_page_offset  # the chunk opens with its dictionary page
     data = bytearray(path.read_bytes())
-    data[column.data_page_offset + column.total_compressed_size // 2] ^= 0x01
+    data[start + column.total_compressed_size // 2] ^= 0x01
     path.write_bytes(bytes(data))
 
 
