@@ -10,11 +10,12 @@ Two forms of the same thing (host-side NumPy; each case its own):
   frame turned by ``principal_tilt_x`` about body x, then ``principal_tilt_y`` about body y (rad):
   ``J = Q diag(Ix, Iy, Iz) Q^T`` with ``Q = R_y(principal_tilt_y) R_x(principal_tilt_x)`` (active).
 
-``Frames.c`` holds the principal axes as rows in body components (``v_p = c v_b``): the principal z
-axis is the one nearest body z (its z component positive), and the transverse pair is the one turned
-least about it from body x and y (by at most 45 deg), so a case's frame moves continuously with its
-inputs except where the transverse moments swap labels (there, and where ``Ix = Iy`` leaves the pair
-arbitrary, the body-frame outputs do not depend on the choice beyond the model's accuracy).
+``Frames.c`` holds the principal axes as rows in body components (``v_p = c v_b``): ``Q``'s columns
+in the tilt form; in the products form the principal z axis is the one nearest body z (its z component
+positive), and the transverse pair is the one turned least about it from body x and y (by at most
+45 deg), so a case's frame moves continuously with its inputs except where the transverse moments
+swap labels (there, and where ``Ix = Iy`` leaves the pair arbitrary, the body-frame outputs do not
+depend on the choice beyond the model's accuracy).
 """
 
 from typing import NamedTuple
@@ -25,7 +26,7 @@ from .arrays import array_module
 from .attitude import dcm_312, momentum_of
 from .columns import PRODUCTS, TILTS
 
-MAX_TILT = np.pi / 4  # rad: beyond it the spin axis is no longer body z's nearest principal axis
+MAX_TILT = np.pi / 4  # rad: within it the spin axis is surely the principal axis nearest body z
 
 
 def mass_form(names) -> tuple[str, ...]:
