@@ -103,6 +103,22 @@ def test_closed_form_in_the_body_frame_matches_dop853_as_in_principal_axes(name)
     assert got["principal_tilt"] == pytest.approx(math.acos(abs(c[2, 2])), abs=1e-12)
 
 
+@pytest.mark.parametrize(
+    "torque, w0, t_f", [((-0.5, 0.3, -13.5), (1e-3, 0.0, 0.33), 150.0), ((0.2, 0.1, 13.5), (0.0, 0.0, 0.0), 60.0)]
+)
+def test_through_zero_spin_and_from_rest_as_in_principal_axes(torque, w0, t_f):
+    """The core's layouts (a spin-down through zero, a start at rest) with products: the frame-free errors
+    against DOP853 are those of today's kernel on the same body in principal axes."""
+    body = CASES["oblate spin-up"][0]
+    got = sm.final_state(_columns(body, torque, w0, t_f)).iloc[0]
+    moments, m_p, w_p, _ = _principal_counterpart(body, np.array(torque), np.array(w0), t_f)
+    today = sm.final_state(_columns(moments, m_p, w_p, t_f, products=False)).iloc[0]
+    errors = _invariant_errors(got, _reference(_matrix(body), [(torque, t_f)], w0)[-1])
+    errors_today = _invariant_errors(today, _reference(moments, [(m_p, t_f)], w_p)[-1])
+    for k, e in errors.items():
+        assert e == pytest.approx(errors_today[k], rel=1e-3, abs=1e-9), k
+
+
 @pytest.mark.parametrize("name", ["oblate spin-up", "prolate despin"])
 def test_truth_with_the_full_matrix_matches_dop853(name):
     body, torque, w0, t_f = CASES[name]
