@@ -12,8 +12,8 @@ from dop853 import phase_ends
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from spinup_mc.dispersions.sampling import make_plan
-from spinup_mc.dispersions.timers import end_spins, nominal_columns
+from spinup_mc.dispersions.sampling import make_plan, nominal_columns
+from spinup_mc.dispersions.timers import end_spins
 from spinup_mc.model.sequence import BURN
 
 ROOT = Path(__file__).resolve().parents[1]

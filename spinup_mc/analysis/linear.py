@@ -89,11 +89,6 @@ def _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases):
     return values, as_columns({k: np.asarray(cols[k]) for k in sequence.inputs if k in cols}, sequence)
 
 
-def nominal_columns(plan: Plan) -> dict:
-    """The plan's nominal case as validated kernel-input columns of one row."""
-    return _nominal_inputs(plan.nominal_dict, plan.torque_model, plan.wz_final, plan.thrusters, plan.phases)[1]
-
-
 def _layout(cols, sequence):
     """The nominal's own layout, kept at every difference point: the closed form is then one smooth
     function of the inputs there, as it is for ``jax.jacfwd`` (of its principal axes, with products of inertia)."""

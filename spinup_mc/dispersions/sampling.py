@@ -33,7 +33,7 @@ from ..model.arrays import array_module
 from ..model.columns import INPUTS, PRODUCTS, TILTS
 from ..model.inertia import mass_form
 from ..model.sequence import SINGLE_BURN, Sequence, at
-from ..model.validation import check_physics
+from ..model.validation import as_columns, check_physics
 from .checks import check_mapping, fail
 from .phases import PhaseSpec, check_names, dispersible, parse_phases, sequence_inputs, sequence_of
 
@@ -453,6 +453,12 @@ def _draw_case(plan: Plan, base_key, case_id):
 def to_kernel(plan: Plan, values):
     """``kernel_inputs`` of ``plan``."""
     return kernel_inputs(values, plan.torque_model, plan.wz_final, plan.thrusters, plan.phases)
+
+
+def nominal_columns(plan: Plan, n: int = 1) -> dict[str, np.ndarray]:
+    """The plan's nominal as validated kernel-input columns of ``n`` equal rows."""
+    cols = to_kernel(plan, {k: np.full(n, v) for k, v in plan.nominal})
+    return as_columns({k: np.asarray(cols[k], dtype=np.float64) for k in plan.inputs}, plan.sequence)
 
 
 def kernel_inputs(values, torque_model="components", wz_final=None, thrusters=(), phases=()):

@@ -13,17 +13,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..model.validation import as_columns
 from ..propagation.chain import propagate_columns
-from .sampling import Plan, to_kernel
+from .sampling import Plan, nominal_columns
 
 STEPS = 3  # the residual after three steps is below 1e-12 rad/s on the examples (tests/test_timers.py)
-
-
-def nominal_columns(plan: Plan, n: int = 1) -> dict[str, np.ndarray]:
-    """The plan's nominal as validated kernel-input columns of ``n`` equal rows."""
-    cols = to_kernel(plan, {k: np.full(n, v) for k, v in plan.nominal})
-    return as_columns({k: np.asarray(cols[k], dtype=np.float64) for k in plan.inputs}, plan.sequence)
 
 
 def end_spins(plan: Plan, chunk_size: int, checkpoints: int) -> np.ndarray:

@@ -67,6 +67,9 @@ def _tilted(cols) -> np.ndarray:
     return _rotation_y(cols["principal_tilt_y"]) @ _rotation_x(cols["principal_tilt_x"])
 
 
+_PAIRS = ((0, 1), (0, 2), (1, 2))  # the off-diagonal entries, in the order of PRODUCTS
+
+
 def inertia_matrix(cols) -> np.ndarray:
     """``J`` ``(n, 3, 3)`` in the body frame, of either form (the diagonal one without mass columns)."""
     diagonal = np.stack([cols["Ix"], cols["Iy"], cols["Iz"]], -1)
@@ -76,12 +79,19 @@ def inertia_matrix(cols) -> np.ndarray:
         return (q * diagonal[:, None, :]) @ np.swapaxes(q, 1, 2)
     j = diagonal[:, :, None] * np.eye(3)
     if form == PRODUCTS:
-        for (a, b), name in zip(((0, 1), (0, 2), (1, 2)), PRODUCTS):
+        for (a, b), name in zip(_PAIRS, PRODUCTS):
             j[:, a, b] = j[:, b, a] = cols[name]
     return j
 
 
-_PAIRS = ((0, 1), (0, 2), (1, 2))
+def matrix_columns(cols) -> dict[str, np.ndarray]:
+    """``cols`` in the products form whichever form it has: ``Ix, Iy, Iz`` and ``Ixy, Ixz, Iyz`` the
+    entries of ``J`` in the body frame (the truth's inertia)."""
+    j = inertia_matrix(cols)
+    out = {k: v for k, v in cols.items() if k not in TILTS}
+    out.update(zip(("Ix", "Iy", "Iz"), (j[:, k, k] for k in range(3))))
+    out.update(zip(PRODUCTS, (j[:, a, b] for a, b in _PAIRS)))
+    return out
 
 
 def _eigenvectors(j, sweeps=12):

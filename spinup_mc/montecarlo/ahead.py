@@ -9,10 +9,7 @@ go nowhere."""
 import logging
 import threading
 
-import numpy as np
-
-from ..analysis.linear import nominal_columns
-from ..dispersions.sampling import Plan
+from ..dispersions.sampling import Plan, nominal_columns
 from ..propagation.chain import propagate_columns
 from ..settings import RunSettings
 
@@ -21,7 +18,7 @@ log = logging.getLogger(__name__)
 
 def _closed_form(plan: Plan, s: RunSettings):
     """A chunk of copies of the nominal, as ``screening.closed_form`` propagates a chunk."""
-    chunk = {k: np.repeat(v, s.chunk_size) for k, v in nominal_columns(plan).items()}
+    chunk = nominal_columns(plan, s.chunk_size)
     kernel = "analytic" if s.method == "auto" else s.method
     options = dict(checkpoints=s.checkpoints, rtol=s.truth_rtol, sequence=plan.sequence)
     propagate_columns(chunk, chunk_size=s.chunk_size, method=kernel, **options)

@@ -9,7 +9,7 @@ import pandas as pd
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ..model import inertia
-from ..model.columns import KERNEL_METHODS, METHOD_USED, OUTPUTS, PRINCIPAL_TILT, STATE, TILTS, VALIDITY
+from ..model.columns import KERNEL_METHODS, METHOD_USED, OUTPUTS, PRINCIPAL_TILT, STATE, VALIDITY
 from ..model.inertia import mass_form
 from ..model.longuski import needs_core
 from ..model.sequence import BURN, SINGLE_BURN, Sequence, start_spins
@@ -139,10 +139,7 @@ def _body_trajectory(case, t, method, rtol, limits, sequence, second_order):
     each = {k: np.repeat(v, len(t)) for k, v in cols.items()}
     frames_t, c_mn_t = inertia.Frames(*(np.repeat(a, len(t), axis=0) for a in frames)), np.repeat(c_mn, len(t), 0)
     if method == "numerical":
-        j = inertia.inertia_matrix(cols)[0]
-        body = {k: v for k, v in cols.items() if k not in TILTS}
-        body.update(Ix=j[0, 0], Iy=j[1, 1], Iz=j[2, 2], Ixy=j[0, 1], Ixz=j[0, 2], Iyz=j[1, 2])
-        frame = _frame_trajectory(body, t, **options)
+        frame = _frame_trajectory(inertia.matrix_columns(cols), t, **options)
         w, phi = ([frame[k].to_numpy() for k in names] for names in (STATE[:3], STATE[3:]))
         for k, v in inertia.body_momentum(w, phi, each).items():
             frame[k] = v

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..model import inertia
-from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, PRINCIPAL_TILT, PRODUCTS, STATE, TILTS
+from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, PRINCIPAL_TILT, PRODUCTS, STATE
 from ..model.longuski import Layout, case_layouts, segment_times
 from ..model.sequence import BURN, SINGLE_BURN, at, start_spins
 from ..model.truth import DEFAULT_RTOL
@@ -204,12 +204,7 @@ def _body_batch(cols, sequence, limits, o):
     frames = inertia.principal_frames(cols)
     c_mn, n = inertia.start_frame(cols, frames), len(frames.c)
     if o.method == "numerical":
-        j = inertia.inertia_matrix(cols)
-        model = {k: v for k, v in cols.items() if k not in TILTS}
-        model.update(
-            zip(("Ix", "Iy", "Iz") + PRODUCTS, (j[:, 0, 0], j[:, 1, 1], j[:, 2, 2], j[:, 0, 1], j[:, 0, 2], j[:, 1, 2]))
-        )
-        model.update(frame=frames.c.reshape(n, 9), start_frame=c_mn.reshape(n, 9))
+        model = inertia.matrix_columns(cols) | {"frame": frames.c.reshape(n, 9), "start_frame": c_mn.reshape(n, 9)}
         ends, tilt = _ends(model, sequence, o)
         rows = [end.row | inertia.body_momentum(*_split(end.row), cols) for end in ends]
     else:
