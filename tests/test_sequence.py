@@ -272,13 +272,13 @@ def test_back_to_back_burns_at_second_order(blowdown, single):
     """The second-order spin terms integrate each burn from its own start (their free-nutation terms
     to leading order), so splitting a burn moves the state by about the closed form's own error.
     Galileo's spin-up in four burns (to 0.5, 0.7, 0.95, 1.047 rad/s) against the one burn, measured:
-    transverse rates 1.8e-7 rad/s, wz 4.4e-9 rad/s, phi_x, phi_y 2.3e-7 rad, phi_z 1.3e-6 rad, H
-    3.5e-7 rad (the one burn's own errors against the truth: 3.8e-7 rad/s, 7.6e-7 rad/s, 1.2e-6 rad,
-    7.9e-5 rad, 1.1e-6 rad)."""
+    transverse rates 1.8e-7 rad/s, wz 4.4e-9 rad/s, phi_x, phi_y 5.5e-7 rad, phi_z 6.1e-6 rad, H
+    8.1e-7 rad (the one burn's own errors against the truth: 3.8e-7 rad/s, 7.6e-7 rad/s, 5.7e-7 rad,
+    9.3e-5 rad, 3.3e-7 rad; the four burns': 1.9e-7, 7.7e-7, 1.1e-6, 8.6e-5, 9.6e-7)."""
     (y, h), (y_ref, h_ref) = _row(blowdown, "equal"), _row(single, "galileo")
     d = np.abs(y - y_ref)
-    assert max(d[:2]) < 5e-7 and d[2] < 1.5e-8 and max(d[3:5]) < 7e-7 and d[5] < 4e-6
-    assert dop853.angle(h, h_ref) < 1e-6
+    assert max(d[:2]) < 5e-7 and d[2] < 1.5e-8 and max(d[3:5]) < 1e-6 and d[5] < 1.2e-5
+    assert dop853.angle(h, h_ref) < 1.5e-6
     assert max(d) > 1e-9  # not to rounding: the bounds above state a level, not an identity
 
 

@@ -187,6 +187,7 @@ class _FarStart(NamedTuple):
     x: jnp.ndarray  # the start spin, moved off zero where the segment is unusable
     branch: jnp.ndarray
     kick: jnp.ndarray  # K: free-nutation amplitude
+    g: jnp.ndarray  # G_sigma: the forced rates are -F G_sigma
     flat: tuple  # (1 + sigma, 1 - sigma) == 0: a flat plate, Iz = Ix + Iy (only 1 - sigma can be)
     omegas: tuple  # (1 + sigma, 1 - sigma), 1 where flat
     fresnel: tuple  # G_(-omega) at the start, for both
@@ -204,12 +205,13 @@ def _far_start(state, body, series=False, usable=None):
         x_s = jnp.where(usable, x_s, jnp.where(x_s < 0, -edge, edge))
     branch = jnp.where(x_s * wz_dot < 0, -1.0, 1.0)  # the slow side; the segment's end is on the same side
     terms = SERIES_TERMS if series else 0
-    kick = z_s + body.force * _slow_g(x_s, wz_dot, sigma, branch, terms)
+    g = _slow_g(x_s, wz_dot, sigma, branch, terms)
+    kick = z_s + body.force * g
     flat = tuple(jnp.abs(w) < 1e-12 for w in (1 + sigma, 1 - sigma))
     omegas = tuple(jnp.where(f, 1.0, w) for f, w in zip(flat, (1 + sigma, 1 - sigma)))
     fresnel = tuple(_slow_g(x_s, wz_dot, -w, branch, terms) for w in omegas)
     convolutions = series_convolutions(x_s, body) if series else slow_convolutions(x_s, wz_dot, sigma)
-    return _FarStart(state, x_s, branch, kick, flat, omegas, fresnel, convolutions)
+    return _FarStart(state, x_s, branch, kick, g, flat, omegas, fresnel, convolutions)
 
 
 CHECKPOINT_TERMS = 2  # the tilt checkpoints' end series: a few 1e-2, first order in the spin
@@ -252,11 +254,24 @@ def _far_end(start, duration, body, terms=0, second_order=True):
     )
     psi_e = jnp.conj(spin_turn) * psi_rot
     if second_order:  # phi_z is not the spin angle at second order: the coning's twist
-        twist, centre = spin.twist_far(body, start.kick, x_s, x_e, duration, start.omegas, psi_s, psi_rot, psi_e)
+        centre = _centre(start, body)
+        twist = spin.twist_far(
+            body, start.kick, x_s, x_e, duration, start.omegas, psi_s, psi_rot, psi_e, centre, (start.g, g_e)
+        )
         psi_e, gamma = jnp.conj(spin_turn) * spin.twisted(psi_rot, centre, twist), gamma + twist
     active = duration > 0
     end = (z_e, psi_e, x_e + d_wz, phi_z + gamma)
     return tuple(jnp.where(active, e, s) for e, s in zip(end, start.state))
+
+
+def _centre(start, body):
+    """The centre of ``Q`` (``psi_rot``) over a far segment: its start value less the coning there,
+    every term of ``psi_rot`` that does not turn with the spin (the start's special functions;
+    where 1 - sigma = 0 its term grows instead of coning, and stays out)."""
+    (kick, f), (g_plus, g_minus), (s_plus, s_minus) = (start.kick, body.force), start.fresnel, start.convolutions
+    g_minus = jnp.where(start.flat[1], 0.0, g_minus)
+    free = body.a * kick * g_plus + body.b * jnp.conj(kick) * g_minus
+    return start.state[1] + free + body.a * f * s_plus + body.b * jnp.conj(f) * s_minus
 
 
 def _end_terms(approximate, series_end):

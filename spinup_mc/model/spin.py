@@ -101,26 +101,32 @@ def coast(body, z0, x, duration):
 # tau = -i exp(i phi_z) psi the spin axis's tilt in the inertial frame: the area its path sweeps
 # (a coning body's twist). With ``Q = exp(i Gamma) psi`` (``psi_rot`` of the closed form) the area is
 # ``(1/2) int Im(conj(Q) dQ)``; a free nutation cones it at 1 +- sigma times the spin, the forced
-# rates at the spin itself, and the part of each that does not average out is kept.
+# rates at the spin itself, and the part of each that does not average out is kept. The coning's
+# centre is exact (``longuski._centre``): from its leading term instead, the centre was off by a
+# good part of the forced tilt F / (sigma x^2) where the nutation is slow, and the twisted Q moved
+# the H direction by more than the first-order model's whole error.
 
 
 def product_twist(psi_s, psi_e):
     return -0.5 * (psi_e.real * psi_e.imag - psi_s.real * psi_s.imag)
 
 
-def twist_far(body, kick, x_s, x_e, duration, omegas, psi_s, q_e, psi_e):
-    """``(phi_z - Gamma gained, the centre of Q)`` over a far segment from ``psi_s`` to ``psi_e``
-    (``q_e``: ``Q`` at its end; ``omegas``: 1 +- sigma)."""
-    s, a, b, f, k = body.sigma, body.a, body.b, body.force, kick
+def twist_far(body, kick, x_s, x_e, duration, omegas, psi_s, q_e, psi_e, centre, g_ends):
+    """``phi_z - Gamma`` gained over a far segment from ``psi_s`` to ``psi_e`` (``q_e``: ``Q`` at its end;
+    ``omegas``: 1 +- sigma; ``centre``: the centre of ``Q``; ``g_ends``: ``G_sigma`` at both ends).
+    The forced coning's amplitude ``|A F G_sigma + B conj(F G_sigma)| / x`` is taken at both ends:
+    where the nutation is slow (``|sigma| x^2 / (2 |wz_dot|)`` a few rad) ``G_sigma`` is far from
+    its leading term ``1 / (i sigma x)``. The beats between the three parts are left out."""
+    a, b, f, k = body.a, body.b, body.force, kick
     free = (-1j * a * k * (1.0 / omegas[0]), -1j * b * jnp.conj(k) * (1.0 / omegas[1]))
-    forced = (a * f - b * jnp.conj(f)) * (1.0 / s)
-    centre = psi_s - (free[0] + free[1]) * (1.0 / x_s) - forced * (1.0 / x_s**2)
     u = (x_e - x_s) / x_s
     j1 = duration / x_s * _where_small(u, lambda v: sum((-v) ** n / (n + 1) for n in range(12)), _log1p_over)
-    j3 = duration * (x_s + x_e) / (2.0 * x_s**2 * x_e**2)
-    secular = (omegas[0] * jnp.abs(free[0]) ** 2 + omegas[1] * jnp.abs(free[1]) ** 2) * j1 + jnp.abs(forced) ** 2 * j3
+    # int |forced|^2 / x dt, trapezoidal in the measure dt / x^3 (exact for the leading term)
+    rate_s, rate_e = (jnp.abs(a * f * g + b * jnp.conj(f * g)) ** 2 for g in g_ends)
+    forced = duration * (rate_s * x_s + rate_e * x_e) / (2.0 * x_s * x_e)
+    secular = (omegas[0] * jnp.abs(free[0]) ** 2 + omegas[1] * jnp.abs(free[1]) ** 2) * j1 + forced
     area = 0.5 * (jnp.conj(centre) * (q_e - psi_s)).imag + 0.5 * secular
-    return area + product_twist(psi_s, psi_e), centre
+    return area + product_twist(psi_s, psi_e)
 
 
 def _log1p_over(v):
