@@ -77,7 +77,7 @@ seed: 0                 # of the dispersed Galileo cases
 repeat_budget_s: 60     # stop repeating a measurement once its steady calls took this long (>= 1 call)
 max_memory_fraction: 0.7  # skip a batch whose projected peak RSS exceeds this share of free memory
 checkpoints: [1, 8]     # of the array kernel in section 1 (final_state uses its default)
-auto_wide_scale: 0.014  # rad/s, section 12: wx0 and wy0 1-sigma of the wide set (~10 % of cases outside the limits)
+auto_wide_scale: 0.0082  # rad/s, section 12: wx0 and wy0 1-sigma of the wide set (~10 % of cases outside the limits)
 revolution_checkpoints: 8
 cpu_devices: null       # XLA CPU devices; null: one per core, as pipelines/run_mc.py (kept if XLA_FLAGS sets it)
 rtol: 1.0e-10           # diffrax and scipy, as in the Monte Carlo truth check

@@ -60,7 +60,9 @@ def _scaled(factor):
 def _central_difference(cases_of, x0, names, rel=1e-6):
     cols = []
     for i in range(len(names)):
-        h = rel * max(abs(x0[i]), 1e-3)
+        # a floor of 1e-8 on the steps of inputs at 0 (the rates): below it the rounding of hz ~ 1
+        # over 2 h reaches 1e-5 of its derivative
+        h = rel * max(abs(x0[i]), 1e-2)
         up, down = x0.copy(), x0.copy()
         up[i] += h
         down[i] -= h

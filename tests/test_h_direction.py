@@ -3,9 +3,10 @@ against DOP853 at rtol 1e-12 (``tests/dop853.py``), on the Galileo spin-up and o
 
 The second-order terms of ``model.spin`` are asymptotic in ``1 / R``, ``R = |sigma| x^2 / (2 |wz_dot|)``
 the nutation's phase between the burn's slower end and zero spin. From ``R`` of about 4 on they make
-the H direction better than the first order (measured on 800 random burns: at most 0.009 of the
-allowance worse, where the first order is right by chance); below it their leading terms are off by
-up to 80 % (``dGamma``), and the H direction may lose up to a fifth of the allowance to the first order.
+the H direction better than the first order (on 2,000 harsher random burns than these: at most 0.04
+of the allowance worse, where the first order is right by chance); below it their leading terms are
+off by up to 80 % (``dGamma``), and the H direction may lose up to a fifth of the allowance to the
+first order (docs/library.md, "Where the nutation is slow").
 """
 
 import dop853

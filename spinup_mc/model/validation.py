@@ -16,12 +16,16 @@ class ValidityLimits:
     """Where the closed form's assumptions are taken to hold: the ``valid`` column, and the cases
     that ``method="auto"`` propagates again with the numerical truth."""
 
-    small_angle: float = 0.1  # rad, on max |phi_x|, |phi_y| (sin(0.1) = 0.1 to 0.17 %)
+    # rad, on max |phi_x|, |phi_y|: from 0.06 on, the third-order kinematics left out put some low-spin
+    # burns' H direction past 2 % of their H angle (docs/library.md, "Where the model is valid")
+    small_angle: float = 0.06
     asymmetry: float = 0.1  # |Ix - Iy| / (Ix + Iy)
     allow_spin_through_zero: bool = True  # a spin-down through wz = 0 (continued by the closed form)
+    # rad, on the estimated spin-angle error at the start of a later burn (``chain.spin_phase_error``)
+    spin_phase: float = 0.02
 
     def __post_init__(self):
-        for name in ("small_angle", "asymmetry"):
+        for name in ("small_angle", "asymmetry", "spin_phase"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0):
                 raise ValueError(f"limits.{name}: must be a number > 0, got {value!r}")

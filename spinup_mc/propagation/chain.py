@@ -15,7 +15,7 @@ import numpy as np
 
 from ..model import inertia
 from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, PRINCIPAL_TILT, PRODUCTS, STATE
-from ..model.longuski import Layout, case_layouts, segment_times
+from ..model.longuski import CORE_PHASE, Layout, case_layouts, segment_times
 from ..model.sequence import BURN, SINGLE_BURN, at, start_spins
 from ..model.truth import DEFAULT_RTOL
 from ..model.validation import ValidityLimits
@@ -187,11 +187,40 @@ def _state_outputs(cols, end: _End, o):
     return {**end.row, **momentum}
 
 
-def _validity(cols, ends, tilt, limits):
+def spin_phase_error(cols, sequence, spins):
+    """The closed form's own estimate of its spin-angle error at the start of a later burn, the
+    largest over the burns (rad), from the spins ``wz0`` and at every phase end. A burn's second-order
+    spin term ``dwz`` (its end spin less eq. 4's) is asymptotic in ``1 / R``, ``R = |sigma| x^2 /
+    (2 |wz_dot|)`` at its slower end (the core edge's ``CORE_PHASE |sigma|`` where it crosses zero
+    spin): its error is taken as ``|dwz| / (2 R)``, the relative size of the first term left out.
+    Every later phase turns that rate error into spin angle, which turns a later burn's body-fixed
+    torque; a coast is exact, but long."""
+    lam = (cols["Iz"] - cols["Iy"]) / cols["Ix"] * (cols["Iz"] - cols["Ix"]) / cols["Iy"]
+    sigma = np.sqrt(np.abs(lam))
+    rate = angle = worst = np.zeros(len(spins[0]))
+    for phase, start, end in zip(sequence.phases, spins[:-1], spins[1:]):
+        duration = cols[phase.duration]
+        if phase.kind == BURN:
+            worst = np.maximum(worst, angle)
+            wz_dot = cols[phase.torque[2]] / cols["Iz"]
+            slow = np.where(start * end <= 0, 0.0, np.minimum(np.abs(start), np.abs(end)))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                phase_to_zero = np.where(wz_dot == 0, np.inf, slow**2 / (2 * np.abs(wz_dot)))
+            r = sigma * np.maximum(phase_to_zero, CORE_PHASE)
+            angle = angle + rate * duration
+            rate = rate + np.abs(end - start - wz_dot * duration) / (2 * r)
+        else:
+            angle = angle + rate * duration
+    return worst
+
+
+def _validity(cols, sequence, ends, tilt, limits):
     spins = [cols["wz0"]] + [e.row["wz"] for e in ends]
     crossed = np.any(np.stack([a * b < 0 for a, b in zip(spins[:-1], spins[1:])]), axis=0)
     asymmetry = np.abs(cols["Ix"] - cols["Iy"]) / (cols["Ix"] + cols["Iy"])
     valid = (tilt <= limits.small_angle) & (asymmetry <= limits.asymmetry)
+    if not sequence.single:
+        valid &= spin_phase_error(cols, sequence, spins) <= limits.spin_phase
     if not limits.allow_spin_through_zero:
         valid &= ~crossed
     return {"phi_xy_max": tilt, "asymmetry": asymmetry, "spin_through_zero": crossed, "valid": valid}
@@ -211,8 +240,8 @@ def _body_batch(cols, sequence, limits, o):
         model = inertia.to_principal(cols, sequence.torques, frames)
         ends, tilt = _ends(model, sequence, o)
         rows = [inertia.to_body(end.row, cols, frames, c_mn) for end in ends]
-    moments = {"Ix": frames.moments[:, 0], "Iy": frames.moments[:, 1], "wz0": model["wz0"]}
-    out = rows[-1] | _validity(moments, ends, tilt, limits)
+    moments = dict(zip(("Ix", "Iy", "Iz"), frames.moments.T))
+    out = rows[-1] | _validity(model | moments, sequence, ends, tilt, limits)
     out[PRINCIPAL_TILT] = frames.tilt
     for phase, row in zip(sequence.phases[:-1], rows[:-1]):
         out.update({at(k, phase.name): v for k, v in row.items()})
@@ -227,7 +256,7 @@ def _batch(cols, sequence, limits, o):
     if inertia.mass_form(cols):
         return _body_batch(cols, sequence, limits, o)
     ends, tilt = _ends(cols, sequence, o)
-    out = _state_outputs(cols, ends[-1], o) | _validity(cols, ends, tilt, limits)
+    out = _state_outputs(cols, ends[-1], o) | _validity(cols, sequence, ends, tilt, limits)
     for phase, end in zip(sequence.phases[:-1], ends[:-1]):
         out.update({at(k, phase.name): v for k, v in _state_outputs(cols, end, o).items()})
     return out

@@ -56,7 +56,11 @@ COLUMNS = {
     "phi_xy_max": ("rad", "largest |phi_x|, |phi_y| at the tilt checkpoints (small-angle validity)"),
     "asymmetry": ("-", "|Ix - Iy| / (Ix + Iy) (near-symmetry validity)"),
     "spin_through_zero": ("-", "true if wz changes sign during the maneuver"),
-    "valid": ("-", "true if inside sm.ValidityLimits (phi_xy_max <= 0.1 rad, asymmetry <= 0.1)"),
+    "valid": (
+        "-",
+        "true if inside sm.ValidityLimits (phi_xy_max <= 0.06 rad, asymmetry <= 0.1; in a sequence, the "
+        "estimated spin-angle error at every later burn <= 0.02 rad)",
+    ),
     "method_used": ("-", "method that produced the row: analytic, numerical (diffrax truth) or bodewadt"),
     "t": ("s", "time from the start of the maneuver"),
 }
