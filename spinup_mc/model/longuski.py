@@ -135,9 +135,8 @@ def _core_nodes(state, duration, body, points=CORE_NODES):
     with no special function: at the times ``s`` from its start, ``z = exp(i sigma Gamma) Z`` and
     ``psi = exp(-i Gamma) P`` with ``Z = z_s + F int exp(-i sigma Gamma)`` and
     ``P = psi_s + int exp(i Gamma) (A z + B conj(z))``. ``CORE_NODES`` points resolve the
-    <= 2 R0 (1 + |sigma|) rad of phase within the evaluation budget. Returns ``(s, Z, P, (dwz,
-    dGamma))`` at the points (the last is the end), with the second-order spin terms of the core
-    (``spin.core``)."""
+    <= 2 R0 (1 + |sigma|) rad of phase within the evaluation budget. Returns ``(s, Z, P, second)``
+    at the points (the last is the end), ``second`` the core's end to second order (``spin.core``)."""
     z_s, psi_s, x_s, _ = state
     c, q, _ = _chebyshev(points)
     half = 0.5 * duration
@@ -148,24 +147,30 @@ def _core_nodes(state, duration, body, points=CORE_NODES):
     z = jnp.conj(u) * slow_z
     turn = jnp.exp(1j * gamma)
     slow_psi = psi_s + _cumulative(half, turn * (body.a * z + body.b * jnp.conj(z)), q)
-    return s, slow_z, slow_psi, spin.core(body, z, jnp.asarray(q[-1]), duration, s)
+    second = spin.core(body, lambda f: _cumulative(half, f, q), x_s + body.wz_dot * s, u, z, turn, slow_z, slow_psi)
+    return s, slow_z, slow_psi, second
 
 
 def _core_segment(state, duration, body, second_order=True, points=CORE_NODES):
     """Propagate ``(z, psi, wz, phi_z)`` over the core's ``duration`` s (see ``_core_nodes``)."""
-    _, slow_z, slow_psi, second = _core_nodes(state, duration, body, points)
-    return _core_state(state, slow_z[-1], slow_psi[-1], duration, body, *(second if second_order else ()))
+    return _core_end(state, _core_nodes(state, duration, body, points), duration, body, second_order)
 
 
-def _core_state(start, slow_z, slow_psi, s, body, d_wz=0.0, d_gamma=0.0):
-    """The state ``s`` s into the core from ``Z`` and ``P`` there; with the second-order spin terms of
-    the whole core (``spin.core``) at its end. The 3-1-2 twist of ``spin.twist_far`` is left out here:
-    within 12 rad of phase of zero spin the tilt grows fast and is not small against it (kept, it
-    moved the H direction of a spin reversal by 3e-4 rad where the truth's error is 9e-5)."""
+def _core_end(state, nodes, duration, body, second_order):
+    _, slow_z, slow_psi, second = nodes
+    if second_order:
+        return _core_state(state, *second[:2], duration, body, *second[2:])
+    return _core_state(state, slow_z[-1], slow_psi[-1], duration, body)
+
+
+def _core_state(start, slow_z, slow_psi, s, body, d_wz=0.0, d_gamma=0.0, twist=0.0):
+    """The state ``s`` s into the core from ``Z`` and ``P`` there; with the second-order terms of the
+    whole core (``spin.core``) at its end: the spin ``d_wz``, the spin angle ``d_gamma`` and the
+    3-1-2 ``twist``, by which ``phi_z`` (and with it the tilt) runs ahead of the spin angle."""
     x_s, phi_z = start[2], start[3]
     gamma = x_s * s + 0.5 * body.wz_dot * s**2 + d_gamma
     z = jnp.exp(1j * body.sigma * gamma) * slow_z
-    return z, jnp.exp(-1j * gamma) * slow_psi, x_s + body.wz_dot * s + d_wz, phi_z + gamma
+    return z, jnp.exp(-1j * (gamma + twist)) * slow_psi, x_s + body.wz_dot * s + d_wz, phi_z + gamma + twist
 
 
 def _core_at(nodes, start, s, body):
@@ -433,7 +438,7 @@ def core_piece(body, state, duration, offsets, inside, second_order: bool = True
     """``(z, psi, wz, phi_z)`` from ``state`` over ``duration`` s of the core (exact), and its largest
     tilt at the checkpoints ``offsets`` where ``inside``, interpolated from its Chebyshev points."""
     nodes = _core_nodes(state, duration, body)
-    end = _core_state(state, nodes[1][-1], nodes[2][-1], duration, body, *(nodes[3] if second_order else ()))
+    end = _core_end(state, nodes, duration, body, second_order)
     return end, peak_tilt(lambda s: _core_at(nodes, state, s, body), offsets, inside)
 
 
