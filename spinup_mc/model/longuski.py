@@ -127,6 +127,8 @@ def _cumulative(half, f, q):
     parts, written so that under vmap XLA sees one matrix product over all cases (not one small
     product per case)."""
     q = jnp.asarray(q)
+    if not jnp.iscomplexobj(f):  # one product for a real integrand
+        return half * jnp.einsum("ij,...j->...i", q, f)
     return half * jax.lax.complex(jnp.einsum("ij,...j->...i", q, f.real), jnp.einsum("ij,...j->...i", q, f.imag))
 
 

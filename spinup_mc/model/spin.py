@@ -70,7 +70,7 @@ def far(body, kick, x_s, x_e, duration, turn):
 def core(body, cumulative, x, u, z, turn, slow_z, slow_psi):
     """The core's end ``(Z, P, dwz, dGamma, twist)`` beyond first order, from its first-order values
     at the Chebyshev points (spin ``x``, ``u = exp(-i sigma Gamma)``, ``turn = exp(i Gamma)``, ``z``,
-    ``Z``, ``P``; ``cumulative``: the integral from the core's start to every point). Where the spin
+    ``Z``, ``P``; ``cumulative``: the integral from the core's start to every point, real or complex). Where the spin
     is slow the tilt and the rates change within a turn, so nothing averages out: every term is
     integrated on the points. The spin to second order; ``dGamma(t)`` turns the rates,
     ``z = exp(i sigma (Gamma + dGamma)) Z``; ``phi_z = Gamma + dGamma + twist`` with
@@ -79,14 +79,13 @@ def core(body, cumulative, x, u, z, turn, slow_z, slow_psi):
     ``psi' = w - i phi_z' psi - phi_y twist' - wx phi_y^2 / 2 - wz phi_y^3 / 6 + i wz phi_x^3 / 6``
     (the cubic terms are as large as the twist's own effect on the tilt: with the twist and without
     them, a spin-up from rest lost 10x in the tilt)."""
-    real = lambda f: cumulative(f + 0j).real  # noqa: E731
-    d_wz = real(body.spin2 * (z * z).imag)
-    d_gamma = real(d_wz)
+    d_wz = cumulative(body.spin2 * (z * z).imag)
+    d_gamma = cumulative(d_wz)
     w = body.a * z + body.b * jnp.conj(z)
     psi = jnp.conj(turn) * slow_psi
     px, py, wx = psi.real, psi.imag, z.real
     rate = 0.5 * x * (px**2 - py**2) - py * wx  # twist'
-    twist = real(rate)
+    twist = cumulative(rate)
     late = cumulative(d_gamma * u)  # int dGamma exp(-i sigma Gamma)
     slow_z2 = slow_z - 1j * body.sigma * body.force * late
     dz = 1j * body.sigma * (d_gamma * z - jnp.conj(u) * body.force * late)
