@@ -147,7 +147,7 @@ def _core_rows():
     exact = ends(CORE_REFERENCE)
     domain = "half and whole core, |sigma| in [0.02, 0.98]"
     rows = []
-    for points in sorted({32, 40, 48, 50, 52, 54, 56, longuski.CORE_NODES}):
+    for points in sorted({32, 48, 52, 64, 70, longuski.CORE_NODES - 2, longuski.CORE_NODES}):
         error = _relative(ends(points), exact)
         chosen = points == longuski.CORE_NODES
         rows.append(_row("core Chebyshev points", points, domain, error, chosen, f"{CORE_REFERENCE} points"))

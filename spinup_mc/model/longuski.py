@@ -43,7 +43,7 @@ CORE_PHASE = 12.0  # R0: phase (rad) between the core edge and zero spin
 # whole domain by pipelines/_bench/evaluation.py; the table is in docs/benchmarks.md).
 SERIES_TERMS = 14
 SERIES_MIN_PHASE = 30.0  # min(|sigma|, |1 +- sigma|) x^2 / (2 |wz_dot|) from which the series are within it
-CORE_NODES = 52  # Chebyshev points of the core
+CORE_NODES = 74  # Chebyshev points of the core (52 resolve its first order; its beyond-first-order products need 74)
 
 
 class Body(NamedTuple):
@@ -122,6 +122,13 @@ def _chebyshev(n):
     return c, integrals @ np.linalg.inv(C.chebvander(c, n - 1)), barycentric
 
 
+@cache
+def _twice(n):
+    """``Q Q``: the integrals from -1 of the integrals from -1, at every point."""
+    q = _chebyshev(n)[1]
+    return q @ q
+
+
 def _cumulative(half, f, q):
     """``int_0^s_i f`` at every node (``q``: ``Q``): the real matrix times the real and imaginary
     parts, written so that under vmap XLA sees one matrix product over all cases (not one small
@@ -149,7 +156,12 @@ def _core_nodes(state, duration, body, points=CORE_NODES):
     z = jnp.conj(u) * slow_z
     turn = jnp.exp(1j * gamma)
     slow_psi = psi_s + _cumulative(half, turn * (body.a * z + body.b * jnp.conj(z)), q)
-    second = spin.core(body, lambda f: _cumulative(half, f, q), x_s + body.wz_dot * s, u, z, turn, slow_z, slow_psi)
+    integrals = (
+        lambda f: _cumulative(half, f, q),  # from the start to every point
+        lambda f: _cumulative(half * half, f, _twice(points)),  # twice, to every point
+        lambda f: half * jnp.einsum("j,...j->...", jnp.asarray(q[-1]), f),  # over the whole core
+    )
+    second = spin.core(body, integrals, x_s + body.wz_dot * s, u, z, turn, slow_z, slow_psi)
     return s, slow_z, slow_psi, second
 
 

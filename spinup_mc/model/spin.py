@@ -67,32 +67,34 @@ def far(body, kick, x_s, x_e, duration, turn):
     return body.spin2 * rate.imag, body.spin2 * angle.imag
 
 
-def core(body, cumulative, x, u, z, turn, slow_z, slow_psi):
+def core(body, integrals, x, u, z, turn, slow_z, slow_psi):
     """The core's end ``(Z, P, dwz, dGamma, twist)`` beyond first order, from its first-order values
     at the Chebyshev points (spin ``x``, ``u = exp(-i sigma Gamma)``, ``turn = exp(i Gamma)``, ``z``,
-    ``Z``, ``P``; ``cumulative``: the integral from the core's start to every point, real or complex). Where the spin
-    is slow the tilt and the rates change within a turn, so nothing averages out: every term is
-    integrated on the points. The spin to second order; ``dGamma(t)`` turns the rates,
+    ``Z``, ``P``; ``integrals``: from the core's start to every point, the same twice, and over the
+    whole core). Where the spin is slow the tilt and the rates change within a turn, so nothing
+    averages out: every term is integrated on the points (products of up to three of them: hence
+    ``CORE_NODES``). The spin to second order; ``dGamma(t)`` turns the rates,
     ``z = exp(i sigma (Gamma + dGamma)) Z``; ``phi_z = Gamma + dGamma + twist`` with
     ``twist' = phi_z' - wz = wz (phi_x^2 - phi_y^2) / 2 - phi_y wx``; and the tilt
     ``psi = exp(-i phi_z) P`` from the 3-1-2 kinematics to third order,
     ``psi' = w - i phi_z' psi - phi_y twist' - wx phi_y^2 / 2 - wz phi_y^3 / 6 + i wz phi_x^3 / 6``
     (the cubic terms are as large as the twist's own effect on the tilt: with the twist and without
     them, a spin-up from rest lost 10x in the tilt)."""
-    d_wz = cumulative(body.spin2 * (z * z).imag)
-    d_gamma = cumulative(d_wz)
+    cumulative, twice, total = integrals
+    spin_rate = body.spin2 * (z * z).imag  # dwz'
+    d_gamma = twice(spin_rate)
     w = body.a * z + body.b * jnp.conj(z)
     psi = jnp.conj(turn) * slow_psi
     px, py, wx = psi.real, psi.imag, z.real
     rate = 0.5 * x * (px**2 - py**2) - py * wx  # twist'
     twist = cumulative(rate)
     late = cumulative(d_gamma * u)  # int dGamma exp(-i sigma Gamma)
-    slow_z2 = slow_z - 1j * body.sigma * body.force * late
     dz = 1j * body.sigma * (d_gamma * z - jnp.conj(u) * body.force * late)
     dw = body.a * dz + body.b * jnp.conj(dz)
     cubic = -py * rate - wx * py**2 / 2 - x * py**3 / 6 + 1j * x * px**3 / 6
-    slow_psi2 = slow_psi + cumulative(turn * (1j * (d_gamma + twist) * w + dw + cubic))
-    return slow_z2[..., -1], slow_psi2[..., -1], d_wz[..., -1], d_gamma[..., -1], twist[..., -1]
+    slow_z2 = slow_z[..., -1] - 1j * body.sigma * body.force * late[..., -1]
+    slow_psi2 = slow_psi[..., -1] + total(turn * (1j * (d_gamma + twist) * w + dw + cubic))
+    return slow_z2, slow_psi2, total(spin_rate), d_gamma[..., -1], twist[..., -1]
 
 
 def phi1(theta):
