@@ -78,8 +78,9 @@ def core(body, integrals, x, u, z, turn, slow_z, slow_psi):
     ``twist' = phi_z' - wz = wz (phi_x^2 - phi_y^2) / 2 - phi_y wx``; and the tilt
     ``psi = exp(-i phi_z) P`` from the 3-1-2 kinematics to third order,
     ``psi' = w - i phi_z' psi - phi_y twist' - wx phi_y^2 / 2 - wz phi_y^3 / 6 + i wz phi_x^3 / 6``
-    (the cubic terms are as large as the twist's own effect on the tilt: with the twist and without
-    them, a spin-up from rest lost 10x in the tilt)."""
+    (the cubic terms are as large as the twist's own effect on the tilt: without them the twist made
+    a nutating spin-up from rest's tilt worse than the first order's, 2.0e-5 against 1.8e-5 rad; with
+    them it is 2.6e-9)."""
     cumulative, twice, total = integrals
     spin_rate = body.spin2 * (z * z).imag  # dwz'
     d_gamma = twice(spin_rate)
