@@ -75,3 +75,15 @@ def test_the_spin_phase_flags_what_the_tilt_does_not(mapped):
     assert missed.any() and not out["valid"][missed].any()
     prolate_despin = errors[GRID["Iz"] < GRID["Ix"], 2].reshape(len(NUTATIONS), len(COASTS))
     assert np.all(np.diff(prolate_despin[0]) > 0)  # it grows with the coast
+
+
+def test_a_trajectory_is_flagged_from_the_burn_the_spin_angle_turns(mapped):
+    """``sm.trajectory`` (and ``rerun.py``) holds the same limit: the flagged maneuver's rows are
+    `valid` up to the despin's start, and from there on not, ending as ``final_state`` says."""
+    out, tilt_only, _ = mapped
+    (i,) = np.flatnonzero(tilt_only["valid"].to_numpy() & ~out["valid"].to_numpy())
+    c = GRID.iloc[i]
+    down = c.duration_up + c.duration_coast
+    t = np.array([down - 1.0, down + 1.0, c.duration_up + c.duration_coast + c.duration_down + c.duration_trim])
+    rows = sm.trajectory(c, t, sequence=SEQUENCE)
+    assert rows["valid"].tolist() == [True, False, False]

@@ -187,31 +187,37 @@ def _state_outputs(cols, end: _End, o):
     return {**end.row, **momentum}
 
 
-def spin_phase_error(cols, sequence, spins):
-    """The closed form's own estimate of its spin-angle error at the start of a later burn, the
-    largest over the burns (rad), from the spins ``wz0`` and at every phase end. A burn's second-order
-    spin term ``dwz`` (its end spin less eq. 4's) is asymptotic in ``1 / R``, ``R = |sigma| x^2 /
-    (2 |wz_dot|)`` at its slower end (the core edge's ``CORE_PHASE |sigma|`` where it crosses zero
-    spin): its error is taken as ``|dwz| / (2 R)``, the relative size of the first term left out.
-    Every later phase turns that rate error into spin angle, which turns a later burn's body-fixed
-    torque; a coast is exact, but long."""
+def spin_phase_errors(cols, sequence, spins) -> list[np.ndarray]:
+    """The closed form's own estimate of its spin-angle error (rad) at the start of every phase,
+    from the spins ``wz0`` and at every phase end. A burn's second-order spin term ``dwz`` (its end
+    spin less eq. 4's) is asymptotic in ``1 / R``, ``R = |sigma| x^2 / (2 |wz_dot|)`` at its slower
+    end (the core edge's ``CORE_PHASE |sigma|`` where it crosses zero spin): its error is taken as
+    ``|dwz| / (2 R)``, the relative size of the first term left out. Every later phase turns that
+    rate error into spin angle, which turns a later burn's body-fixed torque; a coast is exact, but
+    long."""
     lam = (cols["Iz"] - cols["Iy"]) / cols["Ix"] * (cols["Iz"] - cols["Ix"]) / cols["Iy"]
     sigma = np.sqrt(np.abs(lam))
-    rate = angle = worst = np.zeros(len(spins[0]))
+    rate = angle = np.zeros(len(spins[0]))
+    out = []
     for phase, start, end in zip(sequence.phases, spins[:-1], spins[1:]):
+        out.append(angle)
         duration = cols[phase.duration]
+        angle = angle + rate * duration
         if phase.kind == BURN:
-            worst = np.maximum(worst, angle)
             wz_dot = cols[phase.torque[2]] / cols["Iz"]
             slow = np.where(start * end <= 0, 0.0, np.minimum(np.abs(start), np.abs(end)))
             with np.errstate(divide="ignore", invalid="ignore"):
                 phase_to_zero = np.where(wz_dot == 0, np.inf, slow**2 / (2 * np.abs(wz_dot)))
             r = sigma * np.maximum(phase_to_zero, CORE_PHASE)
-            angle = angle + rate * duration
             rate = rate + np.abs(end - start - wz_dot * duration) / (2 * r)
-        else:
-            angle = angle + rate * duration
-    return worst
+    return out
+
+
+def spin_phase_error(cols, sequence, spins):
+    """The largest of ``spin_phase_errors`` at the start of a burn (what ``ValidityLimits.spin_phase``
+    bounds)."""
+    burns = [e for e, p in zip(spin_phase_errors(cols, sequence, spins), sequence.phases) if p.kind == BURN]
+    return np.max(burns, axis=0)
 
 
 def _validity(cols, sequence, ends, tilt, limits):
