@@ -87,3 +87,16 @@ def test_a_trajectory_is_flagged_from_the_burn_the_spin_angle_turns(mapped):
     t = np.array([down - 1.0, down + 1.0, c.duration_up + c.duration_coast + c.duration_down + c.duration_trim])
     rows = sm.trajectory(c, t, sequence=SEQUENCE)
     assert rows["valid"].tolist() == [True, False, False]
+
+
+def test_the_spin_angle_counts_only_before_a_later_burn():
+    """No burn after the slow one (or none at all): nothing for the spin angle to turn."""
+    from spinup_mc.propagation.chain import spin_phase_error
+
+    c = {k: GRID[k].to_numpy()[8:9] for k in GRID}  # the prolate body's 3000 s coast
+    # the spin-up ends 1.1e-4 rad/s below eq. (4) (0.33 + 0.7271): 2.8e-5 rad/s estimated, R = 2.0
+    spins = [c["wz0"], np.array([1.057]), np.array([1.057]), np.array([0.25]), np.array([0.395])]
+    assert spin_phase_error(c, SEQUENCE, spins)[0] > 0.02
+    up_coast = Sequence.of(("up", "burn"), ("coast", "coast"))
+    assert spin_phase_error(c, up_coast, spins[:3])[0] == 0.0
+    assert spin_phase_error(c, Sequence.of(("coast", "coast")), spins[:2])[0] == 0.0

@@ -216,8 +216,8 @@ def spin_phase_errors(cols, sequence, spins) -> list[np.ndarray]:
 def spin_phase_error(cols, sequence, spins):
     """The largest of ``spin_phase_errors`` at the start of a burn (what ``ValidityLimits.spin_phase``
     bounds)."""
-    burns = [e for e, p in zip(spin_phase_errors(cols, sequence, spins), sequence.phases) if p.kind == BURN]
-    return np.max(burns, axis=0)
+    errors = spin_phase_errors(cols, sequence, spins)
+    return np.max([np.zeros(len(spins[0]))] + [e for e, p in zip(errors, sequence.phases) if p.kind == BURN], axis=0)
 
 
 def _validity(cols, sequence, ends, tilt, limits):
