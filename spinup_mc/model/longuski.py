@@ -316,9 +316,13 @@ def segment_times(wz0, wz_dot, t, xp=jnp):
     return t_a, t_b
 
 
+def slower_spin(start, end):
+    """Host-side (NumPy): the spin nearest zero between ``start`` and ``end`` (0 where it changes sign)."""
+    return np.where(start * end <= 0, 0.0, np.minimum(np.abs(start), np.abs(end)))
+
+
 def _closest_spin(wz0, wz_dot, t_f):
-    wz_f = wz0 + wz_dot * t_f
-    return np.where(wz0 * wz_f <= 0, 0.0, np.minimum(np.abs(wz0), np.abs(wz_f)))
+    return slower_spin(wz0, wz0 + wz_dot * t_f)
 
 
 def needs_core(wz0, wz_dot, t_f):

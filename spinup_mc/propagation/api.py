@@ -12,7 +12,7 @@ from ..model import inertia
 from ..model.columns import KERNEL_METHODS, METHOD_USED, OUTPUTS, PRINCIPAL_TILT, STATE, VALIDITY
 from ..model.inertia import mass_form
 from ..model.longuski import needs_core
-from ..model.sequence import BURN, SINGLE_BURN, Sequence, start_spins
+from ..model.sequence import BURN, SINGLE_BURN, Sequence, at, start_spins
 from ..model.truth import DEFAULT_RTOL
 from ..model.validation import ValidityLimits, as_columns, check_method
 from . import auto, chain, kernels
@@ -168,23 +168,19 @@ def _sequence_trajectory(case, t, method, rtol, limits, sequence):
     )
     params = {k: v[0] for k, v in cols.items()}
     out = kernels.sequence_history(params, t, method, sequence, generals, rtol, limits)
-    out["valid"] = np.asarray(out["valid"]) & _spin_phase_valid(
-        cols, t, params, (method, sequence, generals, rtol), limits
-    )
+    out["valid"] = np.asarray(out["valid"]) & _spin_phase_valid(cols, t, method, rtol, limits, sequence)
     frame = _to_frame(out)
     frame.insert(0, "t", t)
     return frame
 
 
-def _spin_phase_valid(cols, t, params, history, limits=ValidityLimits()):
+def _spin_phase_valid(cols, t, method, rtol, limits, sequence):
     """``ValidityLimits.spin_phase`` at the times ``t``: a burn's estimated spin-angle error
-    (``chain.spin_phase_errors``) counts from that burn's start on, as the tilt counts from when it
-    is reached."""
-    method, sequence, generals, rtol = history
+    (``chain.spin_phase_errors``, from the phase ends that ``final_state`` gives) counts from that
+    burn's start on, as the tilt counts from when it is reached."""
+    ends = propagate_columns(cols, sequence=sequence, method=method, rtol=rtol, reuse=True)
+    spins = [cols["wz0"]] + [ends[at("wz", p.name)] for p in sequence.phases[:-1]] + [ends["wz"]]
     starts = np.cumsum([0.0] + [cols[p.duration][0] for p in sequence.phases])
-    times, at = np.unique(starts[1:], return_inverse=True)
-    ends = kernels.sequence_history(params, times, method, sequence, generals, rtol)
-    spins = [cols["wz0"]] + [np.atleast_1d(np.asarray(ends["wz"])[i]) for i in at]
     ok = np.ones(len(t), dtype=bool)
     for phase, start, error in zip(sequence.phases, starts, chain.spin_phase_errors(cols, sequence, spins)):
         if phase.kind == BURN and error[0] > limits.spin_phase:

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..model import inertia
 from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, PRINCIPAL_TILT, PRODUCTS, STATE
-from ..model.longuski import CORE_PHASE, Layout, case_layouts, segment_times
+from ..model.longuski import CORE_PHASE, Layout, case_layouts, segment_times, slower_spin
 from ..model.sequence import BURN, SINGLE_BURN, at, start_spins
 from ..model.truth import DEFAULT_RTOL
 from ..model.validation import ValidityLimits
@@ -205,7 +205,7 @@ def spin_phase_errors(cols, sequence, spins) -> list[np.ndarray]:
         angle = angle + rate * duration
         if phase.kind == BURN:
             wz_dot = cols[phase.torque[2]] / cols["Iz"]
-            slow = np.where(start * end <= 0, 0.0, np.minimum(np.abs(start), np.abs(end)))
+            slow = slower_spin(start, end)
             with np.errstate(divide="ignore", invalid="ignore"):
                 phase_to_zero = np.where(wz_dot == 0, np.inf, slow**2 / (2 * np.abs(wz_dot)))
             r = sigma * np.maximum(phase_to_zero, CORE_PHASE)
