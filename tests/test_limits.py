@@ -61,9 +61,10 @@ def test_no_transverse_excitation_gives_no_transverse_motion():
 
 
 def test_constant_spin_matches_matrix_exponential():
-    """Mz = 0: the linear model has constant coefficients; its exact solution is expm."""
+    """Mz = 0: the linear model has constant coefficients; its exact solution is expm. (Untilted at the
+    start: a start tilt goes into the phase's frame, ``model.frames``, and the linear model runs from 0.)"""
     cases = random_cases(6, seed=7)
-    cases["Mz"] = np.zeros(6)
+    cases["Mz"] = cases["phi_x0"] = cases["phi_y0"] = np.zeros(6)
     out = sm.final_state(cases, second_order=False)  # the linear model is first order in the spin
     for i in range(6):
         c = _row(cases, i)
@@ -96,11 +97,11 @@ def test_small_mz_tends_to_constant_spin():
 def test_closed_form_solves_its_linear_model(galileo, change):
     """The integrals are exact: eqs. (5), (68)-(69) against DOP853 on the same linear equations (first
     order in the spin, ``second_order=False``)."""
-    c = {**galileo, "wx0": 0.004, "wy0": -0.003, "phi_x0": 0.01, "phi_y0": -0.02, "t_f": 200.0, **change}
+    c = {**galileo, "wx0": 0.004, "wy0": -0.003, "t_f": 200.0, **change}  # untilted: see the test above
     sol = solve_ivp(
         _linear_model_rhs(c),
         (0, c["t_f"]),
-        [c["wx0"], c["wy0"], c["phi_x0"], c["phi_y0"]],
+        [c["wx0"], c["wy0"], 0.0, 0.0],
         method="DOP853",
         rtol=1e-13,
         atol=1e-16,

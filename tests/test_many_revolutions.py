@@ -2,7 +2,7 @@
 
 The reference is a nested composite Gauss-Legendre evaluation (NumPy only) of
 ``z = exp(i sigma Gamma) [z0 + F int exp(-i sigma Gamma)]`` and
-``psi = exp(-i Gamma) [psi0 + int exp(i Gamma) (A z + B conj z)]``, with panels that follow the
+``psi = exp(-i Gamma) int exp(i Gamma) (A z + B conj z)`` (untilted at the start), with panels that follow the
 oscillations, checked converged by doubling them.
 """
 
@@ -24,9 +24,7 @@ def _case(revolutions):
         "Mz": 13.5,
         "wx0": 0.002,
         "wy0": -0.001,
-        "wz0": 0.33,
-        "phi_x0": 0.001,
-        "phi_y0": 0.002,
+        "wz0": 0.33,  # untilted: a start tilt is the first phase's frame (``model.frames``)
     }
     a = c["Mz"] / c["Iz"]
     phase = 2 * np.pi * revolutions
@@ -59,7 +57,7 @@ def _brute_force(c, panels):
     z = np.exp(1j * sigma * gamma(t)) * (c["wx0"] + 1j * k * c["wy0"] + force * e)
     w = z.real + 1j * z.imag / k
     integrand = np.exp(1j * gamma(t)) * w
-    psi = c["phi_x0"] + 1j * c["phi_y0"] + np.sum((hi - lo) / 2 * WEIGHTS * integrand)
+    psi = np.sum((hi - lo) / 2 * WEIGHTS * integrand)
     return np.exp(-1j * gamma(c["t_f"])) * psi, z[-1, -1]
 
 

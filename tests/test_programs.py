@@ -88,3 +88,38 @@ def test_the_stored_program_gives_the_direct_calls_numbers(tmp_path):
         use_shared_cache()
     assert list((tmp_path / "exported").glob("core-*.jaxexport"))
     np.testing.assert_array_equal(stored, direct)
+
+
+def test_two_batches_choose_and_record_their_shapes_at_once():
+    """Two batches run at once (``chain.propagate_columns``): one thread reads the shapes built while
+    the other records one. The choice and the record are one step under a lock: every shape chosen is
+    recorded, and no read sees the set change size under it (a ``RuntimeError`` before)."""
+    import sys
+    import threading
+
+    from spinup_mc.propagation import buckets
+
+    key = ("two batches",)
+    buckets._BUILT[key] = set(range(3, 200_000, 2))  # odd shapes, all smaller than any piece below
+    chosen, errors = [], []
+
+    def batch(offset):
+        try:
+            for n in range(200_000 + offset, 200_000 + offset + 40 * 4096, 4096):
+                chosen.append(buckets._shape(key, n, chunk_size=1 << 30, reuse=False))
+        except RuntimeError as err:  # "Set changed size during iteration"
+            errors.append(err)
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=batch, args=(offset,)) for offset in (0, 2048)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(interval)
+        built = buckets._BUILT.pop(key)
+    assert not errors
+    assert len(chosen) == 80 and set(chosen) <= built

@@ -91,7 +91,7 @@ def test_a_trajectory_is_flagged_from_the_burn_the_spin_angle_turns(mapped):
 
 def test_the_spin_angle_counts_only_before_a_later_burn():
     """No burn after the slow one (or none at all): nothing for the spin angle to turn."""
-    from spinup_mc.propagation.chain import spin_phase_error
+    from spinup_mc.model.validation import spin_phase_error
 
     c = {k: GRID[k].to_numpy()[8:9] for k in GRID}  # the prolate body's 3000 s coast
     # the spin-up ends 1.1e-4 rad/s below eq. (4) (0.33 + 0.7271): 2.8e-5 rad/s estimated, R = 2.0

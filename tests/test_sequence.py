@@ -106,11 +106,12 @@ def _equal_burns(durations):
 
 
 def _tilted(n, seed):
-    """The Galileo chain tilted by phi_x0 = 0.2 rad (the small-angle limit is 0.1), coasts up to 500 s.
-    65 of them: ``method="auto"`` pads its truth batch to a power of two, here 128 like the module's
-    other truth batch, whose compiled program it then shares."""
+    """The Galileo chain nutating by about 0.1 rad at the start (wx0 = 0.04 rad/s: each phase's tilt from
+    its own frame passes the small-angle limit, 0.06 rad; a start tilt would not, it goes into the first
+    phase's frame), coasts up to 500 s. 65 of them: ``method="auto"`` pads its truth batch to a power of
+    two, here 128 like the module's other truth batch, whose compiled program it then shares."""
     rng = np.random.default_rng(seed)
-    rows = [_chain(coast=rng.uniform(0, 500), phi_x0=0.2, phi_z0=rng.uniform(-3, 3)) for _ in range(n)]
+    rows = [_chain(coast=rng.uniform(0, 500), wx0=0.04, phi_x0=0.2, phi_z0=rng.uniform(-3, 3)) for _ in range(n)]
     return pd.DataFrame(rows, index=[f"tilt_{i}" for i in range(n)])
 
 
@@ -248,37 +249,42 @@ def _one_burn_first_order(c):
 
 
 def test_back_to_back_burns_compose_exactly_at_first_order(chain_reference):
-    """Eqs. (5), (68)-(70) solve linear equations exactly, so a burn split in two is the same burn:
-    Galileo's spin-up in 0.4 and 0.6 of its duration against the one burn, to 1e-12 of each state's
-    scale (measured 3.2e-15). And that first order is far from the truth where the second order is
-    not (so the chain's bounds can fail): it misses the spin by 4.2e-5 rad/s and phi_z by 2.7e-3 rad
-    after the spin-up (the second order: 7.6e-7, 7.9e-5), which in the chain turns the despin's torque
-    and leaves H 2.3e-4 rad off after it (4.2e-6: ``pipelines/_validate/sequence.py``)."""
+    """Eqs. (5), (68)-(70) solve linear equations exactly, so a burn split in two is the same burn in its
+    rates: Galileo's spin-up in 0.4 and 0.6 of its duration against the one burn, to 1e-12 of each
+    state's scale (measured 1.5e-15). Its angles move by what the second burn's own frame adds
+    (``model.frames``): the second-order kinematics that one linear burn leaves out, below the tilt
+    squared (measured 2.6e-7 rad in the tilt and 3.1e-5 rad in phi_z, against a largest tilt of 9.9e-3). And that
+    first order is far from the truth where the second order is not (so the chain's bounds can fail): it
+    misses the spin by 4.2e-5 rad/s and phi_z by 2.7e-3 rad after the spin-up (the second order: 7.6e-7,
+    7.9e-5), which in the chain turns the despin's torque and leaves H 2.3e-4 rad off after it (4.2e-6:
+    ``pipelines/_validate/sequence.py``)."""
     two = SINGLE[list(START) + ["Ix", "Iy", "Iz"]].copy()
     for name, fraction in (("first", 0.4), ("second", 0.6)):
         two = two.assign(**_burn(name, UP, fraction * GALILEO["t_f"]))
     got = sm.final_state(two, sequence=TWO_BURNS, second_order=False)
     for name in SINGLE.index:
         ref = np.asarray(_one_burn_first_order(SINGLE.loc[name].to_dict()))
-        scale = np.repeat([np.hypot(*ref[:2]), abs(ref[2]), np.hypot(*ref[3:5])], [2, 1, 2])
+        scale = np.repeat([np.hypot(*ref[:2]), abs(ref[2])], [2, 1])
         y = _row(got, name)[0]
-        np.testing.assert_array_less(np.abs(y[:5] - ref[:5]), 1e-12 * scale)
-        assert abs(y[5] - ref[5]) < 1e-12 * abs(ref[5])
+        np.testing.assert_array_less(np.abs(y[:3] - ref[:3]), 1e-12 * scale)
+        np.testing.assert_array_less(np.abs(y[3:6] - ref[3:6]), got.loc[name, "phi_xy_max"] ** 2)
     y, truth = _row(got, "galileo")[0], chain_reference[0][0]  # the chain starts as Galileo
     assert abs(y[2] - truth[2]) > 2e-5 and abs(y[5] - truth[5]) > 1e-3
 
 
 def test_back_to_back_burns_at_second_order(blowdown, single):
-    """The second-order spin terms integrate each burn from its own start (their free-nutation terms
-    to leading order), so splitting a burn moves the state by about the closed form's own error.
-    Galileo's spin-up in four burns (to 0.5, 0.7, 0.95, 1.047 rad/s) against the one burn, measured:
-    transverse rates 1.8e-7 rad/s, wz 4.4e-9 rad/s, phi_x, phi_y 5.5e-7 rad, phi_z 6.1e-6 rad, H
-    8.1e-7 rad (the one burn's own errors against the truth: 3.8e-7 rad/s, 7.6e-7 rad/s, 5.7e-7 rad,
-    9.3e-5 rad, 3.3e-7 rad; the four burns': 1.9e-7, 7.7e-7, 1.1e-6, 8.6e-5, 9.6e-7)."""
-    (y, h), (y_ref, h_ref) = _row(blowdown, "equal"), _row(single, "galileo")
-    d = np.abs(y - y_ref)
-    assert max(d[:2]) < 5e-7 and d[2] < 1.5e-8 and max(d[3:5]) < 1e-6 and d[5] < 1.2e-5
-    assert dop853.angle(h, h_ref) < 1.5e-6
+    """The second-order spin terms integrate each burn from its own start, so splitting a burn moves the
+    state by about the closed form's own error. Galileo's spin-up in four burns (to 0.5, 0.7, 0.95,
+    1.047 rad/s; the first, 22 rad of spin, is a short burn that the core takes whole) against DOP853,
+    measured: transverse rates 1.3e-7 rad/s, wz 2.1e-8 rad/s, phi_x, phi_y 5.8e-7 rad, phi_z 7.3e-5 rad,
+    H 7.7e-7 rad; the one burn's own errors: 3.8e-7 rad/s, 7.6e-7 rad/s, 5.7e-7 rad, 9.3e-5 rad, 3.3e-7
+    rad (the four burns' with the first far too: 1.9e-7, 7.7e-7, 1.1e-6, 8.6e-5, 9.6e-7)."""
+    y_ref, h_ref = _dop853(EQUAL.loc["equal"], BLOWDOWN)[-1]
+    for (y, h), rates, spin in ((_row(blowdown, "equal"), 2e-7, 5e-8), (_row(single, "galileo"), 5e-7, 1e-6)):
+        d = np.abs(y - y_ref)
+        assert max(d[:2]) < rates and d[2] < spin and max(d[3:5]) < 1e-6 and d[5] < 1.2e-4
+        assert dop853.angle(h, h_ref) < 1.2e-6
+    d = np.abs(_row(blowdown, "equal")[0] - _row(single, "galileo")[0])
     assert max(d) > 1e-9  # not to rounding: the bounds above state a level, not an identity
 
 

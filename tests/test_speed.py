@@ -56,7 +56,8 @@ def test_each_case_gets_its_own_layout():
     codes, layouts = case_layouts(sm.as_columns(mixed))
     assert len(layouts) >= 4
     kinds = {(lay.general, lay.fall, lay.rise) for lay in layouts}
-    assert {(False, True, True), (True, False, True), (True, True, True), (True, True, False)} <= kinds
+    # (the despins to rest turn the body by 17 rad of spin: short burns, the core's whole)
+    assert {(False, True, True), (True, False, True), (True, True, True), (True, False, False)} <= kinds
     assert sm.Layout.of(sm.as_columns(parts[0])) == sm.Layout(False, (False, True))
 
 

@@ -76,3 +76,13 @@ def test_eq_4_alone_falls_short_of_the_target():
     assert 10 * ACCURACY < miss < 40 * ACCURACY  # 4.1e-5 rad/s
     assert timed.nominal_dict["duration_burn_4"] - first_guess.nominal_dict["duration_burn_4"] > 0.01
     assert replace(timed, nominal=first_guess.nominal) == first_guess  # only the durations (and t_f) moved
+
+
+def test_a_timer_that_does_not_reach_its_target_is_refused_by_name(monkeypatch):
+    """The Newton steps' residual is checked, not assumed: with none taken, eq. (4)'s guess misses the
+    blowdown's last target by 4.1e-5 rad/s, and the plan is refused naming the burn."""
+    from spinup_mc.dispersions import timers
+
+    monkeypatch.setattr(timers, "STEPS", 0)
+    with pytest.raises(ValueError, match="duration_burn_4: the timer's burn does not reach its target spin"):
+        plan_and_run(_plain(*EXAMPLES["blowdown"]))

@@ -30,6 +30,7 @@ def _cases(galileo, **change):
         ({"Iz": [2800.0, 2800.0]}, "Iz: spin axis z must be the axis of largest or smallest inertia"),
         ({"wz0": [0.0, 0.0], "Mz": [0.0, 0.0]}, "wz0: wz0 and Mz cannot both be 0"),
         ({"phi_x0": [np.nan, 0.0]}, "phi_x0: must be finite"),
+        ({"Ix": [2000.0, 2000.0], "Iy": [2200.0, 2200.0], "Iz": [4200.0, 4200.0]}, "Iz: a flat plate"),
     ],
 )
 def test_bad_input_names_field_and_rule(galileo, change, message):
@@ -67,3 +68,20 @@ def test_trajectory_starts_at_initial_state(galileo):
     assert row.wx == pytest.approx(0.01, abs=1e-15)
     assert row.phi_y == pytest.approx(0.02, abs=1e-15)
     assert row.h_angle == pytest.approx(0.0, abs=1e-14)
+
+
+def test_a_flat_plate_is_refused_before_it_gives_nan(galileo):
+    """``Iz = Ix + Iy``: sigma = 1, and a coast divides by 1 - sigma (4 of 8 such cases through a burn and a
+    coast gave NaN); one 1e-6 off it is the model's and stays finite."""
+    from spinup_mc.model.sequence import Sequence
+
+    sequence = Sequence.of(("up", "burn"), ("coast", "coast"))
+    rng = np.random.default_rng(3)
+    ix, iy = rng.uniform(2000, 3000, 8), rng.uniform(2000, 3000, 8)
+    c = {"Ix": ix, "Iy": iy, "wx0": rng.normal(0, 1e-3, 8), "wy0": rng.normal(0, 1e-3, 8), "wz0": np.full(8, 0.33)}
+    c |= {"torque_x_up": np.full(8, 0.5), "torque_y_up": np.zeros(8), "torque_z_up": np.full(8, 13.5)}
+    c |= {"duration_up": np.full(8, 50.0), "duration_coast": np.full(8, 600.0)}
+    with pytest.raises(ValueError, match="Iz: a flat plate .* is outside the model \\(case 0"):
+        sm.final_state(c | {"Iz": ix + iy}, sequence=sequence)
+    near = sm.final_state(c | {"Iz": (ix + iy) * (1 - 1e-6)}, sequence=sequence)
+    assert np.all(np.isfinite(near["h_angle"]))

@@ -42,7 +42,7 @@ def with_revolutions(cases, revolutions):
 def nominal_revolution_cases(revolutions):
     """Two single cases for the accuracy check: Table 1 as is, and with initial nutation and tilt."""
     table1 = dict(GALILEO)
-    nutating = {**table1, "wx0": 3e-3, "wy0": -1e-3, "phi_x0": -2e-3, "phi_y0": 1e-3}
+    nutating = {**table1, "wx0": 3e-3, "wy0": -1e-3}  # (a start tilt would be the phase's frame: model.frames)
     cases = {"table1": table1, "nutating": nutating}
     for case in cases.values():
         case["t_f"] = float(burn_time(case["wz0"], case["Mz"] / case["Iz"], revolutions))

@@ -3,7 +3,7 @@
 The accuracy reference evaluates the small-angle solution by brute force (NumPy): composite
 Gauss-Legendre panels that follow the oscillations of
 ``z(t) = exp(i sigma G) [z0 + F int_0^t exp(-i sigma G)]`` (``z = wx + i k wy``) and
-``psi(T) = exp(-i G(T)) [psi0 + int_0^T exp(i G) (wx + i wy)]``, with ``G(t) = wz0 t + wz_dot t^2 / 2``;
+``psi(T) = exp(-i G(T)) int_0^T exp(i G) (wx + i wy)`` (from an untilted start), with ``G(t) = wz0 t + wz_dot t^2 / 2``;
 its own convergence is checked by doubling the panels. It is first order in the spin (eqs. 4-5,
 68-69), so the closed form is taken the same way (``second_order=False``).
 """
@@ -30,7 +30,8 @@ def _rule(lo, hi):
 
 
 def brute_force_psi(c, panels):
-    """``phi_x + i phi_y`` at ``t_f`` for one case (a dict of ``sm.INPUTS``)."""
+    """``phi_x + i phi_y`` at ``t_f`` for one case (a dict of ``sm.INPUTS``) from an untilted start (the
+    closed form takes a start tilt into the phase's frame, ``model.frames``)."""
     lam1, lam2 = (c["Iz"] - c["Iy"]) / c["Ix"], (c["Iz"] - c["Ix"]) / c["Iy"]
     sigma, k = np.sign(lam1) * np.sqrt(lam1 * lam2), np.sqrt(lam1 / lam2)
     force = c["Mx"] / c["Ix"] + 1j * k * c["My"] / c["Iy"]
@@ -44,8 +45,7 @@ def brute_force_psi(c, panels):
     inner = chirp(*_rule(np.broadcast_to(lo[:, None], t.shape), t))  # from the panel start to t
     z = np.exp(1j * sigma * spin_angle(t)) * (c["wx0"] + 1j * k * c["wy0"] + force * (whole[:, None] + inner))
     rate = z.real + 1j * z.imag / k  # wx + i wy
-    psi0 = c.get("phi_x0", 0.0) + 1j * c.get("phi_y0", 0.0)
-    return np.exp(-1j * spin_angle(c["t_f"])) * (psi0 + np.sum(w * np.exp(1j * spin_angle(t)) * rate))
+    return np.exp(-1j * spin_angle(c["t_f"])) * np.sum(w * np.exp(1j * spin_angle(t)) * rate)
 
 
 def _reference(c, revolutions):

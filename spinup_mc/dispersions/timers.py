@@ -17,6 +17,7 @@ from ..propagation.chain import propagate_columns
 from .sampling import Plan, nominal_columns
 
 STEPS = 3  # the residual after three steps is below 1e-12 rad/s on the examples (tests/test_timers.py)
+TOLERANCE = 1e-9  # rad/s: a timed burn's nominal end spin within it of its target, or the plan is refused
 
 
 def end_spins(plan: Plan, chunk_size: int, checkpoints: int) -> np.ndarray:
@@ -45,4 +46,11 @@ def timed(plan: Plan, chunk_size: int, checkpoints: int = 8) -> Plan:
         derived = nominal_columns(replace(plan, nominal=tuple(nominal.items())))
         nominal.update({k: float(derived[k][0]) for k in plan.inputs})  # t_f, the total of a sequence
         plan = replace(plan, nominal=tuple(nominal.items()))
+    residual = targets - end_spins(plan, chunk_size, checkpoints)
+    for (duration, *_), miss in zip(timers, residual):
+        if not abs(miss) <= TOLERANCE:
+            raise ValueError(
+                f"{duration}: the timer's burn does not reach its target spin by the closed form: "
+                f"{miss:.3g} rad/s short after {STEPS} Newton steps (within {TOLERANCE} rad/s is the rule)"
+            )
     return plan

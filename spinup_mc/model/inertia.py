@@ -25,6 +25,7 @@ import numpy as np
 from .arrays import array_module
 from .attitude import dcm_312, momentum_of
 from .columns import PRODUCTS, TILTS
+from .frames import angles_312
 
 MAX_TILT = np.pi / 4  # rad: within it the spin axis is surely the principal axis nearest body z
 
@@ -205,27 +206,17 @@ def _apply(m, v):
 
 
 def start_frame(cols, frames: Frames) -> np.ndarray:
-    """``C_MN = c C_BN(0)``: the model's inertial frame (the principal axes at the start) from the body's."""
+    """``C_PN = c C_BN(0)``: the principal axes at the start from the inertial frame, the first phase's
+    frame (``frames``)."""
     return frames.c @ np.moveaxis(dcm_312(cols["phi_x0"], cols["phi_y0"], cols["phi_z0"]), (0, 1), (1, 2))
 
 
-def _angles_312(m, phi_z_near):
-    """The 3-1-2 angles of the DCMs ``m`` (``(..., 3, 3)``, ``dcm_312``), ``phi_z`` the one nearest
-    ``phi_z_near`` (NumPy or JAX)."""
-    xp = array_module(m)
-    phi_x = xp.arctan2(m[..., 1, 2], xp.hypot(m[..., 1, 0], m[..., 1, 1]))
-    phi_y = xp.arctan2(-m[..., 0, 2], m[..., 2, 2])
-    turn = xp.arctan2(-m[..., 1, 0], m[..., 1, 1]) - phi_z_near
-    return phi_x, phi_y, phi_z_near + xp.arctan2(xp.sin(turn), xp.cos(turn))
-
-
-def to_body(row, cols, frames: Frames, c_mn) -> dict[str, np.ndarray]:
-    """A row of the model (principal axes from the model's inertial frame) in the body frame, from
-    the inertial frame of the body at the start, with its momentum outputs from the full ``J``."""
+def to_body(row, cols, frames: Frames) -> dict[str, np.ndarray]:
+    """A row of the model (principal axes from the inertial frame of the body at the start: the
+    chain starts in ``start_frame``) in the body frame, with its momentum outputs from the full ``J``."""
     w = _apply(np.swapaxes(frames.c, 1, 2), [row["wx"], row["wy"], row["wz"]])
-    c_pm = np.moveaxis(dcm_312(row["phi_x"], row["phi_y"], row["phi_z"]), (0, 1), (1, 2))
-    c_bn = np.swapaxes(frames.c, 1, 2) @ c_pm @ c_mn
-    phi = _angles_312(c_bn, row["phi_z"] + cols["phi_z0"])
+    c_pn = np.moveaxis(dcm_312(row["phi_x"], row["phi_y"], row["phi_z"]), (0, 1), (1, 2))
+    phi = angles_312(np.swapaxes(frames.c, 1, 2) @ c_pn, row["phi_z"])
     return dict(zip(("wx", "wy", "wz", "phi_x", "phi_y", "phi_z"), (*w, *phi))) | body_momentum(w, phi, cols)
 
 
@@ -242,5 +233,5 @@ def principal_tilts(phi, c, c_mn):
     ``c`` and ``c_mn`` one case's or a stack)."""
     xp = array_module(*phi, c)
     c_bn = xp.moveaxis(dcm_312(*phi), (0, 1), (-2, -1))
-    phi_x, phi_y, _ = _angles_312(c @ c_bn @ xp.swapaxes(c_mn, -1, -2), 0.0 * phi[0])
+    phi_x, phi_y, _ = angles_312(c @ c_bn @ xp.swapaxes(c_mn, -1, -2), 0.0 * phi[0])
     return xp.maximum(xp.abs(phi_x), xp.abs(phi_y))

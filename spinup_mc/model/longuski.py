@@ -36,6 +36,7 @@ import numpy as np
 from numpy.polynomial import chebyshev as C
 
 from . import loops, spin
+from .arrays import array_module
 from .fresnel import slow_convolutions, slow_fresnel
 
 CORE_PHASE = 12.0  # R0: phase (rad) between the core edge and zero spin
@@ -304,21 +305,35 @@ def _far_segment(state, duration, body, approximate=False, series=(False, False)
     return _far_end(start, duration, body, _end_terms(approximate, series[1]), second_order)
 
 
+def short_burn(wz0, wz_dot, t, xp=jnp):
+    """The burns that turn the body by at most ``2 CORE_PHASE`` rad of spin (``int |wz| dt``, the
+    core's own span), which the core's Chebyshev points then take whole (``xp=np`` on the host). A
+    far segment's second-order terms keep what averages out over a nutation period; a burn not much
+    longer than one (a pulse) is not (issue 39: a 1.5 s pulse's phi_z was 4.2e-4 rad off at second
+    order, 3.1e-7 at first), and the core integrates them at its points instead."""
+    end = wz0 + wz_dot * t
+    safe = xp.abs(xp.where(wz_dot == 0, 1.0, wz_dot))
+    turn = xp.where(wz0 * end < 0, (wz0 * wz0 + end * end) / (2.0 * safe), 0.5 * xp.abs(wz0 + end) * t)
+    return turn <= 2.0 * CORE_PHASE
+
+
 def segment_times(wz0, wz_dot, t, xp=jnp):
     """End times ``(t_a, t_b)`` of the falling-spin segment and of the core, clipped to [0, t]
-    (``xp=np`` on the host)."""
+    (``xp=np`` on the host); a short burn (``short_burn``) is all core."""
     flat = wz_dot == 0
     safe = xp.where(flat, 1.0, wz_dot)
     t_zero = -wz0 / safe
     half = xp.sqrt(2.0 * CORE_PHASE / xp.abs(safe))
     t_a = xp.where(flat, 0.0, xp.clip(t_zero - half, 0.0, t))
     t_b = xp.where(flat, 0.0, xp.clip(t_zero + half, 0.0, t))
-    return t_a, t_b
+    short = short_burn(wz0, wz_dot, t, xp)
+    return xp.where(short, 0.0, t_a), xp.where(short, t, t_b)
 
 
 def slower_spin(start, end):
-    """Host-side (NumPy): the spin nearest zero between ``start`` and ``end`` (0 where it changes sign)."""
-    return np.where(start * end <= 0, 0.0, np.minimum(np.abs(start), np.abs(end)))
+    """The spin nearest zero between ``start`` and ``end`` (0 where it changes sign; NumPy or JAX)."""
+    xp = array_module(start, end)
+    return xp.where(start * end <= 0, 0.0, xp.minimum(xp.abs(start), xp.abs(end)))
 
 
 def _closest_spin(wz0, wz_dot, t_f):
@@ -326,9 +341,10 @@ def _closest_spin(wz0, wz_dot, t_f):
 
 
 def needs_core(wz0, wz_dot, t_f):
-    """Host-side (NumPy): does any case come within the core of zero spin during its maneuver?"""
+    """Host-side (NumPy): does any case take the core (near zero spin, or a short burn)?"""
     wz0, wz_dot, t_f = (np.asarray(v, dtype=float) for v in (wz0, wz_dot, t_f))
-    return bool(np.any(_closest_spin(wz0, wz_dot, t_f) < np.sqrt(2.0 * CORE_PHASE * np.abs(wz_dot))))
+    near = _closest_spin(wz0, wz_dot, t_f) < np.sqrt(2.0 * CORE_PHASE * np.abs(wz_dot))
+    return bool(np.any(near | short_burn(wz0, wz_dot, t_f, np)))
 
 
 class Layout(NamedTuple):
@@ -358,11 +374,12 @@ class Layout(NamedTuple):
 
 def case_layouts(c):
     """Host-side: every case's own fastest exact layout, as ``(codes, layouts)``: case ``i`` takes
-    ``layouts[codes[i]]``. The choice depends on the case alone, never on its batch."""
+    ``layouts[codes[i]]``. The choice depends on the case alone, never on its batch. A short burn
+    (``short_burn``) is one core segment."""
     wz0, t_f = np.asarray(c["wz0"], float), np.asarray(c["t_f"], float)
     wz_dot = np.asarray(c["Mz"], float) / np.asarray(c["Iz"], float)
     edge = np.sqrt(2.0 * CORE_PHASE * np.abs(wz_dot))
-    general = _closest_spin(wz0, wz_dot, t_f) < edge
+    general = (_closest_spin(wz0, wz_dot, t_f) < edge) | short_burn(wz0, wz_dot, t_f, np)
     lam = (c["Iz"] - c["Iy"]) / c["Ix"] * (c["Iz"] - c["Ix"]) / c["Iy"]
     with np.errstate(divide="ignore", invalid="ignore"):
         sigma = np.sqrt(lam)  # |sigma|; the series hold where every frequency sigma, 1 +- sigma is fast

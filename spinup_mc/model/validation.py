@@ -7,8 +7,14 @@ import numpy as np
 import pandas as pd
 
 from . import inertia
+from .arrays import array_module
 from .columns import METHODS, OPTIONAL_INPUTS, REQUIRED_INPUTS
+from .longuski import CORE_PHASE, slower_spin
 from .sequence import BURN, SINGLE_BURN, Sequence, start_spins
+
+# relative: within it of Iz = Ix + Iy the free coning at (1 - sigma) times the spin divides by ~0 in
+# a coast (its amplitude B z / ((1 - sigma) wz)), and an exact flat plate gives NaN
+FLAT_PLATE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -21,7 +27,7 @@ class ValidityLimits:
     small_angle: float = 0.06
     asymmetry: float = 0.1  # |Ix - Iy| / (Ix + Iy)
     allow_spin_through_zero: bool = True  # a spin-down through wz = 0 (continued by the closed form)
-    # rad, on the estimated spin-angle error at the start of a later burn (``chain.spin_phase_error``)
+    # rad, on the estimated spin-angle error at the start of a later burn (``spin_phase_error``)
     spin_phase: float = 0.02
 
     def __post_init__(self):
@@ -29,6 +35,65 @@ class ValidityLimits:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0):
                 raise ValueError(f"limits.{name}: must be a number > 0, got {value!r}")
+
+
+def validity(tilt, asymmetry, crossed, spin_phase, limits: ValidityLimits) -> dict:
+    """The ``VALIDITY`` columns: the model's rules, stated once for every path (the chain, the fused
+    kernel, the trajectories; NumPy or JAX). ``tilt``: the largest ``max(|phi_x|, |phi_y|)`` of any
+    phase from its own frame; ``crossed``: the spin changed sign; ``spin_phase``: the estimated
+    spin-angle error at the start of a later burn (``spin_phase_error``)."""
+    valid = (tilt <= limits.small_angle) & (asymmetry <= limits.asymmetry) & (spin_phase <= limits.spin_phase)
+    if not limits.allow_spin_through_zero:
+        valid = valid & ~crossed
+    return {"phi_xy_max": tilt, "asymmetry": asymmetry, "spin_through_zero": crossed, "valid": valid}
+
+
+def asymmetry_of(c):
+    """``|Ix - Iy| / (Ix + Iy)`` of the principal moments."""
+    return array_module(c["Ix"]).abs(c["Ix"] - c["Iy"]) / (c["Ix"] + c["Iy"])
+
+
+def maneuver_validity(c, sequence: Sequence, spins, tilt, limits: ValidityLimits) -> dict:
+    """``validity`` at the end of a maneuver from the spins at its start and at every phase end."""
+    xp = array_module(*spins)
+    crossed = xp.any(xp.stack([a * b < 0 for a, b in zip(spins[:-1], spins[1:])]), axis=0)
+    return validity(tilt, asymmetry_of(c), crossed, spin_phase_error(c, sequence, spins), limits)
+
+
+def spin_phase_errors(c, sequence: Sequence, spins) -> list:
+    """The closed form's own estimate of its spin-angle error (rad) at the start of every phase,
+    from the spins ``wz0`` and at every phase end (NumPy or JAX). A burn's second-order spin term
+    ``dwz`` (its end spin less eq. 4's) is asymptotic in ``1 / R``, ``R = |sigma| x^2 / (2 |wz_dot|)``
+    at its slower end (the core edge's ``CORE_PHASE |sigma|`` where it crosses zero spin): its error
+    is taken as ``|dwz| / (2 R)``, the relative size of the first term left out. Every later phase
+    turns that rate error into spin angle, which turns a later burn's body-fixed torque; a coast is
+    exact, but long."""
+    xp = array_module(*spins)
+    lam = (c["Iz"] - c["Iy"]) / c["Ix"] * (c["Iz"] - c["Ix"]) / c["Iy"]
+    sigma = xp.sqrt(xp.abs(lam))
+    rate = angle = 0.0 * spins[0]
+    out = []
+    for phase, start, end in zip(sequence.phases, spins[:-1], spins[1:]):
+        out.append(angle)
+        duration = c[phase.duration]
+        angle = angle + rate * duration
+        if phase.kind == BURN:
+            wz_dot = c[phase.torque[2]] / c["Iz"]
+            still = wz_dot == 0
+            phase_to_zero = xp.where(
+                still, xp.inf, slower_spin(start, end) ** 2 / (2 * xp.abs(xp.where(still, 1.0, wz_dot)))
+            )
+            r = sigma * xp.maximum(phase_to_zero, CORE_PHASE)
+            rate = rate + xp.abs(end - start - wz_dot * duration) / (2 * r)
+    return out
+
+
+def spin_phase_error(c, sequence: Sequence, spins):
+    """The largest of ``spin_phase_errors`` at the start of a burn (what ``ValidityLimits.spin_phase``
+    bounds): 0 for a single burn."""
+    xp = array_module(*spins)
+    burns = [e for e, p in zip(spin_phase_errors(c, sequence, spins), sequence.phases) if p.kind == BURN]
+    return xp.max(xp.stack([0.0 * spins[0]] + burns), axis=0)
 
 
 def _first_bad(mask):
@@ -104,6 +169,11 @@ def physics_violations(
             for p in sequence.phases:
                 rules[f"{p.duration}: must be >= 0"] = (p.duration, ~(c[p.duration] >= 0))
         rules["t_f: must be > 0"] = ("t_f", ~(c["t_f"] > 0))
+        flat = np.abs(c["Ix"] + c["Iy"] - c["Iz"]) <= FLAT_PLATE * c["Iz"]
+        rules["Iz: a flat plate (Iz = Ix + Iy, a nutation as fast as the spin: sigma = 1) is outside the model"] = (
+            "Iz",
+            flat,
+        )
         lam = (c["Iz"] - c["Iy"]) / c["Ix"] * (c["Iz"] - c["Ix"]) / c["Iy"]
         rules[
             "Iz: spin axis z must be the axis of largest or smallest inertia (intermediate-axis spin, "

@@ -8,14 +8,22 @@ import numpy as np
 import pandas as pd
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ..model import inertia
-from ..model.columns import KERNEL_METHODS, METHOD_USED, OUTPUTS, PRINCIPAL_TILT, STATE, VALIDITY
+from ..model import frames, inertia
+from ..model.attitude import dcm_312
+from ..model.columns import KERNEL_METHODS, METHOD_USED, OPTIONAL_INPUTS, OUTPUTS, PRINCIPAL_TILT, STATE, VALIDITY
 from ..model.inertia import mass_form
-from ..model.longuski import needs_core
+from ..model.longuski import Layout, case_layouts
 from ..model.sequence import BURN, SINGLE_BURN, Sequence, at, start_spins
 from ..model.truth import DEFAULT_RTOL
-from ..model.validation import ValidityLimits, as_columns, check_method
-from . import auto, chain, kernels
+from ..model.validation import (
+    ValidityLimits,
+    as_columns,
+    asymmetry_of,
+    check_method,
+    spin_phase_errors,
+    validity,
+)
+from . import auto, kernels
 from .chain import propagate_columns
 
 
@@ -116,73 +124,98 @@ def _frame_trajectory(case, t, method, rtol, limits, sequence, second_order):
     raw = _one_case(case)
     raw["t_f"] = np.atleast_1d(t[-1] if t[-1] > 0 else 1.0)
     cols = as_columns(raw)
-    general = needs_core(cols["wz0"], cols["Mz"] / cols["Iz"], np.array([t[-1]]))
     params = {k: v[0] for k, v in cols.items()}  # NumPy into the program: no copy programs of its own
-    options = dict(method=method, general=general, rtol=rtol, limits=limits, second_order=second_order)
+    options = dict(method=method, layout=_history_layout(cols), rtol=rtol, limits=limits, second_order=second_order)
     out = kernels.history(params, t, **options)
     frame = _to_frame(out)
     frame.insert(0, "t", t)
     return frame
 
 
+def _history_layout(cols) -> Layout:
+    """The layout of one burn (one case) that holds at every time of it: its own (``case_layouts``)
+    over the whole burn, without the large-spin series (the times cut it anywhere)."""
+    (layout,) = case_layouts(cols)[1]
+    return layout._replace(series=(False, False))
+
+
 def _body_trajectory(case, t, method, rtol, limits, sequence, second_order):
     """``trajectory`` of a case with products of inertia (``model.inertia``): the closed form in its
     principal axes, each row rotated back to the body frame; the truth in the body frame with the
-    full matrix. ``phi_xy_max`` is of the principal axes, as in ``final_state``."""
+    full matrix. ``phi_xy_max`` is of the principal axes, each phase's from its start, as in
+    ``final_state``."""
     raw = _one_case(case)
     if sequence.single:
         raw["t_f"] = np.atleast_1d(t[-1] if t[-1] > 0 else 1.0)
     cols = as_columns({k: v for k, v in raw.items() if sequence.single or k != "t_f"}, sequence)
-    frames = inertia.principal_frames(cols)
-    c_mn = inertia.start_frame(cols, frames)
+    principal = inertia.principal_frames(cols)
+    model = {k: v for k, v in inertia.to_principal(cols, sequence.torques, principal).items() if k != "t_f"}
+    if sequence.single:
+        model["t_f"] = cols["t_f"]
     options = dict(method=method, rtol=rtol, limits=limits, sequence=sequence, second_order=second_order)
     each = {k: np.repeat(v, len(t)) for k, v in cols.items()}
-    frames_t, c_mn_t = inertia.Frames(*(np.repeat(a, len(t), axis=0) for a in frames)), np.repeat(c_mn, len(t), 0)
+    c_t = np.repeat(principal.c, len(t), axis=0)
     if method == "numerical":
         frame = _frame_trajectory(inertia.matrix_columns(cols), t, **options)
         w, phi = ([frame[k].to_numpy() for k in names] for names in (STATE[:3], STATE[3:]))
         for k, v in inertia.body_momentum(w, phi, each).items():
             frame[k] = v
-        tilt = np.maximum.accumulate(inertia.principal_tilts(phi, frames_t.c, c_mn_t))
-        frame["phi_xy_max"] = tilt
-        frame["asymmetry"] = np.abs(np.subtract(*frames.moments[0, :2])) / np.sum(frames.moments[0, :2])
-        frame["valid"] = (tilt <= limits.small_angle) & (frame["asymmetry"] <= limits.asymmetry)
-        if not limits.allow_spin_through_zero:
-            frame["valid"] &= ~frame["spin_through_zero"]
-    else:
-        model = inertia.to_principal(cols, sequence.torques, frames)
-        frame = _frame_trajectory({k: v for k, v in model.items() if sequence.single or k != "t_f"}, t, **options)
-        for k, v in inertia.to_body({k: frame[k].to_numpy() for k in STATE}, each, frames_t, c_mn_t).items():
+        tilt = np.maximum.accumulate(inertia.principal_tilts(phi, c_t, c_t @ _phase_start_attitudes(cols, t, options)))
+        asymmetry = np.full(len(t), asymmetry_of(dict(zip(("Ix", "Iy", "Iz"), principal.moments[0]))))
+        spin_phase = 0.0 if sequence.single else _spin_phase(model, t, method, rtol, sequence)
+        for k, v in validity(tilt, asymmetry, frame["spin_through_zero"].to_numpy(), spin_phase, limits).items():
             frame[k] = v
-    frame.insert(frame.columns.get_loc("nutation") + 1, PRINCIPAL_TILT, np.repeat(frames.tilt, len(t)))
+    else:
+        frame = _frame_trajectory(model, t, **options)
+        start = np.repeat(inertia.start_frame(cols, principal), len(t), axis=0)
+        row = {k: frame[k].to_numpy() for k in STATE}
+        row.update(zip(STATE[3:], frames.attitude(*(row[k] for k in STATE[3:]), start)))
+        for k, v in inertia.to_body(row, each, inertia.Frames(np.repeat(principal.moments, len(t), 0), c_t)).items():
+            frame[k] = v
+    frame.insert(frame.columns.get_loc("nutation") + 1, PRINCIPAL_TILT, np.repeat(principal.tilt, len(t)))
     return frame
+
+
+def _phase_start_attitudes(cols, t, options):
+    """``C_BN`` ``(len(t), 3, 3)`` of the body at the start of the phase each time falls in, by the
+    truth (``final_state``'s phase ends)."""
+    sequence, angles = options["sequence"], [[cols[k] for k in OPTIONAL_INPUTS]]
+    if not sequence.single:
+        ends = propagate_columns(cols, sequence=sequence, method="numerical", rtol=options["rtol"], reuse=True)
+        angles += [[ends[at(k, p.name)] for k in STATE[3:]] for p in sequence.phases[:-1]]
+    starts = np.cumsum([0.0] + [cols[p.duration][0] for p in sequence.phases[:-1]])
+    phase = np.maximum(np.searchsorted(starts, t, side="left") - 1, 0)
+    phi = np.array(angles)[:, :, 0][phase]
+    return np.moveaxis(dcm_312(*phi.T), (0, 1), (1, 2))
 
 
 def _sequence_trajectory(case, t, method, rtol, limits, sequence):
     cols = as_columns({k: v for k, v in _one_case(case).items() if k != "t_f"}, sequence)
     if t[-1] > cols["t_f"][0] * (1 + 1e-12):
         raise ValueError(f"t: runs past the end of the sequence (t_f = {cols['t_f'][0]!r} s)")
-    generals = tuple(
-        phase.kind == BURN and needs_core(spin, cols[phase.torque[2]] / cols["Iz"], cols[phase.duration])
+    layouts = tuple(
+        _history_layout({**cols, "Mz": cols[phase.torque[2]], "wz0": spin, "t_f": cols[phase.duration]})
+        if phase.kind == BURN
+        else None
         for phase, spin in zip(sequence.phases, start_spins(cols, sequence))
     )
     params = {k: v[0] for k, v in cols.items()}
-    out = kernels.sequence_history(params, t, method, sequence, generals, rtol, limits)
-    out["valid"] = np.asarray(out["valid"]) & _spin_phase_valid(cols, t, method, rtol, limits, sequence)
+    spin_phase = _spin_phase(cols, t, method, rtol, sequence)
+    out = kernels.sequence_history(params, t, spin_phase, method, sequence, layouts, rtol, limits)
     frame = _to_frame(out)
     frame.insert(0, "t", t)
     return frame
 
 
-def _spin_phase_valid(cols, t, method, rtol, limits, sequence):
-    """``ValidityLimits.spin_phase`` at the times ``t``: a burn's estimated spin-angle error
-    (``chain.spin_phase_errors``, from the phase ends that ``final_state`` gives) counts from that
-    burn's start on, as the tilt counts from when it is reached."""
+def _spin_phase(cols, t, method, rtol, sequence):
+    """The estimated spin-angle error at the times ``t`` (``validation.spin_phase_errors``, from the
+    phase ends that ``final_state`` gives): a burn's counts from that burn's start on, as the tilt
+    counts from when it is reached."""
     ends = propagate_columns(cols, sequence=sequence, method=method, rtol=rtol, reuse=True)
     spins = [cols["wz0"]] + [ends[at("wz", p.name)] for p in sequence.phases[:-1]] + [ends["wz"]]
     starts = np.cumsum([0.0] + [cols[p.duration][0] for p in sequence.phases])
-    ok = np.ones(len(t), dtype=bool)
-    for phase, start, error in zip(sequence.phases, starts, chain.spin_phase_errors(cols, sequence, spins)):
-        if phase.kind == BURN and error[0] > limits.spin_phase:
-            ok &= t < start
-    return ok
+    out = np.zeros(len(t))
+    for phase, start, error in zip(sequence.phases, starts, spin_phase_errors(cols, sequence, spins)):
+        if phase.kind == BURN:
+            out = np.where(t >= start, np.maximum(out, error[0]), out)
+    return out

@@ -1,6 +1,8 @@
 """A program over columns of any length, in pieces of a few bucketed shapes, so that each
 program compiles once per process whatever the batch and the chunk size."""
 
+import threading
+
 import numpy as np
 
 from .batching import BLOCK
@@ -17,15 +19,19 @@ def bucket_size(n: int, chunk_size: int) -> int:
 
 
 _BUILT: dict[tuple, set[int]] = {}  # (program, static arguments, columns) -> the shapes it ran at
+_LOCK = threading.Lock()  # two batches run at once (``chain.propagate_columns``): one reads, one adds
 
 
 def _shape(key, n, chunk_size, reuse):
-    """The shape ``n`` cases are padded to: ``bucket_size``, or a larger one this process already
-    built for ``key`` when it costs at most twice the work (any, with ``reuse``: a one-off call,
-    where a compile costs more than the padding)."""
+    """The shape ``n`` cases are padded to, recorded as built: ``bucket_size``, or a larger one this
+    process already built for ``key`` when it costs at most twice the work (any, with ``reuse``: a
+    one-off call, where a compile costs more than the padding)."""
     natural = bucket_size(n, chunk_size)
-    fits = [s for s in _BUILT.get(key, ()) if s >= n and (reuse or s <= 2 * natural)]
-    return min(fits, default=natural)
+    with _LOCK:
+        built = _BUILT.setdefault(key, set())
+        size = min((s for s in built if s >= n and (reuse or s <= 2 * natural)), default=natural)
+        built.add(size)
+    return size
 
 
 def pack(cols):
@@ -46,7 +52,6 @@ def run(program, cols, chunk_size, reuse=False, **static):
     for start in range(0, len(x), chunk_size):
         rows = np.arange(start, min(start + chunk_size, len(x)))
         size = _shape(key, len(rows), chunk_size, reuse or program.cheap)
-        _BUILT.setdefault(key, set()).add(size)
         if size == len(rows):  # a whole piece: a view
             piece = x[start : start + size]
         else:

@@ -13,12 +13,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..model import inertia
+from ..model import frames, inertia
 from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, PRINCIPAL_TILT, PRODUCTS, STATE
-from ..model.longuski import CORE_PHASE, Layout, case_layouts, segment_times, slower_spin
+from ..model.longuski import Layout, case_layouts, segment_times
 from ..model.sequence import BURN, SINGLE_BURN, at, start_spins
 from ..model.truth import DEFAULT_RTOL
-from ..model.validation import ValidityLimits
+from ..model.validation import ValidityLimits, maneuver_validity
 from . import segments
 from .buckets import run
 
@@ -38,16 +38,29 @@ class _End(NamedTuple):
 class _Chain:
     """The state of every case of a batch through a maneuver (rows and the largest tilt so far)."""
 
-    def __init__(self, cols, inertia, options, own_inertia=True):
+    def __init__(self, cols, inertia, options, own_inertia=True, frame=None):
         self.inertia, self.o = inertia, options
         self.own_inertia = own_inertia  # False for Bodewadt's symmetric body: its H is not the case's
         self.start = {k: cols[k] for k in START}
         self.row = {name: cols[start].copy() for name, start in zip(STATE, START)}
-        self.tilt = np.maximum(np.abs(cols["phi_x0"]), np.abs(cols["phi_y0"]))
-        if "frame" in cols:  # a body frame that is not principal: the principal axes start at 0 (model frame)
-            self.tilt = np.zeros(len(self.tilt))
-        self.momentum = {k: np.zeros(len(self.tilt)) for k in MOMENTUM}
-        self.known = np.zeros(len(self.tilt), dtype=bool)
+        self.frame = frame  # ``frames``: the phase's frame from the maneuver's inertial frame (None: identity)
+        n = len(cols["Ix"])
+        self.tilt = np.zeros(n)
+        self.momentum = {k: np.zeros(n) for k in MOMENTUM}
+        self.known = np.zeros(n, dtype=bool)
+        self.restart()
+
+    def restart(self):
+        """A phase starts in its own frame (``frames.restart``): the rows' tilt goes into the frame.
+        The truth of a body frame that is not principal measures the principal axes' tilt from their
+        attitude at the phase start (``start_frame``)."""
+        phi = [self.row[k] for k in ("phi_x", "phi_y", "phi_z")]
+        if self.frame is not None or np.any(phi[0]) or np.any(phi[1]):
+            self.frame = frames.restart(*phi, self.frame)
+            self.row["phi_x"], self.row["phi_y"] = np.zeros_like(phi[0]), np.zeros_like(phi[1])
+        if "start_frame" in self.inertia:
+            c = self.inertia["frame"].reshape(-1, 3, 3)
+            self.inertia["start_frame"] = (c @ frames.spin_frame(phi[2])).reshape(-1, 9)
 
     def segment(self, program, rows, torque, duration, offsets=None, inside=None, **static):
         """Advance the cases ``rows`` over a segment of ``duration`` s under ``torque`` (both of the rows)."""
@@ -62,7 +75,7 @@ class _Chain:
         out = run(program, cols, self.o.chunk_size, self.o.reuse, **static)
         for k in STATE:
             self.row[k][rows] = out[k]
-        known = program is segments.far and self.own_inertia
+        known = program is segments.far and self.own_inertia and self.frame is None
         for k in MOMENTUM if known else ():
             self.momentum[k][rows] = out[k]
         self.known[rows] = known
@@ -116,8 +129,11 @@ class _Chain:
         self.segment(segments.truth_program, rows, torque, duration, checkpoints=o.checkpoints, rtol=o.rtol)
 
     def end(self) -> _End:
-        copy = lambda d: {k: v.copy() for k, v in d.items()}  # noqa: E731
-        return _End(copy(self.row), copy(self.momentum), self.known.copy())
+        """The rows at the phase's end, their angles from the maneuver's inertial frame."""
+        row = {k: v.copy() for k, v in self.row.items()}
+        phi = frames.attitude(row["phi_x"], row["phi_y"], row["phi_z"], self.frame)
+        row.update(zip(("phi_x", "phi_y", "phi_z"), phi))
+        return _End(row, {k: v.copy() for k, v in self.momentum.items()}, self.known.copy())
 
 
 def _layouts(cols, sequence, layout):
@@ -151,17 +167,20 @@ class Options(NamedTuple):
 _BODY_TRUTH = PRODUCTS + ("frame", "start_frame")  # the truth of a body frame that is not principal
 
 
-def _ends(cols, sequence, o):
-    """The state rows at the end of every phase, and the largest tilt of the whole maneuver."""
+def _ends(cols, sequence, o, frame=None):
+    """The state rows at the end of every phase (angles from the maneuver's inertial frame), and the
+    largest tilt of any phase from its own start frame (``frames``); ``frame``: the first phase's."""
     names = ("Ix", "Iy", "Iz") + tuple(k for k in _BODY_TRUTH if k in cols)
     inertia, symmetric = {k: cols[k] for k in names}, o.method == "bodewadt"
     if symmetric:  # the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
         inertia["Ix"] = inertia["Iy"] = np.sqrt(cols["Ix"] * cols["Iy"])
-    chain = _Chain(cols, inertia, o, own_inertia=not symmetric)
+    chain = _Chain(cols, inertia, o, own_inertia=not symmetric, frame=frame)
     layouts = None if o.method == "numerical" else _layouts(cols, sequence, o.layout)
     zero, ends = np.zeros(len(cols["Ix"])), []
     for i, phase in enumerate(sequence.phases):
         torque = [cols[c] for c in phase.torque] if phase.kind == BURN else [zero] * 3
+        if i:
+            chain.restart()
         if o.method == "numerical":
             chain.truth(torque, cols[phase.duration])
         elif phase.kind == BURN:
@@ -169,7 +188,7 @@ def _ends(cols, sequence, o):
         else:
             chain.coast(cols[phase.duration])
         ends.append(chain.end())
-        row = ends[-1].row
+        row = chain.row
         if "frame" not in cols:  # (the truth's checkpoints hold the phase end, in principal axes)
             chain.tilt = np.maximum(chain.tilt, np.maximum(np.abs(row["phi_x"]), np.abs(row["phi_y"])))
     return ends, chain.tilt
@@ -187,68 +206,27 @@ def _state_outputs(cols, end: _End, o):
     return {**end.row, **momentum}
 
 
-def spin_phase_errors(cols, sequence, spins) -> list[np.ndarray]:
-    """The closed form's own estimate of its spin-angle error (rad) at the start of every phase,
-    from the spins ``wz0`` and at every phase end. A burn's second-order spin term ``dwz`` (its end
-    spin less eq. 4's) is asymptotic in ``1 / R``, ``R = |sigma| x^2 / (2 |wz_dot|)`` at its slower
-    end (the core edge's ``CORE_PHASE |sigma|`` where it crosses zero spin): its error is taken as
-    ``|dwz| / (2 R)``, the relative size of the first term left out. Every later phase turns that
-    rate error into spin angle, which turns a later burn's body-fixed torque; a coast is exact, but
-    long."""
-    lam = (cols["Iz"] - cols["Iy"]) / cols["Ix"] * (cols["Iz"] - cols["Ix"]) / cols["Iy"]
-    sigma = np.sqrt(np.abs(lam))
-    rate = angle = np.zeros(len(spins[0]))
-    out = []
-    for phase, start, end in zip(sequence.phases, spins[:-1], spins[1:]):
-        out.append(angle)
-        duration = cols[phase.duration]
-        angle = angle + rate * duration
-        if phase.kind == BURN:
-            wz_dot = cols[phase.torque[2]] / cols["Iz"]
-            slow = slower_spin(start, end)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                phase_to_zero = np.where(wz_dot == 0, np.inf, slow**2 / (2 * np.abs(wz_dot)))
-            r = sigma * np.maximum(phase_to_zero, CORE_PHASE)
-            rate = rate + np.abs(end - start - wz_dot * duration) / (2 * r)
-    return out
-
-
-def spin_phase_error(cols, sequence, spins):
-    """The largest of ``spin_phase_errors`` at the start of a burn (what ``ValidityLimits.spin_phase``
-    bounds)."""
-    errors = spin_phase_errors(cols, sequence, spins)
-    return np.max([np.zeros(len(spins[0]))] + [e for e, p in zip(errors, sequence.phases) if p.kind == BURN], axis=0)
-
-
 def _validity(cols, sequence, ends, tilt, limits):
     spins = [cols["wz0"]] + [e.row["wz"] for e in ends]
-    crossed = np.any(np.stack([a * b < 0 for a, b in zip(spins[:-1], spins[1:])]), axis=0)
-    asymmetry = np.abs(cols["Ix"] - cols["Iy"]) / (cols["Ix"] + cols["Iy"])
-    valid = (tilt <= limits.small_angle) & (asymmetry <= limits.asymmetry)
-    if not sequence.single:
-        valid &= spin_phase_error(cols, sequence, spins) <= limits.spin_phase
-    if not limits.allow_spin_through_zero:
-        valid &= ~crossed
-    return {"phi_xy_max": tilt, "asymmetry": asymmetry, "spin_through_zero": crossed, "valid": valid}
+    return maneuver_validity(cols, sequence, spins, tilt, limits)
 
 
 def _body_batch(cols, sequence, limits, o):
     """``_batch`` of a body frame that is not principal (products of inertia, ``model.inertia``): the
     closed form in each case's principal axes, rotated back; the truth in the body frame with the
     full matrix. The outputs are the body frame's, from the inertial frame of the body at the start."""
-    frames = inertia.principal_frames(cols)
-    c_mn, n = inertia.start_frame(cols, frames), len(frames.c)
-    if o.method == "numerical":
-        model = inertia.matrix_columns(cols) | {"frame": frames.c.reshape(n, 9), "start_frame": c_mn.reshape(n, 9)}
+    principal, n = inertia.principal_frames(cols), len(cols["Ix"])
+    if o.method == "numerical":  # (``_Chain.restart`` sets the principal axes' ``start_frame``)
+        model = inertia.matrix_columns(cols) | {"frame": principal.c.reshape(n, 9), "start_frame": np.zeros((n, 9))}
         ends, tilt = _ends(model, sequence, o)
         rows = [end.row | inertia.body_momentum(*_split(end.row), cols) for end in ends]
     else:
-        model = inertia.to_principal(cols, sequence.torques, frames)
-        ends, tilt = _ends(model, sequence, o)
-        rows = [inertia.to_body(end.row, cols, frames, c_mn) for end in ends]
-    moments = dict(zip(("Ix", "Iy", "Iz"), frames.moments.T))
+        model = inertia.to_principal(cols, sequence.torques, principal)
+        ends, tilt = _ends(model, sequence, o, frame=inertia.start_frame(cols, principal))
+        rows = [inertia.to_body(end.row, cols, principal) for end in ends]
+    moments = dict(zip(("Ix", "Iy", "Iz"), principal.moments.T))
     out = rows[-1] | _validity(model | moments, sequence, ends, tilt, limits)
-    out[PRINCIPAL_TILT] = frames.tilt
+    out[PRINCIPAL_TILT] = principal.tilt
     for phase, row in zip(sequence.phases[:-1], rows[:-1]):
         out.update({at(k, phase.name): v for k, v in row.items()})
     return out

@@ -15,13 +15,13 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from ..model import truth
+from ..model import frames, truth
 from ..model.attitude import momentum_outputs
 from ..model.coast import coast, coast_tilt
 from ..model.columns import PRODUCTS, TILTS
 from ..model.longuski import Layout, body_constants, burn_piece, rates_and_angles, start_state
 from ..model.sequence import BURN, COAST, SINGLE_BURN, at
-from ..model.validation import ValidityLimits
+from ..model.validation import ValidityLimits, asymmetry_of, maneuver_validity, validity
 from .batching import over_cases
 
 
@@ -41,7 +41,29 @@ def _body(p, phase, symmetric):
 
 
 def _start(p, k):
-    return start_state(p["wx0"] + 1j * k * p["wy0"], p["phi_x0"] + 1j * p["phi_y0"], p["wz0"], p["phi_z0"])
+    """The closed form's start state in the first phase's frame (``_start_frame``): untilted."""
+    return start_state(p["wx0"] + 1j * k * p["wy0"], 0j, p["wz0"], p["phi_z0"])
+
+
+def _start_frame(p):
+    return frames.restart(p["phi_x0"], p["phi_y0"], p["phi_z0"])
+
+
+def _restart(row, frame):
+    """``(row, frame)`` of the next phase (``frames.restart``): the row untilted in its new frame."""
+    return row.at[..., 3:5].set(0.0), frames.restart(row[..., 3], row[..., 4], row[..., 5], frame)
+
+
+def _attitude(rows, frame):
+    """Rows with their angles from the maneuver's inertial frame (``frames.attitude``)."""
+    phi = frames.attitude(rows[..., 3], rows[..., 4], rows[..., 5], frame)
+    return jnp.concatenate([rows[..., :3], jnp.stack(phi, axis=-1)], axis=-1)
+
+
+def _restart_state(state, frame, k):
+    """``_restart`` of a closed-form state ``(z, psi, wz, phi_z)``."""
+    z, psi, wz, phi_z = state
+    return (z, 0.0 * psi, wz, phi_z), frames.restart(psi.real, psi.imag, phi_z, frame)
 
 
 def _rows(state, k):
@@ -51,7 +73,7 @@ def _rows(state, k):
 
 
 def _closed_form_history(p, ts, layout, symmetric, second_order=True):
-    """Rows at times ``ts`` of a single burn from eqs. (5), (68)-(70)."""
+    """Rows at times ``ts`` of a single burn from eqs. (5), (68)-(70), in its frame."""
     body = _body(p, SINGLE_BURN.phases[0], symmetric)
     general, series, fall, rise = layout
     z0, psi0, wz0, phi_z0 = _start(p, body.k)
@@ -71,38 +93,46 @@ def _closed_form_phase(p, phase, layout, state, ts, symmetric, second_order):
 
 
 def _closed_form_ends(p, sequence, layouts, checkpoints, symmetric, second_order):
-    """Rows at the end of every phase, chained, and the largest tilt of the checkpoints between."""
+    """Rows at the end of every phase, chained, each phase in its own frame (``frames``), and the
+    largest tilt of the checkpoints between, each from its phase's frame."""
     k = body_constants(*_inertia(p, symmetric), 0.0, 0.0, 0.0).k
-    state, ends, tilt = _start(p, k), [], _start_tilt(p)
+    state, frame, ends, tilt = _start(p, k), _start_frame(p), [], 0.0
     fractions = jnp.arange(1, checkpoints) / checkpoints  # interior tilt samples: a diagnostic,
-    for phase, layout in zip(sequence.phases, layouts):  # so cheaper evaluations will do
+    for i, (phase, layout) in enumerate(zip(sequence.phases, layouts)):  # so cheaper evaluations will do
+        if i:
+            state, frame = _restart_state(state, frame, k)
         ts = p[phase.duration] * fractions
         state, inside = _closed_form_phase(p, phase, layout, state, ts, symmetric, second_order)
-        ends.append(_rows(state, k))
-        tilt = jnp.maximum(tilt, jnp.maximum(_tilt(ends[-1]), inside))
+        row = _rows(state, k)
+        ends.append(_attitude(row, frame))
+        tilt = jnp.maximum(tilt, jnp.maximum(_tilt(row), inside))
     return ends, tilt
 
 
 def _truth_ends(p, sequence, checkpoints, rtol):
     """Rows at the end of every phase by the numerical truth, restarted at each phase boundary (the
-    torque jumps there), and the largest tilt at the checkpoints of every phase."""
+    torque jumps there) in the phase's frame, and the largest tilt at the checkpoints of every phase."""
     inertia = jnp.stack([p["Ix"], p["Iy"], p["Iz"]])
-    w, phi = jnp.stack([p["wx0"], p["wy0"], p["wz0"]]), jnp.stack([p["phi_x0"], p["phi_y0"], p["phi_z0"]])
-    ends, tilt = [], _start_tilt(p)
+    row = jnp.stack([p["wx0"], p["wy0"], p["wz0"], 0.0 * p["phi_x0"], 0.0 * p["phi_y0"], p["phi_z0"]])
+    frame, ends, tilt = _start_frame(p), [], 0.0
     fractions = jnp.arange(1, checkpoints + 1) / checkpoints
-    for phase in sequence.phases:
-        hist = truth.integrate(inertia, jnp.stack(_torque(p, phase)), w, phi, p[phase.duration] * fractions, rtol=rtol)
-        w, phi = hist[-1, :3], hist[-1, 3:]
-        ends.append(hist[-1])
+    for i, phase in enumerate(sequence.phases):
+        if i:
+            row, frame = _restart(row, frame)
+        torque, ts = jnp.stack(_torque(p, phase)), p[phase.duration] * fractions
+        hist = truth.integrate(inertia, torque, row[:3], row[3:], ts, rtol=rtol)
+        row = hist[-1]
+        ends.append(_attitude(row, frame))
         tilt = jnp.maximum(tilt, jnp.max(_tilt(hist)))
     return ends, tilt
 
 
 def _history(p, ts, method, layout, rtol, second_order=True):
+    """Rows of a single burn at the times ``ts``, in its frame (``_start_frame``)."""
     if method == "numerical":
         inertia = truth.inertia_of(p)
         torque = jnp.stack([p["Mx"], p["My"], p["Mz"]])
-        w0, phi0 = jnp.stack([p["wx0"], p["wy0"], p["wz0"]]), jnp.stack([p["phi_x0"], p["phi_y0"], p["phi_z0"]])
+        w0, phi0 = jnp.stack([p["wx0"], p["wy0"], p["wz0"]]), jnp.stack([0.0 * p["phi_x0"], 0.0, p["phi_z0"]])
         return truth.integrate(inertia, torque, w0, phi0, ts, rtol=rtol)
     return _closed_form_history(p, ts, layout, method == "bodewadt", second_order)
 
@@ -116,30 +146,15 @@ def _state_outputs(p, row):
     return out
 
 
-def _outputs(p, row, tilt_max, limits, crossed=None):
-    """Output columns for one state row, given the largest small-angle tilt up to that time and
-    whether the spin changed sign on the way (default: between the start and ``row``)."""
-    out = _state_outputs(p, row)
-    asymmetry = jnp.abs(p["Ix"] - p["Iy"]) / (p["Ix"] + p["Iy"])
-    out["phi_xy_max"] = tilt_max
-    out["asymmetry"] = asymmetry
-    out["spin_through_zero"] = p["wz0"] * row[2] < 0 if crossed is None else crossed
-    out["valid"] = (tilt_max <= limits.small_angle) & (asymmetry <= limits.asymmetry)
-    if not limits.allow_spin_through_zero:
-        out["valid"] = out["valid"] & ~out["spin_through_zero"]
-    return out
+def _outputs(p, row, tilt_max, spin_phase, limits):
+    """Output columns for one state row of a history, given the largest tilt up to that time and the
+    spin-angle error estimated by then (``validation.spin_phase_errors``)."""
+    crossed = p["wz0"] * row[2] < 0
+    return _state_outputs(p, row) | validity(tilt_max, asymmetry_of(p), crossed, spin_phase, limits)
 
 
 def _tilt(rows):
     return jnp.maximum(jnp.abs(rows[..., 3]), jnp.abs(rows[..., 4]))
-
-
-def _start_tilt(p):
-    return jnp.maximum(jnp.abs(p["phi_x0"]), jnp.abs(p["phi_y0"]))
-
-
-def _running_tilt(p, hist):
-    return jnp.maximum(jax.lax.cummax(_tilt(hist)), _start_tilt(p))
 
 
 def final_case(
@@ -162,8 +177,7 @@ def final_case(
         layouts = (layout,) if isinstance(layout, Layout) else layout
         ends, tilt = _closed_form_ends(p, sequence, layouts, checkpoints, method == "bodewadt", second_order)
     spins = [p["wz0"]] + [e[2] for e in ends]
-    crossed = jnp.any(jnp.stack([a * b < 0 for a, b in zip(spins[:-1], spins[1:])]))
-    out = _outputs(p, ends[-1], tilt, limits, crossed)
+    out = _state_outputs(p, ends[-1]) | maneuver_validity(p, sequence, spins, tilt, limits)
     for phase, row in zip(sequence.phases[:-1], ends[:-1]):
         out.update({at(k, phase.name): v for k, v in _state_outputs(p, row).items()})
     return out
@@ -210,51 +224,65 @@ def _phase_starts(p, sequence):
     return [sum(durations[:i], 0.0) for i in range(len(durations))], durations
 
 
-def _closed_form_sequence_history(p, ts, sequence, generals, symmetric):
-    """Rows at the times ``ts`` of a sequence: each the chain of every phase cut at its time."""
+def _closed_form_sequence_history(p, ts, sequence, layouts, symmetric):
+    """Rows at the times ``ts`` of a sequence (each the chain of every phase cut at its time, each
+    phase in its own frame), and the tilt at each from its phase's frame."""
     k = body_constants(*_inertia(p, symmetric), 0.0, 0.0, 0.0).k
     starts, durations = _phase_starts(p, sequence)
 
     def one(t):
-        state = _start(p, k)
-        for phase, general, start, duration in zip(sequence.phases, generals, starts, durations):
+        state, frame, tilt = _start(p, k), _start_frame(p), None
+        for i, (phase, layout, start, duration) in enumerate(zip(sequence.phases, layouts, starts, durations)):
+            if i:
+                state, frame = _restart_state(state, frame, k)
             cut = {**p, phase.duration: jnp.clip(t - start, 0.0, duration)}
-            layout = None if phase.kind == COAST else Layout(general) if general else Layout(False)
             state = _closed_form_phase(cut, phase, layout, state, jnp.zeros(0), symmetric, True)[0]
-        return _rows(state, k)
+            local = _rows(state, k)
+            tilt = _tilt(local) if i == 0 else jnp.where(t > start, _tilt(local), tilt)
+        return _attitude(_rows(state, k), frame), tilt
 
     return jax.vmap(one)(ts)
 
 
 def _truth_sequence_history(p, ts, sequence, rtol):
-    """Rows at the times ``ts`` of a sequence by the truth, integrated phase by phase."""
+    """Rows at the times ``ts`` of a sequence by the truth, integrated phase by phase, each in its
+    own frame, and the tilt at each from its phase's frame."""
     inertia = truth.inertia_of(p)
-    w, phi = jnp.stack([p["wx0"], p["wy0"], p["wz0"]]), jnp.stack([p["phi_x0"], p["phi_y0"], p["phi_z0"]])
-    starts, durations = _phase_starts(p, sequence)
-    rows = None
-    for phase, start, duration in zip(sequence.phases, starts, durations):
+    row = jnp.stack([p["wx0"], p["wy0"], p["wz0"], 0.0 * p["phi_x0"], 0.0 * p["phi_y0"], p["phi_z0"]])
+    frame, (starts, durations) = _start_frame(p), _phase_starts(p, sequence)
+    rows = tilt = None
+    for i, (phase, start, duration) in enumerate(zip(sequence.phases, starts, durations)):
+        if i:
+            row, frame = _restart(row, frame)
         local = jnp.concatenate([jnp.clip(ts - start, 0.0, duration), duration[None]])
-        hist = truth.integrate(inertia, jnp.stack(_torque(p, phase)), w, phi, local, rtol=rtol)
-        rows = hist[:-1] if rows is None else jnp.where((ts > start)[:, None], hist[:-1], rows)
-        w, phi = hist[-1, :3], hist[-1, 3:]
-    return rows
+        hist = truth.integrate(inertia, jnp.stack(_torque(p, phase)), row[:3], row[3:], local, rtol=rtol)
+        here = ts > start
+        rows = _attitude(hist[:-1], frame) if i == 0 else jnp.where(here[:, None], _attitude(hist[:-1], frame), rows)
+        tilt = _tilt(hist[:-1]) if i == 0 else jnp.where(here, _tilt(hist[:-1]), tilt)
+        row = hist[-1]
+    return rows, tilt
 
 
-@partial(jax.jit, static_argnames=("method", "sequence", "generals", "rtol", "limits"))
-def sequence_history(params, ts, method, sequence, generals, rtol=truth.DEFAULT_RTOL, limits=ValidityLimits()):
-    """Outputs of one case (scalar params) of a ``sequence`` at the increasing times ``ts``;
-    ``generals``: per phase, whether a burn comes near zero spin (``longuski.needs_core``)."""
-    if method == "numerical":
-        hist = _truth_sequence_history(params, ts, sequence, rtol)
-    else:
-        hist = _closed_form_sequence_history(params, ts, sequence, generals, method == "bodewadt")
-    return jax.vmap(partial(_outputs, params, limits=limits))(hist, _running_tilt(params, hist))
-
-
-@partial(jax.jit, static_argnames=("method", "general", "rtol", "limits", "second_order"))
-def history(
-    params, ts, method="analytic", general=True, rtol=truth.DEFAULT_RTOL, limits=ValidityLimits(), second_order=True
+@partial(jax.jit, static_argnames=("method", "sequence", "layouts", "rtol", "limits"))
+def sequence_history(
+    params, ts, spin_phase, method, sequence, layouts, rtol=truth.DEFAULT_RTOL, limits=ValidityLimits()
 ):
-    """Outputs of one case (scalar params) at the increasing times ``ts``."""
-    hist = _history(params, ts, method, Layout(general), rtol, second_order)
-    return jax.vmap(partial(_outputs, params, limits=limits))(hist, _running_tilt(params, hist))
+    """Outputs of one case (scalar params) of a ``sequence`` at the increasing times ``ts``;
+    ``spin_phase``: the estimated spin-angle error at each (``validation.spin_phase_errors``, a burn's
+    from its start on); ``layouts``: the case's own, one per phase (None for a coast)."""
+    if method == "numerical":
+        hist, tilt = _truth_sequence_history(params, ts, sequence, rtol)
+    else:
+        hist, tilt = _closed_form_sequence_history(params, ts, sequence, layouts, method == "bodewadt")
+    return jax.vmap(partial(_outputs, params, limits=limits))(hist, jax.lax.cummax(tilt), spin_phase)
+
+
+@partial(jax.jit, static_argnames=("method", "layout", "rtol", "limits", "second_order"))
+def history(
+    params, ts, method="analytic", layout=Layout(), rtol=truth.DEFAULT_RTOL, limits=ValidityLimits(), second_order=True
+):
+    """Outputs of one case (scalar params) at the increasing times ``ts`` under the static ``layout``
+    (one exact for every time: ``case_layouts`` of the burn to the last)."""
+    local = _history(params, ts, method, layout, rtol, second_order)
+    hist = _attitude(local, _start_frame(params))
+    return jax.vmap(partial(_outputs, params, spin_phase=0.0, limits=limits))(hist, jax.lax.cummax(_tilt(local)))
