@@ -167,3 +167,27 @@ def test_a_burn_shorter_than_a_nutation_period_is_right_at_second_order():
             errors.append((abs(phi[2] - y[5]), dop853.angle(dop853.dcm_312(*phi)[2], axis)))
         for got, first_order in zip(*errors):
             assert got <= max(2.0 * first_order, 1e-6)
+
+
+def test_a_pulse_takes_the_core_on_fewer_points_within_the_budget():
+    """A burn of at most ``PULSE_PHASE`` rad of spin (a pulse) takes the core on ``PULSE_NODES`` points:
+    its end state within the 1e-10 evaluation budget of the 74 points' (measured 3.8e-12 over 40 random
+    pulses), and the fewest that are: 12 points leave 3.6e-9."""
+    from spinup_mc.model import longuski as lg
+
+    rng = np.random.default_rng(0)
+    worst = {lg.PULSE_NODES: 0.0, 12: 0.0}
+    for _ in range(12):
+        it, d = 2985 * rng.uniform(0.95, 1.05), rng.uniform(-0.05, 0.05)
+        torque = (rng.normal(0, 5), rng.normal(0, 5), rng.uniform(-2, 2))
+        body = lg.body_constants(it * (1 + d), it * (1 - d), it * rng.choice([0.6, 0.8, 1.35, 1.6]), *torque)
+        wz = rng.uniform(0.1, 2.0) * rng.choice([-1, 1])
+        z0, psi0 = complex(*rng.normal(0, 1e-3, 2)), complex(*rng.normal(0, 0.02, 2))
+        state, width = lg.start_state(z0, psi0, wz, 0.3), rng.uniform(0.1, lg.PULSE_PHASE) / abs(wz)
+        ref = lg._core_segment(state, width, body, True, lg.CORE_NODES)
+        for points in worst:
+            got = lg._core_segment(state, width, body, True, points)
+            scale = [abs(complex(ref[0])), abs(complex(ref[1])), abs(float(ref[2])), 1.0]
+            err = max(abs(complex(g - r)) / s for g, r, s in zip(got, ref, scale))
+            worst[points] = max(worst[points], err)
+    assert worst[lg.PULSE_NODES] < 1e-10 < worst[12]

@@ -30,7 +30,7 @@ def _rotation_z(phi_z):
     return xp.moveaxis(xp.stack([xp.stack([c, s, z]), xp.stack([-s, c, z]), xp.stack([z, z, o])]), (0, 1), (-2, -1))
 
 
-def _matrices(phi_x, phi_y, phi_z):
+def matrices(phi_x, phi_y, phi_z):
     """``dcm_312`` as ``(..., 3, 3)``."""
     return array_module(phi_x, phi_y, phi_z).moveaxis(dcm_312(phi_x, phi_y, phi_z), (0, 1), (-2, -1))
 
@@ -41,7 +41,7 @@ def restart(phi_x, phi_y, phi_z, frame=None):
     xp = array_module(phi_x, phi_y, phi_z, *(() if frame is None else (frame,)))
     eye = xp.eye(3)
     r3 = _rotation_z(phi_z)
-    tilt = _matrices(phi_x, phi_y, 0.0 * phi_z) - eye
+    tilt = matrices(phi_x, phi_y, 0.0 * phi_z) - eye
     turn = xp.swapaxes(r3, -1, -2) @ tilt @ r3
     return eye + turn if frame is None else frame + turn @ frame
 
@@ -63,9 +63,17 @@ def attitude(phi_x, phi_y, phi_z, frame=None):
         return phi_x, phi_y, phi_z
     xp = array_module(phi_x, phi_y, phi_z, frame)
     own = xp.arctan2(-frame[..., 1, 0], frame[..., 1, 1])
-    return angles_312(_matrices(phi_x, phi_y, phi_z) @ frame, phi_z + own)
+    return angles_312(matrices(phi_x, phi_y, phi_z) @ frame, phi_z + own)
 
 
 def spin_frame(phi_z):
     """``R3(phi_z)`` ``(..., 3, 3)``: the attitude of an untilted row in its frame."""
     return _rotation_z(phi_z)
+
+
+def sun_phase(c_bn, reference):
+    """The spin phase a sun sensor measures (rad, NumPy or JAX) at the attitudes ``c_bn`` ``(..., 3, 3)``:
+    the angle about body z from the plane of body z and the inertial ``reference`` direction (unit, 3)
+    to body x, growing with a spin about +z. A train's pulses centre on it (``sequence.Train``)."""
+    r = c_bn @ array_module(c_bn).asarray(reference)
+    return array_module(c_bn).arctan2(-r[..., 1], r[..., 0])

@@ -45,6 +45,8 @@ CORE_PHASE = 12.0  # R0: phase (rad) between the core edge and zero spin
 SERIES_TERMS = 14
 SERIES_MIN_PHASE = 30.0  # min(|sigma|, |1 +- sigma|) x^2 / (2 |wz_dot|) from which the series are within it
 CORE_NODES = 74  # Chebyshev points of the core (52 resolve its first order; its beyond-first-order products need 74)
+PULSE_PHASE = np.pi  # rad of spin: a burn of at most half a revolution (a pulse) takes the core on PULSE_NODES
+PULSE_NODES = 16  # ... within the budget over its span (12 leave 3.6e-9: tests/test_frames.py)
 
 
 class Body(NamedTuple):
@@ -305,16 +307,20 @@ def _far_segment(state, duration, body, approximate=False, series=(False, False)
     return _far_end(start, duration, body, _end_terms(approximate, series[1]), second_order)
 
 
+def spin_turn(wz0, wz_dot, t, xp=jnp):
+    """``int |wz| dt`` (rad) over a burn of ``t`` s from ``wz0`` at ``wz_dot`` (eq. 4; ``xp=np`` on the host)."""
+    end = wz0 + wz_dot * t
+    safe = xp.abs(xp.where(wz_dot == 0, 1.0, wz_dot))
+    return xp.where(wz0 * end < 0, (wz0 * wz0 + end * end) / (2.0 * safe), 0.5 * xp.abs(wz0 + end) * t)
+
+
 def short_burn(wz0, wz_dot, t, xp=jnp):
     """The burns that turn the body by at most ``2 CORE_PHASE`` rad of spin (``int |wz| dt``, the
     core's own span), which the core's Chebyshev points then take whole (``xp=np`` on the host). A
     far segment's second-order terms keep what averages out over a nutation period; a burn not much
     longer than one (a pulse) is not (issue 39: a 1.5 s pulse's phi_z was 4.2e-4 rad off at second
     order, 3.1e-7 at first), and the core integrates them at its points instead."""
-    end = wz0 + wz_dot * t
-    safe = xp.abs(xp.where(wz_dot == 0, 1.0, wz_dot))
-    turn = xp.where(wz0 * end < 0, (wz0 * wz0 + end * end) / (2.0 * safe), 0.5 * xp.abs(wz0 + end) * t)
-    return turn <= 2.0 * CORE_PHASE
+    return spin_turn(wz0, wz_dot, t, xp) <= 2.0 * CORE_PHASE
 
 
 def segment_times(wz0, wz_dot, t, xp=jnp):
@@ -354,6 +360,7 @@ class Layout(NamedTuple):
     series: tuple[bool, bool] = (False, False)  # (start, end): every case may use the series there
     fall: bool = True  # general: some case has a far segment before the core (spin falling to it)
     rise: bool = True  # general: some case has a far segment after the core
+    points: int = CORE_NODES  # the core's Chebyshev points: PULSE_NODES where every case is a pulse
 
     @classmethod
     def of(cls, c):
@@ -367,9 +374,10 @@ class Layout(NamedTuple):
     def merge(self, other: "Layout") -> "Layout":
         """A layout exact for both batches."""
         series = tuple(a and b for a, b in zip(self.series, other.series))
-        if self.general or other.general:
-            return Layout(True, series, self.fall or other.fall, self.rise or other.rise)
-        return Layout(False, series)
+        if not (self.general or other.general):
+            return Layout(False, series)
+        points = max(p.points if p.general else CORE_NODES for p in (self, other))
+        return Layout(True, series, self.fall or other.fall, self.rise or other.rise, points)
 
 
 def case_layouts(c):
@@ -389,14 +397,17 @@ def case_layouts(c):
         t_a, t_b = (np.asarray(v) for v in segment_times(wz0, wz_dot, t_f, np))
     fall = general & (t_a > 0)
     rise = general & (t_b < t_f)
+    pulse = spin_turn(wz0, wz_dot, t_f, np) <= PULSE_PHASE
     codes = general * 1 + (ends[0] & (fall | ~general)) * 2 + (ends[1] & (rise | ~general)) * 4 + fall * 8 + rise * 16
-    keys = np.flatnonzero(np.bincount(codes, minlength=32))
-    index = np.empty(32, dtype=np.int64)
+    codes = codes + pulse * 32
+    keys = np.flatnonzero(np.bincount(codes, minlength=64))
+    index = np.empty(64, dtype=np.int64)
     index[keys] = np.arange(len(keys))
     layouts = []
     for key in keys:
-        g, s0, s1, f, r = (bool(key >> i & 1) for i in range(5))
-        layouts.append(Layout(True, (s0, s1), f, r) if g else Layout(False, (s0, s1)))
+        g, s0, s1, f, r, p = (bool(key >> i & 1) for i in range(6))
+        points = PULSE_NODES if p else CORE_NODES
+        layouts.append(Layout(True, (s0, s1), f, r, points) if g else Layout(False, (s0, s1)))
     return index[codes], layouts
 
 
@@ -425,6 +436,7 @@ def rates_and_angles(
     rise: bool = True,
     phi_z0=0.0,
     second_order: bool = True,
+    points: int = CORE_NODES,
 ):
     """``(z, psi, wz, phi_z)`` at time ``t`` for one case. ``general=False`` assumes the maneuver
     stays out of the core (see ``needs_core``): one far segment; with it, ``approximate=True``
@@ -439,7 +451,7 @@ def rates_and_angles(
     t_a, t_b = _segment_times(state[2], body, t, fall, rise)
     if fall:
         state = _far_segment(state, t_a, body, series=(series[0], False), usable=t_a > 0, second_order=second_order)
-    state = _core_segment(state, t_b - t_a, body, second_order)
+    state = _core_segment(state, t_b - t_a, body, second_order, points)
     if rise:
         rising = dict(series=(False, series[1]), usable=t > t_b, second_order=second_order)
         state = _far_segment(state, t - t_b, body, **rising)
@@ -469,10 +481,10 @@ def far_piece(body, state, duration, offsets, inside, series=(False, False), sec
     return end, peak_tilt(lambda t: _far_end(start, t, body, CHECKPOINT_TERMS), offsets, inside)
 
 
-def core_piece(body, state, duration, offsets, inside, second_order: bool = True):
+def core_piece(body, state, duration, offsets, inside, second_order: bool = True, points: int = CORE_NODES):
     """``(z, psi, wz, phi_z)`` from ``state`` over ``duration`` s of the core (exact), and its largest
-    tilt at the checkpoints ``offsets`` where ``inside``, interpolated from its Chebyshev points."""
-    nodes = _core_nodes(state, duration, body)
+    tilt at the checkpoints ``offsets`` where ``inside``, interpolated from its ``points`` Chebyshev points."""
+    nodes = _core_nodes(state, duration, body, points)
     end = _core_end(state, nodes, duration, body, second_order)
     return end, peak_tilt(lambda s: _core_at(nodes, state, s, body), offsets, inside)
 
@@ -491,7 +503,8 @@ def burn_piece(body, state, duration, ts, layout, second_order=True):
         state, tilt = far_piece(body, state, t_a, jnp.minimum(ts, t_a), ts <= t_a, **fall)
         tilts.append(tilt)
     inside = (ts > t_a if layout.fall else every) & (ts <= t_b if layout.rise else every)
-    state, tilt = core_piece(body, state, t_b - t_a, jnp.clip(ts - t_a, 0.0, t_b - t_a), inside, second_order)
+    core = (state, t_b - t_a, jnp.clip(ts - t_a, 0.0, t_b - t_a), inside, second_order, layout.points)
+    state, tilt = core_piece(body, *core)
     tilts.append(tilt)
     if layout.rise:
         rise = dict(series=(False, layout.series[1]), second_order=second_order, usable=duration > t_b)

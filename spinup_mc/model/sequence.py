@@ -1,12 +1,16 @@
-"""A maneuver as a sequence of phases: burns of constant body-fixed torque and torque-free coasts.
+"""A maneuver as a sequence of phases: burns of constant body-fixed torque, torque-free coasts and
+pulse trains.
 
-Each phase maps the state ``(z, psi, wz, phi_z)`` at its start to its end, in the inertial frame
-of the start of the first phase; the closed form chains them as it chains its own segments. A
-``Sequence`` is static (its names and kinds); each case gives every phase's torque and duration as
-columns: a burn ``p`` reads ``torque_x_<p>, torque_y_<p>, torque_z_<p>`` (N m) and ``duration_<p>``
-(s), a coast ``duration_<p>``. ``SINGLE_BURN``, today's one-burn maneuver, reads ``Mx, My, Mz`` and
-``t_f``. The outputs are ``OUTPUTS`` at the end of the last phase and ``<output>_at_<p>`` at the end
-of every other phase.
+Each phase maps the state ``(z, psi, wz, phi_z)`` at its start to its end, in its own frame (the
+attitude at its start, ``frames``); the closed form chains them as it chains its own segments. A
+``Sequence`` is static (its names, kinds and trains' shapes); each case gives every phase's torque
+and duration as columns: a burn ``p`` reads ``torque_x_<p>, torque_y_<p>, torque_z_<p>`` (N m) and
+``duration_<p>`` (s), a coast ``duration_<p>``, a pulse train ``p`` (``Train``: ``count`` pulses,
+one every ``every`` revolutions) its torque while firing, each pulse's width ``width_<p>`` (s) and
+the spin phase at each pulse's centre ``fire_at_<p>`` (rad, ``frames.sun_phase``): each case waits
+for its own gate, solved from its own state (``propagation.chain``). ``SINGLE_BURN``, today's
+one-burn maneuver, reads ``Mx, My, Mz`` and ``t_f``. The outputs are ``OUTPUTS`` at the end of the
+last phase and ``<output>_at_<p>`` at the end of every other phase.
 """
 
 from typing import NamedTuple
@@ -16,16 +20,36 @@ import numpy as np
 from .columns import INPUTS, OPTIONAL_INPUTS, OUTPUTS, PRINCIPAL_TILT
 from .longuski import case_layouts
 
-BURN, COAST = "burn", "coast"
-KINDS = (BURN, COAST)
+BURN, COAST, PULSES = "burn", "coast", "pulses"
+KINDS = (BURN, COAST, PULSES)
 BASE_INPUTS = ("Ix", "Iy", "Iz", "wx0", "wy0", "wz0")
+
+
+class Train(NamedTuple):
+    """The static shape of a pulse train: ``count`` pulses, one every ``every`` revolutions, gated on
+    the spin phase measured from the inertial ``reference`` direction (``frames.sun_phase``)."""
+
+    count: int
+    every: int = 1
+    reference: tuple[float, float, float] = (1.0, 0.0, 0.0)
 
 
 class Phase(NamedTuple):
     name: str
-    kind: str  # BURN or COAST
-    torque: tuple[str, str, str] | None  # the columns of its torque (N m); None for a coast
-    duration: str  # the column of its duration (s)
+    kind: str  # BURN, COAST or PULSES
+    torque: tuple[str, str, str] | None  # the columns of its torque (N m, while firing); None for a coast
+    duration: str  # the column of its duration (s): of each pulse, for a train
+    train: Train | None = None  # a train's shape; its pulses centre on the spin phase ``fire_at`` (rad)
+
+    @property
+    def fire_at(self) -> str:
+        """A train's column of the spin phase at each pulse's centre (rad, ``frames.sun_phase``)."""
+        return f"fire_at_{self.name}"
+
+    @property
+    def fires(self) -> bool:
+        """A burn or a pulse train: body-fixed torque."""
+        return self.kind != COAST
 
 
 class Sequence(NamedTuple):
@@ -33,13 +57,19 @@ class Sequence(NamedTuple):
     mass: tuple[str, ...] = ()  # the mass-property columns (``inertia.PRODUCTS`` or ``TILTS``), () for none
 
     @classmethod
-    def of(cls, *phases: tuple[str, str]) -> "Sequence":
-        """A sequence of ``(name, kind)`` phases, its columns named after the phases."""
+    def of(cls, *phases: tuple) -> "Sequence":
+        """A sequence of ``(name, kind)`` phases (``(name, PULSES, Train(...))`` for a pulse train), its
+        columns named after the phases: a train ``p`` reads ``width_<p>`` for its pulses' duration."""
         out = []
-        for name, kind in phases:
+        for name, kind, *train in phases:
             if kind not in KINDS:
                 raise ValueError(f"phase {name!r}: kind must be one of {KINDS}, got {kind!r}")
-            torque = tuple(f"torque_{a}_{name}" for a in "xyz") if kind == BURN else None
+            if (kind == PULSES) != bool(train):
+                raise ValueError(f"phase {name!r}: a pulse train (and only one) gives its Train, got {train!r}")
+            torque = tuple(f"torque_{a}_{name}" for a in "xyz") if kind != COAST else None
+            if kind == PULSES:
+                out.append(Phase(name, kind, torque, f"width_{name}", _checked_train(name, *train)))
+                continue
             out.append(Phase(name, kind, torque, f"duration_{name}"))
         names = [p.name for p in out]
         if not names or len(set(names)) != len(names):
@@ -53,26 +83,49 @@ class Sequence(NamedTuple):
     @property
     def phase_inputs(self) -> tuple[str, ...]:
         """Every phase's columns, in phase order."""
-        return tuple(c for p in self.phases for c in (p.torque or ()) + (p.duration,))
+        return tuple(c for p in self.phases for c in (p.torque or ()) + (p.duration,) + _gate(p))
+
+    @property
+    def trains(self) -> bool:
+        """Has a pulse train: its duration, and so ``t_f``, is known only once propagated."""
+        return any(p.kind == PULSES for p in self.phases)
 
     @property
     def inputs(self) -> tuple[str, ...]:
         """The kernel's input columns: ``INPUTS`` for ``SINGLE_BURN``; otherwise ``t_f`` is the total
-        of the durations (derived, kept beside them)."""
+        of the durations (derived, kept beside them; none with a train, whose gates set its length)."""
         if self.single:
             return INPUTS + self.mass
-        return BASE_INPUTS + self.phase_inputs + ("t_f",) + OPTIONAL_INPUTS + self.mass
+        total = () if self.trains else ("t_f",)
+        return BASE_INPUTS + self.phase_inputs + total + OPTIONAL_INPUTS + self.mass
 
     @property
     def torques(self) -> tuple[tuple[str, str, str], ...]:
-        """The torque columns of every burn."""
-        return tuple(p.torque for p in self.phases if p.kind == BURN)
+        """The torque columns of every burn and train."""
+        return tuple(p.torque for p in self.phases if p.fires)
 
     @property
     def outputs(self) -> tuple[str, ...]:
         """The output columns; ``principal_tilt`` too where the mass properties tilt the principal axes."""
         tilt = (PRINCIPAL_TILT,) if self.mass else ()
         return OUTPUTS + tilt + tuple(at(o, p.name) for p in self.phases[:-1] for o in OUTPUTS)
+
+
+def _gate(phase) -> tuple[str, ...]:
+    return (phase.fire_at,) if phase.kind == PULSES else ()
+
+
+def _checked_train(name, train) -> Train:
+    if not isinstance(train, Train):
+        raise ValueError(f"phase {name!r}: a pulse train's shape must be a Train, got {train!r}")
+    count, every, reference = train
+    for field, value in (("count", count), ("every", every)):
+        if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+            raise ValueError(f"phase {name!r}: {field} must be an integer >= 1, got {value!r}")
+    norm = float(np.linalg.norm(np.asarray(reference, dtype=float))) if len(reference) == 3 else 0.0
+    if not (np.isfinite(norm) and norm > 0):
+        raise ValueError(f"phase {name!r}: reference must be a nonzero direction [x, y, z], got {reference!r}")
+    return Train(count, every, tuple(float(v) / norm for v in reference))
 
 
 def at(output: str, phase: str) -> str:
@@ -84,13 +137,20 @@ SINGLE_BURN = Sequence((Phase("burn", BURN, ("Mx", "My", "Mz"), "t_f"),))
 
 
 def start_spins(c, sequence: Sequence) -> list[np.ndarray]:
-    """Host-side: each phase's start spin to first order (eq. 4 chained): ``wz0 + sum Mz d / Iz``."""
+    """Host-side: each phase's start spin to first order (eq. 4 chained): ``wz0 + sum Mz d / Iz``
+    (a train's pulses: ``count`` times its width)."""
     spin, out = np.asarray(c["wz0"], float), []
     for p in sequence.phases:
         out.append(spin)
-        if p.kind == BURN:
-            spin = spin + np.asarray(c[p.torque[2]], float) * np.asarray(c[p.duration], float) / c["Iz"]
+        if p.fires:
+            spin = spin + np.asarray(c[p.torque[2]], float) * fired(c, p) / c["Iz"]
     return out
+
+
+def fired(c, phase):
+    """How long ``phase`` fires in all (s; NumPy or JAX): a burn's duration, a train's pulses together."""
+    d = c[phase.duration]
+    return d * phase.train.count if phase.kind == PULSES else d
 
 
 def phase_layouts(c, sequence: Sequence):
@@ -98,7 +158,7 @@ def phase_layouts(c, sequence: Sequence):
     ``layouts[codes[i]]``, a tuple with a ``Layout`` per burn and None per coast."""
     per_phase = []
     for p, spin in zip(sequence.phases, start_spins(c, sequence)):
-        if p.kind == COAST:
+        if p.kind != BURN:  # (a train's pulses take their layouts pulse by pulse: ``pulse_layouts``)
             per_phase.append((np.zeros(len(spin), dtype=np.int64), [None]))
             continue
         cols = {"Ix": c["Ix"], "Iy": c["Iy"], "Iz": c["Iz"], "Mz": c[p.torque[2]], "wz0": spin, "t_f": c[p.duration]}

@@ -9,8 +9,8 @@ import pandas as pd
 from . import inertia
 from .arrays import array_module
 from .columns import METHODS, OPTIONAL_INPUTS, REQUIRED_INPUTS
-from .longuski import CORE_PHASE, slower_spin
-from .sequence import BURN, SINGLE_BURN, Sequence, start_spins
+from .longuski import CORE_PHASE, short_burn, slower_spin
+from .sequence import BURN, PULSES, SINGLE_BURN, Sequence, fired, start_spins
 
 # relative: within it of Iz = Ix + Iy the free coning at (1 - sigma) times the spin divides by ~0 in
 # a coast (its amplitude B z / ((1 - sigma) wz)), and an exact flat plate gives NaN
@@ -75,24 +75,31 @@ def spin_phase_errors(c, sequence: Sequence, spins) -> list:
     out = []
     for phase, start, end in zip(sequence.phases, spins[:-1], spins[1:]):
         out.append(angle)
-        duration = c[phase.duration]
-        angle = angle + rate * duration
-        if phase.kind == BURN:
+        angle = angle + rate * _lasts(c, phase, start, end)
+        if phase.fires:
             wz_dot = c[phase.torque[2]] / c["Iz"]
             still = wz_dot == 0
             phase_to_zero = xp.where(
                 still, xp.inf, slower_spin(start, end) ** 2 / (2 * xp.abs(xp.where(still, 1.0, wz_dot)))
             )
             r = sigma * xp.maximum(phase_to_zero, CORE_PHASE)
-            rate = rate + xp.abs(end - start - wz_dot * duration) / (2 * r)
+            far = ~short_burn(start, wz_dot, c[phase.duration], xp)  # the core integrates a short burn's
+            rate = rate + xp.where(far, xp.abs(end - start - wz_dot * fired(c, phase)) / (2 * r), 0.0)
     return out
+
+
+def _lasts(c, phase, start, end):
+    """How long a phase lasts (s): a train's pulses are ``every`` revolutions apart at its mean spin."""
+    if phase.kind != PULSES:
+        return c[phase.duration]
+    return phase.train.count * phase.train.every * 2 * np.pi / array_module(start).abs(0.5 * (start + end))
 
 
 def spin_phase_error(c, sequence: Sequence, spins):
     """The largest of ``spin_phase_errors`` at the start of a burn (what ``ValidityLimits.spin_phase``
     bounds): 0 for a single burn."""
     xp = array_module(*spins)
-    burns = [e for e, p in zip(spin_phase_errors(c, sequence, spins), sequence.phases) if p.kind == BURN]
+    burns = [e for e, p in zip(spin_phase_errors(c, sequence, spins), sequence.phases) if p.fires]
     return xp.max(xp.stack([0.0 * spins[0]] + burns), axis=0)
 
 
@@ -141,7 +148,7 @@ def as_columns(cases, sequence: Sequence = SINGLE_BURN) -> dict[str, np.ndarray]
         raise ValueError("cases: at least one case is required")
     for name in OPTIONAL_INPUTS + sequence.mass:
         cols.setdefault(name, np.zeros(n))
-    if not sequence.single:
+    if not sequence.single and not sequence.trains:  # (a train lasts what its gates make it)
         total = sum(cols[p.duration] for p in sequence.phases)
         if "t_f" in cols and not np.allclose(cols["t_f"], total, rtol=1e-12, atol=0.0):
             raise ValueError("t_f: must be the total of the phases' durations (or left out)")
@@ -168,7 +175,8 @@ def physics_violations(
         if not sequence.single:
             for p in sequence.phases:
                 rules[f"{p.duration}: must be >= 0"] = (p.duration, ~(c[p.duration] >= 0))
-        rules["t_f: must be > 0"] = ("t_f", ~(c["t_f"] > 0))
+        if "t_f" in sequence.inputs:
+            rules["t_f: must be > 0"] = ("t_f", ~(c["t_f"] > 0))
         flat = np.abs(c["Ix"] + c["Iy"] - c["Iz"]) <= FLAT_PLATE * c["Iz"]
         rules["Iz: a flat plate (Iz = Ix + Iy, a nutation as fast as the spin: sigma = 1) is outside the model"] = (
             "Iz",
@@ -186,7 +194,22 @@ def physics_violations(
             if p.kind == BURN:
                 rule = f"{p.torque[2]}: the spin at the start of {p.name} and its torque cannot both be 0 (no spin)"
                 rules[rule] = (p.torque[2], (spin == 0) & (c[p.torque[2]] == 0))
+            if p.kind == PULSES:
+                rules.update(_train_rules(c, p, spin))
     return rules
+
+
+def _train_rules(c, phase, spin):
+    """A train's gates come once a revolution: the spin keeps its sign through it, and each pulse is
+    shorter than the time between gates."""
+    end = spin + c[phase.torque[2]] * fired(c, phase) / c["Iz"]
+    period = 2 * np.pi * phase.train.every / np.maximum(np.abs(spin), np.abs(end))
+    return {
+        f"{phase.torque[2]}: the spin must keep its sign through {phase.name}, never reaching 0 (a gate "
+        "comes once a revolution)": (phase.torque[2], ~(spin * end > 0)),
+        f"{phase.duration}: a pulse of {phase.name} must be shorter than its period, 2 pi every / |wz| "
+        "at the faster end of the train": (phase.duration, ~(c[phase.duration] < period)),
+    }
 
 
 def _principal_moments(c, mass_rules, frames):

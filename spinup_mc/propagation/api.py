@@ -24,7 +24,7 @@ from ..model.validation import (
     validity,
 )
 from . import auto, kernels
-from .chain import propagate_columns
+from .chain import expanded, propagate_columns
 
 
 def _to_frame(out, index=None, outputs=OUTPUTS):
@@ -111,6 +111,9 @@ def trajectory(
         raise ValueError(f"t: must be a non-empty 1-D array of times, got shape {t.shape}")
     if not np.all(np.isfinite(t)) or t[0] < 0 or np.any(np.diff(t) <= 0):
         raise ValueError("t: times must be finite, >= 0 and strictly increasing")
+    if sequence.trains:  # each case's own gates, written out
+        cols = as_columns({k: v for k, v in _one_case(case).items() if k != "t_f"}, sequence)
+        sequence, case = expanded(cols, sequence, method=method, rtol=rtol, second_order=second_order, reuse=True)
     options = dict(method=method, rtol=rtol, limits=limits, sequence=sequence, second_order=second_order)
     if mass_form(_one_case(case)):
         return _body_trajectory(case, t, **options)

@@ -16,13 +16,14 @@ import numpy as np
 from ..model import frames, inertia
 from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, PRINCIPAL_TILT, PRODUCTS, STATE
 from ..model.longuski import Layout, case_layouts, segment_times
-from ..model.sequence import BURN, SINGLE_BURN, at, start_spins
+from ..model.sequence import BURN, COAST, PULSES, SINGLE_BURN, Sequence, at, start_spins
 from ..model.truth import DEFAULT_RTOL
 from ..model.validation import ValidityLimits, maneuver_validity
 from . import segments
 from .buckets import run
 
 CHUNKS_IN_FLIGHT = 2
+GATE_STEPS = 4  # secant steps on a gate's coast (tests/test_pulses.py: within 1e-5 s of DOP853's event times)
 START = ("wx0", "wy0", "wz0") + OPTIONAL_INPUTS  # the start row, as read by ``segments.outputs``
 
 
@@ -38,8 +39,9 @@ class _End(NamedTuple):
 class _Chain:
     """The state of every case of a batch through a maneuver (rows and the largest tilt so far)."""
 
-    def __init__(self, cols, inertia, options, own_inertia=True, frame=None):
+    def __init__(self, cols, inertia, options, own_inertia=True, frame=None, body=None):
         self.inertia, self.o = inertia, options
+        self.body = body  # the body axes in the model's (``inertia.Frames.c``), None: the same
         self.own_inertia = own_inertia  # False for Bodewadt's symmetric body: its H is not the case's
         self.start = {k: cols[k] for k in START}
         self.row = {name: cols[start].copy() for name, start in zip(STATE, START)}
@@ -48,6 +50,7 @@ class _Chain:
         self.tilt = np.zeros(n)
         self.momentum = {k: np.zeros(n) for k in MOMENTUM}
         self.known = np.zeros(n, dtype=bool)
+        self.waits = {}  # a train's name -> the coast to each of its gates (s), per case
         self.restart()
 
     def restart(self):
@@ -113,7 +116,8 @@ class _Chain:
         if layout.rise:
             inside &= ts <= t_b[:, None]
         offsets = np.clip(ts - t_a[:, None], 0.0, (t_b - t_a)[:, None])
-        self.segment(segments.core, rows, torque, t_b - t_a, offsets, inside, second_order=self.o.second_order)
+        core = dict(second_order=self.o.second_order, points=layout.points)
+        self.segment(segments.core, rows, torque, t_b - t_a, offsets, inside, **core)
         if layout.rise:  # the cases that leave the core before the burn ends
             go = d > t_b
             tk, tb = ts[go], t_b[go, None]
@@ -127,6 +131,66 @@ class _Chain:
     def truth(self, torque, duration):
         rows, o = np.arange(len(duration)), self.o
         self.segment(segments.truth_program, rows, torque, duration, checkpoints=o.checkpoints, rtol=o.rtol)
+
+    def phase_end(self):
+        """The phase's end: its tilt from its own frame counts toward ``phi_xy_max`` (the truth of a body
+        frame that is not principal counts the principal axes' at its checkpoints, the end among them)."""
+        if "frame" not in self.inertia:
+            local = np.maximum(np.abs(self.row["phi_x"]), np.abs(self.row["phi_y"]))
+            self.tilt = np.maximum(self.tilt, local)
+
+    def train(self, phase, cols, spin, numerical):
+        """A pulse train: each pulse waits for its gate (``gate``: the spin phase ``fire_at`` at its
+        centre, ``every`` revolutions after the one before) and fires for its width; every coast and
+        pulse in its own frame. ``spin``: the train's start spin by eq. (4), for the pulses' layouts."""
+        torque, width = [cols[c] for c in phase.torque], cols[phase.duration]
+        wz_dot, zero = torque[2] / cols["Iz"], np.zeros(len(width))
+        self.waits[phase.name] = []
+        for j in range(phase.train.count):
+            skip = 0 if j == 0 else phase.train.every - 1
+            ahead = 0.5 * width * self.row["wz"] + 0.125 * wz_dot * width**2  # the spin phase to the centre
+            wait = self.gate(cols[phase.fire_at] - ahead, skip, phase.train.reference)
+            self.waits[phase.name].append(wait)
+            for step in ("coast", "pulse"):
+                if j or step == "pulse":
+                    self.phase_end()
+                    self.restart()
+                if numerical:
+                    self.truth(torque if step == "pulse" else [zero] * 3, width if step == "pulse" else wait)
+                elif step == "pulse":
+                    c = {"Ix": cols["Ix"], "Iy": cols["Iy"], "Iz": cols["Iz"], "Mz": torque[2]}
+                    layouts = case_layouts({**c, "wz0": spin + j * wz_dot * width, "t_f": width})
+                    self.burn(torque, width, *layouts)
+                else:
+                    self.coast(wait)
+
+    def gate(self, target, skip, reference):
+        """The coast (s) from each case's own state until the sun phase (``frames.sun_phase``) reaches
+        ``target`` (rad), ``skip`` gates later: from the spin, then ``GATE_STEPS`` secant steps on the
+        coast's closed form (a nutating body's phase does not turn at the spin's rate: by up to the
+        nutation, relative, so a step at the spin's rate alone gains only that factor)."""
+        rate, sign = np.abs(self.row["wz"]), np.sign(self.row["wz"])
+        wait = (np.mod((target - self.sun_phase(self.row, reference)) * sign, 2 * np.pi) + 2 * np.pi * skip) / rate
+        slope, last = rate, None  # d(phase)/d(wait), sign-free; (wait, miss) of the step before
+        for _ in range(GATE_STEPS):
+            cols = {**self.inertia, **self.row, "Mx": 0 * wait, "My": 0 * wait, "Mz": 0 * wait, "duration": wait}
+            cols = {k: v for k, v in cols.items() if k not in _BODY_TRUTH}
+            end = run(segments.coast_program, cols, self.o.chunk_size, True, second_order=self.o.second_order)
+            miss = (target - self.sun_phase(end, reference)) * sign
+            miss = np.arctan2(np.sin(miss), np.cos(miss))
+            if last is not None:
+                moved = miss - last[1]
+                slope = np.where(np.abs(moved) > 0, -moved / np.where(wait == last[0], 1.0, wait - last[0]), slope)
+            last = (wait, miss)
+            wait = np.maximum(wait + miss / slope, 0.0)
+        return wait
+
+    def sun_phase(self, row, reference):
+        """``frames.sun_phase`` of the body at the rows ``row`` (angles in the phase's frame)."""
+        c_bn = frames.matrices(*frames.attitude(row["phi_x"], row["phi_y"], row["phi_z"], self.frame))
+        if self.body is not None:
+            c_bn = np.swapaxes(self.body, 1, 2) @ c_bn
+        return frames.sun_phase(c_bn, reference)
 
     def end(self) -> _End:
         """The rows at the phase's end, their angles from the maneuver's inertial frame."""
@@ -167,31 +231,33 @@ class Options(NamedTuple):
 _BODY_TRUTH = PRODUCTS + ("frame", "start_frame")  # the truth of a body frame that is not principal
 
 
-def _ends(cols, sequence, o, frame=None):
+def _ends(cols, sequence, o, frame=None, body=None):
     """The state rows at the end of every phase (angles from the maneuver's inertial frame), and the
-    largest tilt of any phase from its own start frame (``frames``); ``frame``: the first phase's."""
+    chain (its largest tilt of any phase from its own start frame, ``frames``; a train's waits for its
+    gates); ``frame``: the first phase's, ``body``: the body axes in the model's."""
     names = ("Ix", "Iy", "Iz") + tuple(k for k in _BODY_TRUTH if k in cols)
     inertia, symmetric = {k: cols[k] for k in names}, o.method == "bodewadt"
     if symmetric:  # the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
         inertia["Ix"] = inertia["Iy"] = np.sqrt(cols["Ix"] * cols["Iy"])
-    chain = _Chain(cols, inertia, o, own_inertia=not symmetric, frame=frame)
-    layouts = None if o.method == "numerical" else _layouts(cols, sequence, o.layout)
+    chain = _Chain(cols, inertia, o, own_inertia=not symmetric, frame=frame, body=body)
+    numerical = o.method == "numerical"
+    layouts = None if numerical else _layouts(cols, sequence, o.layout)
     zero, ends = np.zeros(len(cols["Ix"])), []
-    for i, phase in enumerate(sequence.phases):
+    for i, (phase, spin) in enumerate(zip(sequence.phases, start_spins(cols, sequence))):
         torque = [cols[c] for c in phase.torque] if phase.kind == BURN else [zero] * 3
         if i:
             chain.restart()
-        if o.method == "numerical":
+        if phase.kind == PULSES:
+            chain.train(phase, cols, spin, numerical)
+        elif numerical:
             chain.truth(torque, cols[phase.duration])
         elif phase.kind == BURN:
             chain.burn(torque, cols[phase.duration], *layouts[i])
         else:
             chain.coast(cols[phase.duration])
         ends.append(chain.end())
-        row = chain.row
-        if "frame" not in cols:  # (the truth's checkpoints hold the phase end, in principal axes)
-            chain.tilt = np.maximum(chain.tilt, np.maximum(np.abs(row["phi_x"]), np.abs(row["phi_y"])))
-    return ends, chain.tilt
+        chain.phase_end()
+    return ends, chain
 
 
 def _state_outputs(cols, end: _End, o):
@@ -211,25 +277,54 @@ def _validity(cols, sequence, ends, tilt, limits):
     return maneuver_validity(cols, sequence, spins, tilt, limits)
 
 
-def _body_batch(cols, sequence, limits, o):
-    """``_batch`` of a body frame that is not principal (products of inertia, ``model.inertia``): the
-    closed form in each case's principal axes, rotated back; the truth in the body frame with the
-    full matrix. The outputs are the body frame's, from the inertial frame of the body at the start."""
+def _body_model(cols, sequence, o):
+    """``(model, principal, start)`` of a body frame that is not principal (products of inertia,
+    ``model.inertia``): the model's columns (the closed form's in each case's principal axes; the
+    truth's in the body frame with the full matrix), the principal frames, and how its chain starts
+    (``_ends``'s ``frame`` and ``body``)."""
     principal, n = inertia.principal_frames(cols), len(cols["Ix"])
     if o.method == "numerical":  # (``_Chain.restart`` sets the principal axes' ``start_frame``)
         model = inertia.matrix_columns(cols) | {"frame": principal.c.reshape(n, 9), "start_frame": np.zeros((n, 9))}
-        ends, tilt = _ends(model, sequence, o)
+        return model, principal, {}
+    model = inertia.to_principal(cols, sequence.torques, principal)
+    return model, principal, {"frame": inertia.start_frame(cols, principal), "body": principal.c}
+
+
+def _body_batch(cols, sequence, limits, o):
+    """``_batch`` of a body frame that is not principal (``_body_model``): the closed form's rows rotated
+    back. The outputs are the body frame's, from the inertial frame of the body at the start."""
+    model, principal, start = _body_model(cols, sequence, o)
+    ends, chain = _ends(model, sequence, o, **start)
+    if o.method == "numerical":
         rows = [end.row | inertia.body_momentum(*_split(end.row), cols) for end in ends]
     else:
-        model = inertia.to_principal(cols, sequence.torques, principal)
-        ends, tilt = _ends(model, sequence, o, frame=inertia.start_frame(cols, principal))
         rows = [inertia.to_body(end.row, cols, principal) for end in ends]
     moments = dict(zip(("Ix", "Iy", "Iz"), principal.moments.T))
-    out = rows[-1] | _validity(model | moments, sequence, ends, tilt, limits)
+    out = rows[-1] | _validity(model | moments, sequence, ends, chain.tilt, limits)
     out[PRINCIPAL_TILT] = principal.tilt
     for phase, row in zip(sequence.phases[:-1], rows[:-1]):
         out.update({at(k, phase.name): v for k, v in row.items()})
     return out
+
+
+def expanded(cols, sequence, **options) -> tuple[Sequence, dict[str, np.ndarray]]:
+    """``(sequence, columns)`` with every pulse train written out as each case's own coasts to its
+    gates and its pulses, burns (``<p>_gate_<j>``, ``<p>_pulse_<j>``): the same maneuver, for a
+    trajectory (``sm.trajectory``, ``rerun.py``) to cut anywhere. ``options``: ``propagate_columns``'s."""
+    o = Options(**options)
+    model, start = (cols, {}) if not inertia.mass_form(cols) else _body_model(cols, sequence, o)[::2]
+    waits = _ends(model, sequence, o, **start)[1].waits
+    phases, out = [], {k: v for k, v in cols.items() if k not in sequence.phase_inputs + ("t_f",)}
+    for p in sequence.phases:
+        if p.kind != PULSES:
+            phases.append((p.name, p.kind))
+            out.update({c: cols[c] for c in (p.torque or ()) + (p.duration,)})
+            continue
+        for j, wait in enumerate(waits[p.name]):
+            phases += [(f"{p.name}_gate_{j}", COAST), (f"{p.name}_pulse_{j}", BURN)]
+            out[f"duration_{p.name}_gate_{j}"], out[f"duration_{p.name}_pulse_{j}"] = wait, cols[p.duration]
+            out.update({f"torque_{a}_{p.name}_pulse_{j}": cols[c] for a, c in zip("xyz", p.torque)})
+    return Sequence.of(*phases), out
 
 
 def _split(row):
@@ -239,8 +334,8 @@ def _split(row):
 def _batch(cols, sequence, limits, o):
     if inertia.mass_form(cols):
         return _body_batch(cols, sequence, limits, o)
-    ends, tilt = _ends(cols, sequence, o)
-    out = _state_outputs(cols, ends[-1], o) | _validity(cols, sequence, ends, tilt, limits)
+    ends, chain = _ends(cols, sequence, o)
+    out = _state_outputs(cols, ends[-1], o) | _validity(cols, sequence, ends, chain.tilt, limits)
     for phase, end in zip(sequence.phases[:-1], ends[:-1]):
         out.update({at(k, phase.name): v for k, v in _state_outputs(cols, end, o).items()})
     return out

@@ -19,7 +19,7 @@ from ..model import frames, truth
 from ..model.attitude import momentum_outputs
 from ..model.coast import coast, coast_tilt
 from ..model.columns import PRODUCTS, TILTS
-from ..model.longuski import Layout, body_constants, burn_piece, rates_and_angles, start_state
+from ..model.longuski import CORE_NODES, Layout, body_constants, burn_piece, rates_and_angles, start_state
 from ..model.sequence import BURN, COAST, SINGLE_BURN, at
 from ..model.validation import ValidityLimits, asymmetry_of, maneuver_validity, validity
 from .batching import over_cases
@@ -75,9 +75,11 @@ def _rows(state, k):
 def _closed_form_history(p, ts, layout, symmetric, second_order=True):
     """Rows at times ``ts`` of a single burn from eqs. (5), (68)-(70), in its frame."""
     body = _body(p, SINGLE_BURN.phases[0], symmetric)
-    general, series, fall, rise = layout
+    general, series, fall, rise, points = layout
     z0, psi0, wz0, phi_z0 = _start(p, body.k)
-    one = lambda t: rates_and_angles(body, wz0, z0, psi0, t, general, False, series, fall, rise, phi_z0, second_order)  # noqa: E731
+    one = lambda t: rates_and_angles(  # noqa: E731
+        body, wz0, z0, psi0, t, general, False, series, fall, rise, phi_z0, second_order, points
+    )
     return _rows(jax.vmap(one)(ts), body.k)
 
 
@@ -184,7 +186,7 @@ def final_case(
 
 
 _STATIC = ("method", "checkpoints", "general", "rtol", "limits", "series", "fall", "rise", "sequence", "layouts")
-_STATIC += ("second_order",)
+_STATIC += ("second_order", "points")
 
 
 @partial(jax.jit, static_argnames=_STATIC)
@@ -201,19 +203,22 @@ def propagate(
     sequence=SINGLE_BURN,
     layouts=None,
     second_order=True,
+    points=CORE_NODES,
 ):
     """Final state of every case. ``checkpoints``: evenly spaced times in each phase (the last is its
     end) at which the small-angle tilt is sampled for ``phi_xy_max``. ``general``, ``series``,
-    ``fall`` and ``rise`` pick the closed form's layout of a single burn: pass
+    ``fall``, ``rise`` and ``points`` pick the closed form's layout of a single burn: pass
     ``**Layout.of(columns)._asdict()`` (the fastest one exact for every case; ``final_state`` groups
     the cases by their own layouts instead). A ``sequence`` of phases takes ``layouts``, one per
     phase (``sequence.phase_layouts``). ``second_order=False``: eqs. (4)-(5), (68)-(70) as they stand.
     Principal body axes only: products of inertia go through ``final_state``."""
     given = [k for k in PRODUCTS + TILTS if k in params]
-    if given:  # (a static check: the keys of the dict, at trace time)
+    if given:  # (static checks: the keys of the dict and the sequence, at trace time)
         raise ValueError(f"{given[0]}: propagate takes principal axes; pass products of inertia to final_state")
+    if sequence.trains:
+        raise ValueError("sequence: a pulse train waits for each case's own gates: pass it to final_state")
     if layouts is None:
-        layouts = (Layout(general, tuple(series), fall, rise) if general else Layout(False, tuple(series)),)
+        layouts = (Layout(general, tuple(series), fall, rise, points) if general else Layout(False, tuple(series)),)
     options = dict(method=method, checkpoints=checkpoints, rtol=rtol, limits=limits, sequence=sequence)
     options["second_order"] = second_order
     return over_cases(partial(final_case, layout=tuple(layouts), **options), params)

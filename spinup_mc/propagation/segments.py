@@ -56,10 +56,10 @@ def _far_case(c, series, second_order):
     return row | _outputs_case({**c, **row})
 
 
-def _core_case(c, second_order):
+def _core_case(c, second_order, points):
     body = _body(c)
     args = (_state(c, body.k), c["duration"], c["offsets"], c["inside"])
-    return _row(*core_piece(body, *args, second_order), body.k)
+    return _row(*core_piece(body, *args, second_order, points), body.k)
 
 
 def _coast_case(c, second_order):
@@ -118,7 +118,7 @@ def _over_cases(case, names=STATE + ("tilt",), cheap=False):
 
 
 far = _over_cases(_far_case, STATE + ("tilt",) + MOMENTUM)  # far(x, columns, series=(bool, bool), second_order=bool)
-core = _over_cases(_core_case)  # core(x, columns, second_order=bool)
+core = _over_cases(_core_case)  # core(x, columns, second_order=bool, points=int)
 coast_program = _over_cases(_coast_case, cheap=True)  # coast_program(x, columns, second_order=bool)
 truth_program = _over_cases(_truth_case)  # truth_program(x, columns, checkpoints=int, rtol=float)
 outputs = _over_cases(_outputs_case, MOMENTUM, cheap=True)  # outputs(x, columns)
