@@ -107,9 +107,12 @@ def test_same_numbers_for_any_chunk_size(tmp_path):
 
 
 def test_kernel_compiles_once_per_run(tmp_path):
-    before = segments.built(), sampling._draw._cache_size()
+    """The closed form's kernel (``far``, every Galileo case's) and the sampler compile at most once for
+    the run's five chunks (the truth check's and the analysis' programs are counted by the bench's
+    ``cold`` section: which of them an earlier test in this process built depends on the schedule)."""
+    before = segments.far.cache_size(), sampling._draw._cache_size()
     _, info = _run(tmp_path, "once", "n_samples=200", "chunk_size=48")  # 5 chunks, the last padded
-    after = segments.built(), sampling._draw._cache_size()
+    after = segments.far.cache_size(), sampling._draw._cache_size()
     assert info["chunks"] == 5 and after[0] - before[0] <= 1 and after[1] - before[1] <= 1
 
 

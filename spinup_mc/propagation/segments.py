@@ -27,7 +27,7 @@ from ..model.attitude import momentum_outputs
 from ..model.coast import coast, coast_tilt
 from ..model.columns import MOMENTUM, STATE
 from ..model.inertia import principal_tilts
-from ..model.longuski import body_constants, core_piece, far_piece, start_state
+from ..model.longuski import CORE_NODES, body_constants, core_piece, far_piece, start_state
 from .batching import over_cases
 from .programs import Program
 
@@ -56,7 +56,7 @@ def _far_case(c, series, second_order):
     return row | _outputs_case({**c, **row})
 
 
-def _core_case(c, second_order, points):
+def _core_case(c, second_order, points=CORE_NODES):
     body = _body(c)
     args = (_state(c, body.k), c["duration"], c["offsets"], c["inside"])
     return _row(*core_piece(body, *args, second_order, points), body.k)
