@@ -27,6 +27,9 @@ presets:
     cold_maneuvers: 40                      # section 14: random four-phase maneuvers in a fresh process
     cold_phases: [3, 9, 21, 101]            # ... one case through this many phases
     cold_suite: true                        # ... and the test suite with a fresh cache (minutes)
+    pulse_counts: [10, 50, 200]             # section 15: pulses per train (a fresh process each)
+    n_pulse_cases: 10000                    # ... cases per train
+    n_pulse_truth: 4                        # ... of them against the numerical truth
   tiny:
     n_list: [1000]
     repeats: 2
@@ -49,6 +52,9 @@ presets:
     cold_maneuvers: 4
     cold_phases: [3]
     cold_suite: false
+    pulse_counts: [3]
+    n_pulse_cases: 64
+    n_pulse_truth: 1
 n_list: null
 repeats: null
 n_diffrax: null
@@ -70,8 +76,11 @@ auto_samples: null
 cold_maneuvers: null
 cold_phases: null
 cold_suite: null
+pulse_counts: null
+n_pulse_cases: null
+n_pulse_truth: null
 
-sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile, retention, endtoend, sequences, auto, evaluation, cold]  # peak RSS (4) always
+sections: [throughput, accuracy, revolutions, montecarlo, regimes, compile, profile, retention, endtoend, sequences, auto, evaluation, cold, pulses]  # peak RSS (4) always
 out_dir: results/bench  # relative to the repository root (not Hydra's run dir) unless absolute
 seed: 0                 # of the dispersed Galileo cases
 repeat_budget_s: 60     # stop repeating a measurement once its steady calls took this long (>= 1 call)

@@ -14,6 +14,7 @@ waits for (``cold``: the CI smoke runs, the defaults, sequences and many-phase m
     python pipelines/bench.py sections=[auto]                # section 12: the cost of method=auto
     python pipelines/bench.py sections=[evaluation]          # section 13: the evaluation budget
     python pipelines/bench.py sections=[cold]                # section 14: a fresh machine's waits
+    python pipelines/bench.py sections=[pulses]              # section 15: pulse trains (issue 39)
 """
 
 import logging
@@ -39,6 +40,7 @@ from _bench.endtoend import end_to_end  # noqa: E402
 from _bench.evaluation import evaluation  # noqa: E402
 from _bench.mc import montecarlo  # noqa: E402
 from _bench.profile import profile  # noqa: E402
+from _bench.pulses import pulses  # noqa: E402
 from _bench.regimes import compile_cache, regime_table  # noqa: E402
 from _bench.retention import extrapolation, retention  # noqa: E402
 from _bench.revolutions import revolution_accuracy, revolution_cost  # noqa: E402
@@ -66,6 +68,7 @@ RUNNERS = {
     "auto": lambda s: {"auto": auto_cost(s)},
     "evaluation": lambda s: {"evaluation": evaluation(s)},
     "cold": lambda s: {"cold": cold(REPO, s)},
+    "pulses": lambda s: {"pulses": pulses(REPO, s)},
 }
 
 
@@ -88,6 +91,8 @@ POSITIVE = (
     "sequence_repeats",
     "auto_samples",
     "cold_maneuvers",
+    "n_pulse_cases",
+    "n_pulse_truth",
 )
 
 
@@ -100,12 +105,12 @@ def settings(cfg: DictConfig) -> tuple[dict, Path]:
     s = {**plain, **{k: v if plain.get(k) is None else plain[k] for k, v in presets[plain["size"]].items()}}
     for key in ("n_list", "revolutions", "mc_samples", "checkpoints", "retention_samples", "retention_none_samples"):
         s[key] = sorted(int(v) for v in s[key])
-    for key in ("cold_phases",):
+    for key in ("cold_phases", "pulse_counts"):
         s[key] = sorted(int(v) for v in s[key])
     for key in POSITIVE:
         s[key] = int(s[key])
     bad = [k for k in POSITIVE if s[k] < 1] + [
-        k for k in ("n_list", "revolutions", "checkpoints") if any(v < 1 for v in s[k])
+        k for k in ("n_list", "revolutions", "checkpoints", "pulse_counts") if any(v < 1 for v in s[k])
     ]
     unknown = set(s["sections"]) - set(RUNNERS)
     if bad or unknown:

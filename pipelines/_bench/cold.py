@@ -49,7 +49,8 @@ print(json.dumps({"first_s": first, "second_s": second, "programs": segments.bui
 """
 
 
-def _env(cache_home):
+def fresh_env(cache_home):
+    """The environment of a fresh process whose caches start at ``cache_home``."""
     env = {**os.environ, "XDG_CACHE_HOME": str(cache_home), "PYTHONPATH": "pipelines"}
     env.pop("SPINUP_MC_CPU_DEVICES", None)
     return env
@@ -58,7 +59,7 @@ def _env(cache_home):
 def _run(repo, cache_home, overrides, out_dir):
     args = [sys.executable, "pipelines/run_mc.py", *overrides, f"hydra.run.dir={out_dir}", "progress=false"]
     start = time.perf_counter()
-    subprocess.run(args, cwd=repo, env=_env(cache_home), check=True, capture_output=True, timeout=1800)
+    subprocess.run(args, cwd=repo, env=fresh_env(cache_home), check=True, capture_output=True, timeout=1800)
     wall = time.perf_counter() - start
     timings = json.loads((out_dir / "run.json").read_text())["timings"]["run"]
     return {"wall_s": wall, "compile_s": timings.get("compile", float("nan")), "stages": json.dumps(timings)}
@@ -67,7 +68,7 @@ def _run(repo, cache_home, overrides, out_dir):
 def _maneuvers(repo, cache_home, kind, count, seed=0):
     args = [sys.executable, "-c", _MANEUVERS, kind, str(count), str(seed)]
     done = subprocess.run(
-        args, cwd=repo, env=_env(cache_home), check=True, capture_output=True, text=True, timeout=1800
+        args, cwd=repo, env=fresh_env(cache_home), check=True, capture_output=True, text=True, timeout=1800
     )
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -75,7 +76,7 @@ def _maneuvers(repo, cache_home, kind, count, seed=0):
 def _suite(repo, cache_home):
     start = time.perf_counter()
     args = [sys.executable, "-m", "pytest", "-q", "-n", "2", "--dist", "loadfile", "-p", "no:cacheprovider"]
-    done = subprocess.run(args, cwd=repo, env=_env(cache_home), capture_output=True, text=True, timeout=3600)
+    done = subprocess.run(args, cwd=repo, env=fresh_env(cache_home), capture_output=True, text=True, timeout=3600)
     wall = time.perf_counter() - start
     programs = len(list((Path(cache_home) / "spinup_mc" / "jax").glob("*-cache")))
     summary = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""

@@ -5,7 +5,7 @@ phases (short burns with coasts between, a pulsed maneuver)."""
 import numpy as np
 import pandas as pd
 
-from spinup_mc.model.sequence import BURN, COAST, Sequence
+from spinup_mc.model.sequence import BURN, COAST, PULSES, Sequence, Train
 
 FOUR_PHASES = Sequence.of(("up", BURN), ("coast", COAST), ("down", BURN), ("trim", BURN))
 
@@ -50,3 +50,18 @@ def many_phases(n_phases):
         else:
             cols[f"duration_{name}"] = [60.0]
     return pd.DataFrame({k: np.asarray(v, dtype=float) for k, v in cols.items()}), sequence
+
+
+def pulse_train(count, n, seed):
+    """``(cases, sequence)``: a precession by ``count`` pulses (``sequence.Train``) on ``n`` Galileo-like
+    bodies at 0.33 rad/s, 1.5 s pulses of 4 N m transverse (each turns H by about 4.5 mrad); the thrust,
+    the width, the inertias and the gate dispersed."""
+    rng = np.random.default_rng(seed)
+    it = 2985.0 * (1 + 0.01 * rng.normal(size=n))
+    d = rng.uniform(-0.03, 0.03, n)
+    cols = {"Ix": it * (1 + d), "Iy": it * (1 - d), "Iz": 1.35 * it * (1 + 0.01 * rng.normal(size=n))}
+    cols |= {"wx0": rng.normal(0.0, 1e-4, n), "wy0": rng.normal(0.0, 1e-4, n), "wz0": 0.33 + rng.normal(0.0, 1e-3, n)}
+    cols |= {"torque_x_tilt": 4.0 * (1 + 0.02 * rng.normal(size=n)), "torque_y_tilt": np.zeros(n)}
+    cols |= {"torque_z_tilt": np.full(n, 0.05), "width_tilt": 1.5 * (1 + 0.01 * rng.normal(size=n))}
+    cols["fire_at_tilt"] = rng.uniform(-np.pi, np.pi, n)
+    return pd.DataFrame(cols), Sequence.of(("tilt", PULSES, Train(count)))

@@ -128,6 +128,17 @@ COLUMNS = {
     "auto": ["set", "n_cases", "truth_cases", "truth_fraction", "repeats", "analytic_s", "auto_s", "auto_cost"],
     "evaluation": ["component", "count", "domain", "max_rel_error", "within_budget", "chosen", "reference"],
     "cold": ["what", "wall_s", "compile_s", "second_s", "programs", "warnings", "stages"],
+    "pulses": [
+        "pulses",
+        "cases",
+        "first_s",
+        "cases_per_s",
+        "us_per_pulse_case",
+        "programs",
+        "valid",
+        "precession_rad",
+        "h_error_over_allowance",
+    ],
 }
 
 
@@ -226,6 +237,10 @@ TITLES = {
     "at an empty directory; the warm rows in the cache of the row before): wall_s, compile_s from run.json's "
     "`timings`; the maneuvers through `sm.final_state` without the persistent cache (wall_s their first call, "
     "second_s the next, programs: segment programs built); the suite's programs: executables in its cache",
+    "pulses": "15. Pulse trains as one phase (`sequence.Train`; Galileo-like bodies at 0.33 rad/s, 1.5 s pulses of "
+    "4 N m): first_s the first `sm.final_state` call of a fresh process with an empty cache, "
+    "cases_per_s its second call, programs: segment programs built; h_error_over_allowance: the closed form's H "
+    "direction against the numerical truth through the same gates, worst of `n_pulse_truth`",
 }
 
 

@@ -23,7 +23,7 @@ from . import segments
 from .buckets import run
 
 CHUNKS_IN_FLIGHT = 2
-GATE_STEPS = 4  # secant steps on a gate's coast (tests/test_pulses.py: within 1e-5 s of DOP853's event times)
+GATE_STEPS = 2  # a step at the spin rate, then a secant step: more move a gate by < 1.1e-8 s (3e-9 rad of spin)
 START = ("wx0", "wy0", "wz0") + OPTIONAL_INPUTS  # the start row, as read by ``segments.outputs``
 
 
@@ -187,7 +187,9 @@ class _Chain:
 
     def sun_phase(self, row, reference):
         """``frames.sun_phase`` of the body at the rows ``row`` (angles in the phase's frame)."""
-        c_bn = frames.matrices(*frames.attitude(row["phi_x"], row["phi_y"], row["phi_z"], self.frame))
+        c_bn = frames.matrices(row["phi_x"], row["phi_y"], row["phi_z"])
+        if self.frame is not None:
+            c_bn = c_bn @ self.frame
         if self.body is not None:
             c_bn = np.swapaxes(self.body, 1, 2) @ c_bn
         return frames.sun_phase(c_bn, reference)
@@ -312,7 +314,9 @@ def expanded(cols, sequence, **options) -> tuple[Sequence, dict[str, np.ndarray]
     gates and its pulses, burns (``<p>_gate_<j>``, ``<p>_pulse_<j>``): the same maneuver, for a
     trajectory (``sm.trajectory``, ``rerun.py``) to cut anywhere. ``options``: ``propagate_columns``'s."""
     o = Options(**options)
-    model, start = (cols, {}) if not inertia.mass_form(cols) else _body_model(cols, sequence, o)[::2]
+    model, start = cols, {}
+    if inertia.mass_form(cols):  # (the gates of the body's sun sensor, from the model's frames)
+        model, _, start = _body_model(cols, sequence, o)
     waits = _ends(model, sequence, o, **start)[1].waits
     phases, out = [], {k: v for k, v in cols.items() if k not in sequence.phase_inputs + ("t_f",)}
     for p in sequence.phases:

@@ -1,0 +1,74 @@
+"""Section 15: pulse trains as one phase (``sequence.Train``, issue 39): for each count of pulses, a fresh
+process with an empty cache (``XDG_CACHE_HOME`` at an empty directory) runs ``sm.final_state`` on the same
+trains twice (first_s: the first call, compiles included; cases_per_s from the second; programs: the
+segment programs built), and in this process the closed form against the numerical truth through the
+same gates on a few of them (the H direction's error as a fraction of the allowance, 2 % of the
+precession + 2e-5 rad)."""
+
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+import spinup_mc as sm
+
+from .cold import fresh_env
+from .maneuvers import pulse_train
+
+_FRESH = """
+import json, sys, time
+sys.path.insert(0, "pipelines")
+from _bench.maneuvers import pulse_train
+import spinup_mc as sm
+from spinup_mc.propagation import segments
+count, n = int(sys.argv[1]), int(sys.argv[2])
+cases, sequence = pulse_train(count, n, seed=0)
+start = time.perf_counter(); out = sm.final_state(cases, sequence=sequence); first = time.perf_counter() - start
+start = time.perf_counter(); sm.final_state(cases, sequence=sequence); second = time.perf_counter() - start
+print(json.dumps({"first_s": first, "second_s": second, "programs": segments.built(), "valid": float(out.valid.mean()),
+                  "precession": float(out.h_angle.median())}))
+"""
+
+
+def _fresh(repo, count, n):
+    with tempfile.TemporaryDirectory(prefix="bench_pulses_") as cache:
+        args = [sys.executable, "-c", _FRESH, str(count), str(n)]
+        done = subprocess.run(
+            args, cwd=repo, env=fresh_env(cache), check=True, capture_output=True, text=True, timeout=3600
+        )
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _accuracy(count, n):
+    """The closed form's H direction against the truth's, as a fraction of the allowance, worst of ``n``."""
+    cases, sequence = pulse_train(count, n, seed=1)
+    got, truth = sm.final_state(cases, sequence=sequence), sm.final_state(cases, "numerical", sequence=sequence)
+    h = lambda f: f[["hx", "hy", "hz"]].to_numpy(float)  # noqa: E731
+    a, b = h(got), h(truth)
+    error = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.sum(a * b, axis=1))
+    return float(np.max(error / (0.02 * truth["h_angle"].to_numpy() + 2e-5)))
+
+
+def pulses(repo: Path, s):
+    rows = []
+    for count in s["pulse_counts"]:
+        r = _fresh(repo, count, s["n_pulse_cases"])
+        rows.append(
+            {
+                "pulses": count,
+                "cases": s["n_pulse_cases"],
+                "first_s": r["first_s"],
+                "cases_per_s": s["n_pulse_cases"] / r["second_s"],
+                "us_per_pulse_case": r["second_s"] / (s["n_pulse_cases"] * count) * 1e6,
+                "programs": r["programs"],
+                "valid": r["valid"],
+                "precession_rad": r["precession"],
+                "h_error_over_allowance": _accuracy(count, s["n_pulse_truth"]),
+            }
+        )
+        print(f"bench: pulses {count}: {rows[-1]['cases_per_s']:.0f} cases/s, first {r['first_s']:.1f} s", flush=True)
+    return pd.DataFrame(rows)
