@@ -67,7 +67,8 @@ def spin_phase_errors(c, sequence: Sequence, spins) -> list:
     at its slower end (the core edge's ``CORE_PHASE |sigma|`` where it crosses zero spin): its error
     is taken as ``|dwz| / (2 R)``, the relative size of the first term left out. Every later phase
     turns that rate error into spin angle, which turns a later burn's body-fixed torque; a coast is
-    exact, but long."""
+    exact, but long. A short burn (``longuski.short_burn``) adds none: the core integrates its second
+    order on its points. A train lasts ``count * every`` revolutions (its gates are not known here)."""
     xp = array_module(*spins)
     lam = (c["Iz"] - c["Iy"]) / c["Ix"] * (c["Iz"] - c["Ix"]) / c["Iy"]
     sigma = xp.sqrt(xp.abs(lam))
@@ -83,7 +84,7 @@ def spin_phase_errors(c, sequence: Sequence, spins) -> list:
                 still, xp.inf, slower_spin(start, end) ** 2 / (2 * xp.abs(xp.where(still, 1.0, wz_dot)))
             )
             r = sigma * xp.maximum(phase_to_zero, CORE_PHASE)
-            far = ~short_burn(start, wz_dot, c[phase.duration], xp)  # the core integrates a short burn's
+            far = ~short_burn(start, wz_dot, c[phase.duration], xp)
             rate = rate + xp.where(far, xp.abs(end - start - wz_dot * fired(c, phase)) / (2 * r), 0.0)
     return out
 
