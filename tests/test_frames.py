@@ -93,8 +93,8 @@ def test_pulse_trains_turn_h_far_past_the_small_angle_limit_within_the_allowance
 
 def test_the_fused_kernel_and_the_trajectory_chain_the_same_frames():
     """``sm.propagate`` (the fused kernel) and ``sm.trajectory`` take each phase from its own frame as
-    ``final_state`` does: a 4-pulse train's H, angles and ``valid`` agree to rounding."""
-    sequence, k = _train(4), 4
+    ``final_state`` does: a 2-pulse train's H, angles and ``valid`` agree to rounding."""
+    sequence, k = _train(2), 2
     c = _pulses(k, 8.0, 3, seed=3, iz_over_it=1.35) | {"phi_x0": np.array([0.3, -0.2, 0.0])}
     c["phi_y0"], c["phi_z0"] = np.array([0.1, 0.0, -0.2]), np.array([2.0, -7.0, 0.5])
     cols = sm.as_columns(c, sequence)

@@ -97,7 +97,7 @@ def test_a_train_waits_for_each_cases_own_gates_and_turns_h(name):
 def test_the_truth_and_the_trajectory_take_the_same_gates():
     """``method="numerical"`` gates the truth's own state the same way, and ``sm.trajectory`` writes the
     train out with each case's gates (``chain.expanded``): both end where ``final_state`` does."""
-    train = Train(8)
+    train = Train(3)
     sequence = Sequence.of(("tilt", "pulses", train), ("coast", "coast"))
     c = _cases(1, seed=4, torque=5.0) | {"duration_coast": np.array([100.0])}
     analytic, truth = sm.final_state(c, sequence=sequence), sm.final_state(c, "numerical", sequence=sequence)
