@@ -24,7 +24,8 @@ from .arrays import array_module
 from .attitude import dcm_312
 
 
-def _rotation_z(phi_z):
+def spin_frame(phi_z):
+    """``R3(phi_z)`` ``(..., 3, 3)``: the attitude of an untilted row in its frame."""
     xp = array_module(phi_z)
     c, s, z, o = xp.cos(phi_z), xp.sin(phi_z), 0.0 * phi_z, 1.0 + 0.0 * phi_z
     return xp.moveaxis(xp.stack([xp.stack([c, s, z]), xp.stack([-s, c, z]), xp.stack([z, z, o])]), (0, 1), (-2, -1))
@@ -40,7 +41,7 @@ def restart(phi_x, phi_y, phi_z, frame=None):
     module). ``dcm_312(phi_x, phi_y, 0) - 1`` is formed first, so an untilted row keeps its frame exactly."""
     xp = array_module(phi_x, phi_y, phi_z, *(() if frame is None else (frame,)))
     eye = xp.eye(3)
-    r3 = _rotation_z(phi_z)
+    r3 = spin_frame(phi_z)
     tilt = matrices(phi_x, phi_y, 0.0 * phi_z) - eye
     turn = xp.swapaxes(r3, -1, -2) @ tilt @ r3
     return eye + turn if frame is None else frame + turn @ frame
@@ -64,11 +65,6 @@ def attitude(phi_x, phi_y, phi_z, frame=None):
     xp = array_module(phi_x, phi_y, phi_z, frame)
     own = xp.arctan2(-frame[..., 1, 0], frame[..., 1, 1])
     return angles_312(matrices(phi_x, phi_y, phi_z) @ frame, phi_z + own)
-
-
-def spin_frame(phi_z):
-    """``R3(phi_z)`` ``(..., 3, 3)``: the attitude of an untilted row in its frame."""
-    return _rotation_z(phi_z)
 
 
 def sun_phase(c_bn, reference):

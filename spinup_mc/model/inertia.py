@@ -23,9 +23,9 @@ from typing import NamedTuple
 import numpy as np
 
 from .arrays import array_module
-from .attitude import dcm_312, momentum_of
+from .attitude import momentum_of
 from .columns import PRODUCTS, TILTS
-from .frames import angles_312
+from .frames import angles_312, matrices
 
 MAX_TILT = np.pi / 4  # rad: within it the spin axis is surely the principal axis nearest body z
 
@@ -208,14 +208,14 @@ def _apply(m, v):
 def start_frame(cols, frames: Frames) -> np.ndarray:
     """``C_PN = c C_BN(0)``: the principal axes at the start from the inertial frame, the first phase's
     frame (``frames``)."""
-    return frames.c @ np.moveaxis(dcm_312(cols["phi_x0"], cols["phi_y0"], cols["phi_z0"]), (0, 1), (1, 2))
+    return frames.c @ matrices(cols["phi_x0"], cols["phi_y0"], cols["phi_z0"])
 
 
 def to_body(row, cols, frames: Frames) -> dict[str, np.ndarray]:
     """A row of the model (principal axes from the inertial frame of the body at the start: the
     chain starts in ``start_frame``) in the body frame, with its momentum outputs from the full ``J``."""
     w = _apply(np.swapaxes(frames.c, 1, 2), [row["wx"], row["wy"], row["wz"]])
-    c_pn = np.moveaxis(dcm_312(row["phi_x"], row["phi_y"], row["phi_z"]), (0, 1), (1, 2))
+    c_pn = matrices(row["phi_x"], row["phi_y"], row["phi_z"])
     phi = angles_312(np.swapaxes(frames.c, 1, 2) @ c_pn, row["phi_z"])
     return dict(zip(("wx", "wy", "wz", "phi_x", "phi_y", "phi_z"), (*w, *phi))) | body_momentum(w, phi, cols)
 
@@ -232,6 +232,6 @@ def principal_tilts(phi, c, c_mn):
     model's inertial frame ``c_mn``) at the body's 3-1-2 angles ``phi`` (three arrays; NumPy or JAX,
     ``c`` and ``c_mn`` one case's or a stack)."""
     xp = array_module(*phi, c)
-    c_bn = xp.moveaxis(dcm_312(*phi), (0, 1), (-2, -1))
+    c_bn = matrices(*phi)
     phi_x, phi_y, _ = angles_312(c @ c_bn @ xp.swapaxes(c_mn, -1, -2), 0.0 * phi[0])
     return xp.maximum(xp.abs(phi_x), xp.abs(phi_y))

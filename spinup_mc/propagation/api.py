@@ -9,7 +9,6 @@ import pandas as pd
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ..model import frames, inertia
-from ..model.attitude import dcm_312
 from ..model.columns import KERNEL_METHODS, METHOD_USED, OPTIONAL_INPUTS, OUTPUTS, PRINCIPAL_TILT, STATE, VALIDITY
 from ..model.inertia import mass_form
 from ..model.longuski import Layout, case_layouts
@@ -189,7 +188,7 @@ def _phase_start_attitudes(cols, t, options):
     starts = np.cumsum([0.0] + [cols[p.duration][0] for p in sequence.phases[:-1]])
     phase = np.maximum(np.searchsorted(starts, t, side="left") - 1, 0)
     phi = np.array(angles)[:, :, 0][phase]
-    return np.moveaxis(dcm_312(*phi.T), (0, 1), (1, 2))
+    return frames.matrices(*phi.T)
 
 
 def _sequence_trajectory(case, t, method, rtol, limits, sequence):
