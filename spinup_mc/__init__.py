@@ -54,16 +54,18 @@ _MODULES = {
         "VALIDITY",
     ),
     ".model.longuski": ("Layout", "rates_and_angles"),
+    ".model.pointing": ("Pointing",),
     ".model.sequence": ("SINGLE_BURN", "Phase", "Sequence", "Train"),
     ".model.validation": ("ValidityLimits", "as_columns"),
     ".montecarlo.rundir": ("read_run",),
-    ".propagation.api": ("final_state", "trajectory"),
+    ".propagation.api": ("final_state", "h_path", "trajectory"),
     ".propagation.compilation": ("enable_compilation_cache",),
     ".propagation.kernels": ("propagate",),
 }
 
 __all__ = [
     "final_state",
+    "h_path",
     "trajectory",
     "propagate",
     "rates_and_angles",
@@ -71,6 +73,7 @@ __all__ = [
     "Sequence",
     "Phase",
     "Train",
+    "Pointing",
     "SINGLE_BURN",
     "as_columns",
     "ValidityLimits",

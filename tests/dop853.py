@@ -11,7 +11,7 @@ principal, the full matrix ``J`` (3, 3): then ``J w' = M - w x (J w)`` and ``H_N
 import math
 
 import numpy as np
-from scipy.integrate import ode
+from scipy.integrate import ode, solve_ivp
 
 RTOL, ATOL = 1e-12, 1e-15
 
@@ -93,3 +93,51 @@ def direction(v):
 def angle(u, v):
     """The angle between two vectors (rad), accurate when it is small."""
     return math.atan2(np.linalg.norm(np.cross(u, v)), np.dot(u, v))
+
+
+def _ivp_rhs(inertia, torque):
+    f = _rhs(inertia, torque)
+    return lambda t, y: f(t, y)
+
+
+def _sun_phase(y, reference):
+    r = dcm_312(*y[3:]) @ np.asarray(reference)
+    return np.arctan2(-r[1], r[0])
+
+
+def train_end(c, i, train, name="tilt", reference=(1.0, 0.0, 0.0)):
+    """``(state, waits)``: scipy's DOP853 (``solve_ivp``) through the pulse train ``name`` (``train``: its
+    ``count`` and ``every``) of case ``i`` of the columns ``c``, from the case's rates, untilted: the coast
+    to each gate by event location on the spin phase a sun sensor measures from ``reference``, then the pulse."""
+    inertia = (c["Ix"][i], c["Iy"][i], c["Iz"][i])
+    torque = [c[f"torque_{a}_{name}"][i] for a in "xyz"]
+    width, fire_at, wz_dot = c[f"width_{name}"][i], c[f"fire_at_{name}"][i], torque[2] / c["Iz"][i]
+    y = np.array([c["wx0"][i], c["wy0"][i], c["wz0"][i], 0.0, 0.0, 0.0])
+    waits = []
+    for j in range(train.count):
+        target = fire_at - (0.5 * width * y[2] + 0.125 * wz_dot * width**2)
+        crossing = lambda t, y, target=target: np.sin(_sun_phase(y, reference) - target)  # noqa: E731
+        crossing.direction = np.sign(y[2])
+        skip = 0 if j == 0 else train.every - 1
+        horizon = 2 * np.pi * (skip + 1.5) / abs(y[2])
+        step = np.pi / (4 * abs(y[2]))  # (a spin about z alone is exact in one step: events inside it would go unseen)
+        sol = solve_ivp(
+            _ivp_rhs(inertia, [0, 0, 0]),
+            (0, horizon),
+            y,
+            "DOP853",
+            rtol=1e-12,
+            atol=1e-15,
+            events=crossing,
+            max_step=step,
+        )
+        times = [t for t, s in zip(sol.t_events[0], sol.y_events[0]) if np.cos(_sun_phase(s, reference) - target) > 0]
+        wait = times[skip]
+        waits.append(wait)
+        y = (
+            solve_ivp(_ivp_rhs(inertia, [0, 0, 0]), (0, wait), y, "DOP853", rtol=1e-12, atol=1e-15).y[:, -1]
+            if wait
+            else y
+        )
+        y = solve_ivp(_ivp_rhs(inertia, torque), (0, width), y, "DOP853", rtol=1e-12, atol=1e-15).y[:, -1]
+    return y, np.array(waits)

@@ -7,46 +7,11 @@ whose gates are the crossings of the same spin phase found by its event location
 import dop853
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 import spinup_mc as sm
 from spinup_mc.model.sequence import Sequence, Train
 from spinup_mc.propagation import segments
 from spinup_mc.propagation.chain import expanded
-
-REFERENCE = (1.0, 0.0, 0.0)
-
-
-def _rhs(inertia, torque):
-    f = dop853._rhs(inertia, torque)
-    return lambda t, y: f(t, y)
-
-
-def _sun_phase(y):
-    r = dop853.dcm_312(*y[3:]) @ np.asarray(REFERENCE)
-    return np.arctan2(-r[1], r[0])
-
-
-def _reference(c, i, train, name="tilt"):
-    """DOP853 through the train of case ``i``: the coast to each gate by event location, then the pulse."""
-    inertia = (c["Ix"][i], c["Iy"][i], c["Iz"][i])
-    torque = [c[f"torque_{a}_{name}"][i] for a in "xyz"]
-    width, fire_at, wz_dot = c[f"width_{name}"][i], c[f"fire_at_{name}"][i], torque[2] / c["Iz"][i]
-    y = np.array([c["wx0"][i], c["wy0"][i], c["wz0"][i], 0.0, 0.0, 0.0])
-    waits = []
-    for j in range(train.count):
-        target = fire_at - (0.5 * width * y[2] + 0.125 * wz_dot * width**2)
-        crossing = lambda t, y, target=target: np.sin(_sun_phase(y) - target)  # noqa: E731
-        crossing.direction = np.sign(y[2])
-        skip = 0 if j == 0 else train.every - 1
-        horizon = 2 * np.pi * (skip + 1.5) / abs(y[2])
-        sol = solve_ivp(_rhs(inertia, [0, 0, 0]), (0, horizon), y, "DOP853", rtol=1e-12, atol=1e-15, events=crossing)
-        times = [t for t, s in zip(sol.t_events[0], sol.y_events[0]) if np.cos(_sun_phase(s) - target) > 0]
-        wait = times[skip]
-        waits.append(wait)
-        y = solve_ivp(_rhs(inertia, [0, 0, 0]), (0, wait), y, "DOP853", rtol=1e-12, atol=1e-15).y[:, -1] if wait else y
-        y = solve_ivp(_rhs(inertia, torque), (0, width), y, "DOP853", rtol=1e-12, atol=1e-15).y[:, -1]
-    return y, np.array(waits)
 
 
 def _cases(n, seed, torque, iz_over_it=1.35, mz=0.05, width=1.5):
@@ -81,7 +46,7 @@ def test_a_train_waits_for_each_cases_own_gates_and_turns_h(name):
     assert out["valid"].all()
     _, explicit = expanded(sm.as_columns(c, sequence), sequence)
     for i in range(n):
-        y, waits = _reference(c, i, train)
+        y, waits = dop853.train_end(c, i, train)
         got = np.array([explicit[f"duration_tilt_gate_{j}"][i] for j in range(train.count)])
         assert np.max(np.abs(got - waits)) * c["wz0"][i] < 2e-4  # rad of spin phase
         inertia = (c["Ix"][i], c["Iy"][i], c["Iz"][i])
@@ -101,7 +66,7 @@ def test_the_truth_and_the_trajectory_take_the_same_gates():
     sequence = Sequence.of(("tilt", "pulses", train), ("coast", "coast"))
     c = _cases(1, seed=4, torque=5.0) | {"duration_coast": np.array([100.0])}
     analytic, truth = sm.final_state(c, sequence=sequence), sm.final_state(c, "numerical", sequence=sequence)
-    y, _ = _reference(c, 0, train)
+    y, _ = dop853.train_end(c, 0, train)
     inertia = (c["Ix"][0], c["Iy"][0], c["Iz"][0])
     h = dop853.momentum(inertia, y)
     got = truth[["hx_at_tilt", "hy_at_tilt", "hz_at_tilt"]].to_numpy(float)[0]

@@ -48,13 +48,19 @@ class SpacecraftConf:
 @dataclass
 class PhaseConf:
     name: str = MISSING  # outputs at its end: <output>_at_<name>; its inputs: duration_<name>, thrust_scale_<name>
-    kind: str = MISSING  # "final_spin" (a burn to wz_final), "duration" (a burn of `duration` s) or "coast"
+    kind: str = MISSING  # "final_spin" (a burn to wz_final), "duration" (a burn of `duration` s), "coast" or "pulses"
     wz_final: float | None = None  # rad/s
     duration: float | None = None  # s
     cutoff: str = "timer"  # "timer": duration from the nominal; "spin_rate" (or "rate"): each case stops at wz_final
     thrusters: list[str] | None = None  # torque_model=thrusters: the thrusters that fire (default all)
     torque: list[float] | None = None  # the torques models: its own [Mx, My, Mz] (N m; default the spacecraft's)
     thrust_scale: float = 1.0  # scales its thrust, and so its torque
+    # kind: pulses (a pulse train): `count` pulses of `width` s, one every `every` revolutions, each centred on
+    # the spin phase `fire_at` (deg, about the spin axis from the plane of H and maneuver.reference)
+    count: int | None = None
+    width: float | None = None  # s; solved with a commanded maneuver.target
+    fire_at: float | None = None  # deg; solved with a commanded maneuver.target
+    every: int | None = None  # default 1
 
 
 @dataclass
@@ -65,6 +71,10 @@ class ManeuverConf:
     duration: float | None = None  # s
     cutoff: str = "timer"  # "timer": t_f from the nominal; "spin_rate" (or "rate"): each case stops at wz_final
     phases: list[PhaseConf] = field(default_factory=list)  # a sequence of phases instead of one burn
+    reference: list[float] | None = None  # the inertial direction a train's sun sensor measures from (default x)
+    # the target of H: "nominal" (the nominal's end H; a train's default) or {precession, azimuth} (deg, from
+    # the start's H and the reference's plane): outputs h_error and precession
+    target: Any = None
 
 
 @dataclass

@@ -140,6 +140,7 @@ def linear_prediction(plan: Plan, names, requirements, n_samples: int) -> tuple[
         thrusters=plan.thrusters,
         outputs=tuple(outputs),
         phases=plan.phases,
+        pointing=plan.pointing,
         scales=np.sqrt(np.diag(sigma)),
     )
     in_group = np.array([name in names for name in inputs])

@@ -85,7 +85,7 @@ def _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases):
     if wz_final is not None:
         values.setdefault("t_f", 0.0)  # replaced by kernel_inputs
     cols = kernel_inputs({k: np.array([v]) for k, v in values.items()}, torque_model, wz_final, thrusters, phases)
-    sequence = sequence_of(phases)._replace(mass=inertia.mass_form(values))
+    sequence = sequence_of(phases, inertia.mass_form(values))
     return values, as_columns({k: np.asarray(cols[k]) for k in sequence.inputs if k in cols}, sequence)
 
 
@@ -107,6 +107,7 @@ def jacobian(
     thrusters=(),
     outputs=OUTPUTS,
     phases=(),
+    pointing=None,
     scales=None,
     checkpoints=8,
     chunk_size=None,
@@ -127,7 +128,7 @@ def jacobian(
     ``checkpoints``, ``chunk_size``: the run's (the outputs do not depend on them; the programs'
     shapes do: the points are padded to a whole chunk)."""
     values, cols = _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases)
-    sequence = sequence_of(phases)._replace(mass=inertia.mass_form(values))
+    sequence = sequence_of(phases, inertia.mass_form(values), pointing)
     names = list(names)
     unknown = [n for n in names if n not in values and n not in sequence.inputs]
     if unknown:
@@ -170,6 +171,7 @@ def linear_covariance(
     thrusters=(),
     outputs=OUTPUTS,
     phases=(),
+    pointing=None,
     checkpoints=8,
     chunk_size=None,
 ) -> LinearCovariance:
@@ -184,7 +186,7 @@ def linear_covariance(
     if not np.allclose(sigma, sigma.T) or np.linalg.eigvalsh(sigma).min() < -1e-12 * max(np.abs(sigma).max(), 1):
         raise ValueError("input_cov: must be symmetric positive semi-definite")
     options = dict(torque_model=torque_model, wz_final=wz_final, thrusters=thrusters, outputs=outputs, phases=phases)
-    options.update(checkpoints=checkpoints, chunk_size=chunk_size)
+    options.update(pointing=pointing, checkpoints=checkpoints, chunk_size=chunk_size)
     mean, jac = jacobian(nominal, names, scales=np.sqrt(np.diag(sigma)), **options)
     j = jac.to_numpy()
     cov = pd.DataFrame(j @ sigma @ j.T, index=list(outputs), columns=list(outputs))
@@ -203,6 +205,7 @@ def plan_linear_covariance(plan: Plan, outputs=OUTPUTS, checkpoints=8, chunk_siz
         thrusters=plan.thrusters,
         outputs=outputs,
         phases=plan.phases,
+        pointing=plan.pointing,
         checkpoints=checkpoints,
         chunk_size=chunk_size,
     )

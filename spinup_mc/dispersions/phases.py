@@ -3,12 +3,16 @@ adds, and the map from the sampled variables to every phase's torque and duratio
 
 A phase is ``{name, kind, ...}``: ``kind: final_spin`` (``wz_final``, ``cutoff: timer | spin_rate``,
 ``rate`` the same as ``spin_rate``) or ``kind: duration`` (``duration``, s) is a burn; ``kind: coast``
-(``duration``) has no torque. A burn's torque is the spacecraft's: in the torques models its own
+(``duration``) has no torque; ``kind: pulses`` is a pulse train (``model.sequence.Train``): ``count``
+pulses of ``width`` s, one every ``every`` revolutions (default 1), each centred on the spin phase
+``fire_at`` (deg, from the plane of H and ``maneuver.reference``; the column ``fire_at_<phase>`` is
+in rad), its torque a burn's. A burn's torque is the spacecraft's: in the torques models its own
 ``torque: [Mx, My, Mz]`` or the spacecraft's (shared with every phase that uses it), with
 ``torque_model: thrusters`` the ``thrusters`` that fire (default all); ``thrust_scale`` (default 1)
 scales it. Inputs a phase adds: ``duration_<phase>`` (unless the burn stops at its spin rate),
-``thrust_scale_<phase>`` and, with its own torque, ``Mx_<phase>, My_<phase>, Mz_<phase>``; a
-thruster's and the centre of mass's inputs are the same physical error in every phase.
+``thrust_scale_<phase>`` and, with its own torque, ``Mx_<phase>, My_<phase>, Mz_<phase>``; a train's
+``width_<phase>`` and ``fire_at_<phase>`` (biases common to its pulses). A thruster's and the centre of
+mass's inputs are the same physical error in every phase.
 """
 
 from dataclasses import dataclass
@@ -16,27 +20,39 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model import thrusters as thr
-from ..model.sequence import BURN, COAST, SINGLE_BURN, Sequence
+from ..model.sequence import BURN, COAST, PULSES, SINGLE_BURN, Sequence, Train, fired
 from .checks import check_mapping, fail
 
-PHASE_KINDS = ("final_spin", "duration", "coast")
-_KEYS = ("name", "kind", "wz_final", "duration", "cutoff", "thrusters", "torque", "thrust_scale")
+PHASE_KINDS = ("final_spin", "duration", "coast", "pulses")
+_TRAIN_KEYS = ("count", "width", "fire_at", "every")
+_KEYS = ("name", "kind", "wz_final", "duration", "cutoff", "thrusters", "torque", "thrust_scale") + _TRAIN_KEYS
 _CUTOFFS = ("timer", "spin_rate", "rate")
 SPACECRAFT, OWN, THRUSTERS = "spacecraft", "own", "thrusters"
+NOMINAL = "nominal"  # maneuver.target: the nominal's own end H (``targets``)
 
 
 @dataclass(frozen=True)
 class PhaseSpec:
     name: str
-    kind: str  # BURN or COAST
-    torque: str | None = None  # SPACECRAFT, OWN or THRUSTERS (burns)
+    kind: str  # BURN, COAST or PULSES
+    torque: str | None = None  # SPACECRAFT, OWN or THRUSTERS (burns and trains)
     thrusters: tuple[str, ...] = ()  # THRUSTERS: the ones that fire
     wz_final: float | None = None  # set where the burn stops at this spin rate (its duration derived)
     timer: float | None = None  # set where the burn is timed to end the nominal at this spin (``timers``)
+    train: Train | None = None  # PULSES: its shape
 
     @property
     def duration(self) -> str:
-        return f"duration_{self.name}"
+        """The column of its duration (s): of each pulse, for a train (``model.sequence.Phase``)."""
+        return f"width_{self.name}" if self.kind == PULSES else f"duration_{self.name}"
+
+    @property
+    def fire_at(self) -> str:
+        return f"fire_at_{self.name}"
+
+    @property
+    def fires(self) -> bool:
+        return self.kind != COAST
 
     @property
     def scale(self) -> str:
@@ -52,9 +68,13 @@ class PhaseSpec:
         return tuple(f"torque_{a}_{self.name}" for a in "xyz")
 
 
-def sequence_of(specs) -> Sequence:
-    """The model's sequence of the phases ``specs`` (``SINGLE_BURN`` for none)."""
-    return Sequence.of(*((s.name, s.kind) for s in specs)) if specs else SINGLE_BURN
+def sequence_of(specs, mass=(), pointing=None) -> Sequence:
+    """The model's sequence of the phases ``specs`` (``SINGLE_BURN`` for none), with its mass-property
+    columns and its ``model.pointing.Pointing``."""
+    if not specs:
+        return SINGLE_BURN._replace(mass=mass)
+    phases = ((s.name, s.kind) + ((s.train,) if s.train else ()) for s in specs)
+    return Sequence.of(*phases)._replace(mass=mass, pointing=pointing)
 
 
 _fail = fail
@@ -75,7 +95,13 @@ def _number(value, field, rule_ok, rule):
 def _check_keys(entry, field, kind):
     check_mapping(entry, field, _KEYS)
     given = {k for k, v in entry.items() if v is not None}
-    banned = {"coast": ("wz_final", "thrusters", "torque"), "duration": ("wz_final",), "final_spin": ("duration",)}
+    train = _TRAIN_KEYS if kind != "pulses" else ()
+    banned = {
+        "coast": ("wz_final", "thrusters", "torque") + train,
+        "duration": ("wz_final",) + train,
+        "final_spin": ("duration",) + train,
+        "pulses": ("wz_final", "duration"),
+    }
     for key in banned[kind]:
         if key in given:
             _fail(f"{field}.{key}", f"not a key of kind {kind!r}")
@@ -121,7 +147,7 @@ def parse_phases(maneuver, nominal, model, thrusters) -> tuple[tuple[PhaseSpec, 
             _fail(f"maneuver.{key}", "a maneuver with phases gives it in each phase")
     by_name = {t.name: t for t in thrusters}
     specs, values, seen = [], {}, set()
-    spin = nominal["wz0"]
+    spin, reference, target = nominal["wz0"], reference_of(maneuver), maneuver.get("target")
     for i, entry in enumerate(entries):
         field = f"maneuver.phases[{i}]"
         kind = entry.get("kind") if isinstance(entry, dict) else None
@@ -147,9 +173,16 @@ def parse_phases(maneuver, nominal, model, thrusters) -> tuple[tuple[PhaseSpec, 
             base = own if source == OWN else (nominal["Mx"], nominal["My"], nominal["Mz"])
         mz = scale * float(base[2])
         cutoff = entry.get("cutoff") or "timer"
-        if cutoff not in _CUTOFFS or (cutoff != "timer" and kind == "duration"):
+        if cutoff not in _CUTOFFS or (cutoff != "timer" and kind != "final_spin"):
             _fail(f"{field}.cutoff", "must be 'timer', or 'spin_rate' (also 'rate') with kind 'final_spin'")
         spec = PhaseSpec(name, BURN, source, names)
+        if kind == "pulses":
+            torque = tuple(scale * float(m) for m in base)
+            spec, train = _train(entry, field, name, source, names, reference, target, torque, spin, nominal["Iz"])
+            values.update(train, **{spec.scale: scale}, **dict(zip(spec.own_torque, own or ())))
+            spin = spin + mz * spec.train.count * train[spec.duration] / nominal["Iz"]
+            specs.append(spec)
+            continue
         if kind == "duration":
             duration = _number(entry.get("duration"), f"{field}.duration", lambda v: v >= 0, ">= 0 (s)")
         else:
@@ -171,6 +204,97 @@ def parse_phases(maneuver, nominal, model, thrusters) -> tuple[tuple[PhaseSpec, 
     return tuple(specs), values
 
 
+def reference_of(maneuver) -> tuple[float, float, float]:
+    """``maneuver.reference``: the inertial direction (default x) a train's sun sensor measures from."""
+    value = maneuver.get("reference")
+    if value is None:
+        return (1.0, 0.0, 0.0)
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        _fail("maneuver.reference", f"must be three numbers [x, y, z] (a direction in the start frame), got {value!r}")
+    out = np.array([_number(v, f"maneuver.reference[{k}]", lambda _: True, "a direction") for k, v in enumerate(value)])
+    if not np.linalg.norm(out) > 0:
+        _fail("maneuver.reference", "must not be zero")
+    return tuple(float(v) for v in out / np.linalg.norm(out))
+
+
+def _train(entry, field, name, source, names, reference, target, torque, spin, iz):
+    """``(spec, values)`` of a pulse train: its shape and the nominals of its width and gate (rad);
+    with a commanded ``target``, both are ``targets.first_guess``'s (``targets.aimed`` solves them)."""
+    count, every = entry.get("count"), entry.get("every", 1)
+    every = 1 if every is None else every
+    for key, value in (("count", count), ("every", every)):
+        if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+            _fail(f"{field}.{key}", f"must be an integer >= 1, got {value!r}")
+    spec = PhaseSpec(name, PULSES, source, names, train=Train(count, every, reference))
+    period = 2 * np.pi * every / abs(spin) if spin else np.inf
+    if isinstance(target, dict):
+        for key in ("width", "fire_at"):
+            if entry.get(key) is not None:
+                _fail(f"{field}.{key}", "maneuver.target solves it: leave it out, or give target: nominal")
+        width, fire_at = first_guess(target, torque, spin * iz, count)
+        if not width < period:
+            _fail("maneuver.target", unreachable(count, width, period))
+        return spec, {spec.duration: width, spec.fire_at: fire_at}
+    width = _number(entry.get("width"), f"{field}.width", lambda v: v > 0, "> 0 (s, each pulse)")
+    if not width < period:
+        _fail(f"{field}.width", f"{width} s must be shorter than the pulse period {period:.6g} s (every / spin)")
+    fire_at = _number(
+        entry.get("fire_at"), f"{field}.fire_at", lambda _: True, "deg, the spin phase at each pulse's centre"
+    )
+    return spec, {spec.duration: width, spec.fire_at: float(np.deg2rad(fire_at))}
+
+
+def unreachable(count, width, period) -> str:
+    """The rule a commanded target breaks when its train's pulses would be ``width`` s long."""
+    return (
+        f"the train of {count} pulses needs pulses of {width:.4g} s to reach it, not in (0, {period:.4g}) s "
+        "(the pulse period): raise the count or the thrust"
+    )
+
+
+def first_guess(target, torque, h, count) -> tuple[float, float]:
+    """``(width, fire_at)`` (s, rad) of a train of ``count`` pulses that turns H (``h``, N m s, along
+    the spin) by the target's ``precession`` toward its ``azimuth`` (``targets``): each pulse adds the
+    transverse torque times its width to H, in the torque's direction, which lies ``atan2(My, Mx)``
+    ahead of body x, itself ``fire_at`` ahead of the reference's plane at the pulse's centre."""
+    transverse = float(np.hypot(torque[0], torque[1]))
+    if not transverse > 0:
+        _fail("maneuver.target", "the train's torque has no transverse part: it cannot turn H")
+    precession, azimuth = target_angles(target)
+    width = abs(h) * precession / (count * transverse)
+    fire_at = azimuth - np.arctan2(torque[1], torque[0])
+    return float(width), float(np.arctan2(np.sin(fire_at), np.cos(fire_at)))
+
+
+def parse_target(maneuver, specs):
+    """The target of ``maneuver.target``: ``NOMINAL``, ``(precession, azimuth)`` (rad) or None (no
+    pointing outputs: the default of a maneuver without a pulse train)."""
+    value = maneuver.get("target")
+    trains = [s for s in specs if s.kind == PULSES]
+    if value is None:
+        return NOMINAL if trains else None
+    if not specs:
+        fail("maneuver.target", "needs maneuver.phases (a single burn has no target)")
+    if value == NOMINAL:
+        return NOMINAL
+    if not isinstance(value, dict):
+        fail("maneuver.target", f"must be 'nominal' or {{precession, azimuth}} (deg), got {value!r}")
+    if len(trains) != 1:
+        fail(
+            "maneuver.target",
+            f"a commanded target solves one pulse train's width and gate; the maneuver has {len(trains)}",
+        )
+    return target_angles(value)
+
+
+def target_angles(target) -> tuple[float, float]:
+    """``(precession, azimuth)`` (rad) of a commanded ``maneuver.target`` ({precession, azimuth}, deg)."""
+    check_mapping(target, "maneuver.target", ("precession", "azimuth"))
+    precession = _number(target.get("precession"), "maneuver.target.precession", lambda v: 0 < v < 90, "in (0, 90) deg")
+    azimuth = _number(target.get("azimuth", 0.0), "maneuver.target.azimuth", lambda _: True, "deg")
+    return float(np.deg2rad(precession)), float(np.deg2rad(azimuth))
+
+
 def dispersible(specs, model, thrusters) -> list[str]:
     """The inputs of a sequence that may be dispersed, besides the body and its initial state."""
     out = []
@@ -181,8 +305,9 @@ def dispersible(specs, model, thrusters) -> list[str]:
         out += [v for t in thrusters if t.name in firing for v in thr.variables(t.name)] + list(thr.CG)
     for s in specs:
         out += list(s.own_torque) if s.torque == OWN else []
-        out += [s.scale] if s.kind == BURN else []
+        out += [s.scale] if s.fires else []
         out += [s.duration] if s.wz_final is None else []
+        out += [s.fire_at] if s.kind == PULSES else []
     return out
 
 
@@ -190,7 +315,7 @@ def check_names(specs, names) -> None:
     """No input name may mean two things (a thruster named ``scale_x`` and a phase ``x`` would both
     read ``thrust_scale_x``)."""
     counts = {}
-    for n in list(names) + [c for s in specs for c in (s.applied if s.kind == BURN else ())]:
+    for n in list(names) + [c for s in specs for c in (s.applied if s.fires else ())]:
         counts[n] = counts.get(n, 0) + 1
     twice = sorted(n for n, k in counts.items() if k > 1)
     if twice:
@@ -198,13 +323,13 @@ def check_names(specs, names) -> None:
 
 
 def sequence_inputs(values, specs, thrusters):
-    """Every phase's torque ``torque_<axis>_<phase>`` and duration, and ``t_f`` their total, from the
-    sampled variables (arrays or scalars; jit/vmap/grad)."""
+    """Every phase's torque ``torque_<axis>_<phase>`` and duration, and ``t_f`` their total (none with
+    a train: its gates set its length), from the sampled variables (arrays or scalars; jit/vmap/grad)."""
     values = dict(values)
     by_name = {t.name: t for t in thrusters}
     spin, total = values["wz0"], 0.0
     for s in specs:
-        if s.kind == BURN:
+        if s.fires:
             if s.torque == THRUSTERS:
                 base = thr.torque(values, [by_name[n] for n in s.thrusters])
             else:
@@ -213,7 +338,8 @@ def sequence_inputs(values, specs, thrusters):
             values.update(zip(s.applied, applied))
             if s.wz_final is not None:  # burn until the spin rate (first order, eq. 4) reaches wz_final
                 values[s.duration] = (s.wz_final - spin) * values["Iz"] / applied[2]
-            spin = spin + applied[2] * values[s.duration] / values["Iz"]
+            spin = spin + applied[2] * fired(values, s) / values["Iz"]
         total = total + values[s.duration]
-    values["t_f"] = total
+    if not any(s.kind == PULSES for s in specs):
+        values["t_f"] = total
     return values

@@ -32,10 +32,11 @@ from ..model import thrusters as thr
 from ..model.arrays import array_module
 from ..model.columns import INPUTS, PRODUCTS, TILTS
 from ..model.inertia import mass_form
+from ..model.pointing import Pointing
 from ..model.sequence import SINGLE_BURN, Sequence, at
 from ..model.validation import as_columns, check_physics
 from .checks import check_mapping, fail
-from .phases import PhaseSpec, check_names, dispersible, parse_phases, sequence_inputs, sequence_of
+from .phases import PhaseSpec, check_names, dispersible, parse_phases, parse_target, sequence_inputs, sequence_of
 
 VARIABLES = (
     "Ix",
@@ -98,6 +99,8 @@ class Plan:
     phases: tuple[PhaseSpec, ...] = ()  # maneuver.phases; () for a single burn
     mass: tuple[str, ...] = ()  # the mass-property inputs (PRODUCTS or TILTS); () for principal body axes
     timer: float | None = None  # a single burn timed to end the nominal at this spin (cutoff: timer)
+    target: object = None  # ``targets.parse_target``'s: "nominal", (precession, azimuth) rad, or None
+    pointing: Pointing | None = None  # the target's direction and the nominal's start H (``targets.aimed``)
 
     @property
     def nominal_dict(self):
@@ -105,7 +108,7 @@ class Plan:
 
     @property
     def sequence(self) -> Sequence:
-        return sequence_of(self.phases)._replace(mass=self.mass)
+        return sequence_of(self.phases, self.mass, self.pointing)
 
     @property
     def inputs(self) -> tuple[str, ...]:
@@ -114,8 +117,12 @@ class Plan:
 
     @property
     def outputs(self) -> tuple[str, ...]:
-        """The output columns: ``OUTPUTS``, and ``<output>_at_<phase>`` for a sequence."""
-        return self.sequence.outputs
+        """The output columns: ``OUTPUTS``, ``<output>_at_<phase>`` for a sequence, and ``POINTING``
+        with a target (known before ``targets.aimed`` sets its direction: a pointing yet to come)."""
+        sequence = self.sequence
+        if self.target is not None and self.pointing is None:
+            sequence = sequence._replace(pointing=Pointing(None, None))
+        return sequence.outputs
 
     @property
     def timers(self) -> tuple[tuple[str, str, float, str], ...]:
@@ -342,7 +349,7 @@ def _sequence(spacecraft, maneuver, model, thrusters, thruster_nominal, mass):
     allowed = list(_BODY + mass) + dispersible(phases, model, thrusters)
     check_names(phases, allowed)
     cols = sequence_inputs({k: np.array([v]) for k, v in nominal.items()}, phases, thrusters)
-    sequence = sequence_of(phases)._replace(mass=mass)
+    sequence = sequence_of(phases, mass)
     try:
         check_physics({k: np.asarray(cols[k]) for k in sequence.inputs}, sequence)
     except ValueError as err:
@@ -380,7 +387,8 @@ def make_plan(spacecraft, maneuver, uncertainty, columns=()) -> Plan:
             seen.append(name)
     dispersions = tuple(_dispersion(k, v, nominal[k]) for k, v in disp_specs.items())
     groups = tuple(_group(i, g, nominal) for i, g in enumerate(group_specs))
-    return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final, thrusters, phases, mass, timer)
+    target = parse_target(maneuver, phases)
+    return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final, thrusters, phases, mass, timer, target)
 
 
 def _draw_one(d: Dispersion, key, nominal):
@@ -489,8 +497,9 @@ def _draw(plan: Plan, seed, case_ids):
 def derived_inputs(plan: Plan) -> tuple[str, ...]:
     """The torques ``kernel_inputs`` computes from the physical inputs (never sampled or read)."""
     if plan.phases:
-        derived = [c for p in plan.phases if p.kind == "burn" for c in p.applied]
-        return tuple(derived + [p.duration for p in plan.phases if p.wz_final is not None] + ["t_f"])
+        derived = [c for p in plan.phases if p.fires for c in p.applied]
+        total = ["t_f"] if "t_f" in plan.inputs else []  # (none with a train)
+        return tuple(derived + [p.duration for p in plan.phases if p.wz_final is not None] + total)
     return {"components": (), "misalignment": ("Mx", "My"), "thrusters": ("Mx", "My", "Mz")}[plan.torque_model]
 
 

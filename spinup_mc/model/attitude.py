@@ -45,7 +45,7 @@ def _to_inertial(c, v):
     return [c[0][j] * v[0] + c[1][j] * v[1] + c[2][j] * v[2] for j in range(3)]
 
 
-def _angle_between(u, v):
+def angle_between(u, v):
     """Angle between two vectors, accurate at small angles (atan2 of |u x v| and u . v)."""
     cross = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
     return array_module(*u, *v).arctan2(_norm(cross), u[0] * v[0] + u[1] * v[1] + u[2] * v[2])
@@ -76,7 +76,7 @@ def momentum_of(h_body, phi, h0_body, phi0):
         "hx": h_n[0] / norm,
         "hy": h_n[1] / norm,
         "hz": h_n[2] / norm,
-        "h_angle": _angle_between(h_n, h0),
+        "h_angle": angle_between(h_n, h0),
         # nutation: half-cone angle between H and the spin axis (+z or -z, whichever spins)
         "nutation": xp.arctan2(xp.hypot(h_body[0], h_body[1]), xp.abs(h_body[2])),
     }

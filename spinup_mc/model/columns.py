@@ -11,6 +11,8 @@ PRINCIPAL_TILT = "principal_tilt"
 STATE = ("wx", "wy", "wz", "phi_x", "phi_y", "phi_z")
 MOMENTUM = ("hx", "hy", "hz", "h_angle", "nutation")
 OUTPUTS = STATE + MOMENTUM
+# a maneuver with a target (``pointing``): H from the target and from the nominal start H (rad)
+POINTING = ("h_error", "precession")
 # phi_xy_max: largest |phi_x|, |phi_y| over the checkpoints (rad); asymmetry: |Ix - Iy| / (Ix + Iy);
 # spin_through_zero: wz changes sign during the maneuver; valid: inside the validity limits.
 VALIDITY = ("phi_xy_max", "asymmetry", "spin_through_zero", "valid")

@@ -9,16 +9,18 @@ and duration as columns: a burn ``p`` reads ``torque_x_<p>, torque_y_<p>, torque
 one every ``every`` revolutions) its torque while firing, each pulse's width ``width_<p>`` (s) and
 the spin phase at each pulse's centre ``fire_at_<p>`` (rad, ``frames.sun_phase``): each case waits
 for its own gate, solved from its own state (``propagation.chain``). ``SINGLE_BURN``, today's
-one-burn maneuver, reads ``Mx, My, Mz`` and ``t_f``. The outputs are ``OUTPUTS`` at the end of the
-last phase and ``<output>_at_<p>`` at the end of every other phase.
+one-burn maneuver, reads ``Mx, My, Mz`` and ``t_f``. The outputs are ``OUTPUTS`` (and ``POINTING``
+for a sequence with a ``pointing``, ``model.pointing``) at the end of the last phase and
+``<output>_at_<p>`` at the end of every other phase.
 """
 
 from typing import NamedTuple
 
 import numpy as np
 
-from .columns import INPUTS, OPTIONAL_INPUTS, OUTPUTS, PRINCIPAL_TILT
+from .columns import INPUTS, OPTIONAL_INPUTS, OUTPUTS, POINTING, PRINCIPAL_TILT
 from .longuski import case_layouts
+from .pointing import Pointing
 
 BURN, COAST, PULSES = "burn", "coast", "pulses"
 KINDS = (BURN, COAST, PULSES)
@@ -55,6 +57,7 @@ class Phase(NamedTuple):
 class Sequence(NamedTuple):
     phases: tuple[Phase, ...]
     mass: tuple[str, ...] = ()  # the mass-property columns (``inertia.PRODUCTS`` or ``TILTS``), () for none
+    pointing: Pointing | None = None  # the target of H and the nominal's start H (``model.pointing``)
 
     @classmethod
     def of(cls, *phases: tuple) -> "Sequence":
@@ -105,10 +108,16 @@ class Sequence(NamedTuple):
         return tuple(p.torque for p in self.phases if p.fires)
 
     @property
+    def phase_outputs(self) -> tuple[str, ...]:
+        """The outputs at the end of each phase: ``OUTPUTS``, and ``POINTING`` with a ``pointing``."""
+        return OUTPUTS + (POINTING if self.pointing else ())
+
+    @property
     def outputs(self) -> tuple[str, ...]:
         """The output columns; ``principal_tilt`` too where the mass properties tilt the principal axes."""
         tilt = (PRINCIPAL_TILT,) if self.mass else ()
-        return OUTPUTS + tilt + tuple(at(o, p.name) for p in self.phases[:-1] for o in OUTPUTS)
+        pointing = POINTING if self.pointing else ()
+        return OUTPUTS + tilt + pointing + tuple(at(o, p.name) for p in self.phases[:-1] for o in self.phase_outputs)
 
 
 def _gate(phase) -> tuple[str, ...]:
@@ -187,5 +196,6 @@ def merged_layouts(layouts) -> tuple:
 
 
 def outputs_among(names) -> tuple[str, ...]:
-    """The output columns among ``names`` (``OUTPUTS`` and ``<output>_at_<phase>``), in their order."""
-    return tuple(n for n in names if n in OUTPUTS + (PRINCIPAL_TILT,) or any(n.startswith(f"{o}_at_") for o in OUTPUTS))
+    """The output columns among ``names`` (``OUTPUTS``, ``POINTING`` and ``<output>_at_<phase>``), in their order."""
+    ends = OUTPUTS + POINTING
+    return tuple(n for n in names if n in ends + (PRINCIPAL_TILT,) or any(n.startswith(f"{o}_at_") for o in ends))

@@ -29,6 +29,7 @@ from .chunks import META_PREFIX, parts, run_config
 from .looks import settings_at_stop, stopped
 from .retention import truth_positions
 from .shards import manifest, require_complete
+from .sky import run_sky
 from .statfiles import load_run, read_parquet
 from .timings import stage
 
@@ -36,10 +37,18 @@ _READ_BYTES = 256 * 2**20  # the rows=all columns in memory at once
 KEY_OUTPUTS = ("h_angle", "nutation", "hx", "hy", "wx", "wy", "wz")
 
 
+_SETTINGS: dict[str, Settings] = {}  # a stored config's settings, loaded once per process (its timers, its target)
+
+
 def run_settings(run_dir: Path) -> Settings | None:
     """The settings of the run's stored config; None when it is not a Monte Carlo config."""
     cfg = run_config(run_dir)
-    return load_settings(cfg) if isinstance(cfg, dict) and "spacecraft" in cfg else None
+    if not (isinstance(cfg, dict) and "spacecraft" in cfg):
+        return None
+    key = json.dumps(cfg, sort_keys=True, default=str)
+    if key not in _SETTINGS:
+        _SETTINGS[key] = load_settings(cfg)
+    return _SETTINGS[key]
 
 
 class RunData:
@@ -183,7 +192,9 @@ def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None, data: RunDat
     elif truth_path.exists():
         truth = pd.read_parquet(truth_path)
     with stage("report"):
-        write_report(run_dir, table, counts, truth, data, moments, analysis)
+        settings = run_settings(run_dir)
+        sky = run_sky(settings, data) if settings is not None else None
+        write_report(run_dir, table, counts, truth, data, moments, analysis, sky)
     return {"summary": table, "counts": counts, "analysis": analysis}
 
 

@@ -87,6 +87,21 @@ def final_state(
     return _to_frame(out, index, sequence._replace(mass=mass_form(cols)).outputs)
 
 
+def h_path(cases, *, sequence: Sequence, method="analytic", checkpoints=8, rtol=DEFAULT_RTOL) -> np.ndarray:
+    """The path of each case's unit H across the sky, ``(n, points, 3)`` in the maneuver's inertial
+    frame: at the start and at the end of every phase, a train's gates and pulses written out
+    (``chain.expanded``). H is constant through a coast, so the points of a train are its path."""
+    check_method(method)
+    cols = as_columns(cases, sequence)
+    steps, out = expanded(cols, sequence, method=method, checkpoints=checkpoints, rtol=rtol)
+    ends = propagate_columns(out, sequence=steps, method=method, checkpoints=checkpoints, rtol=rtol, reuse=True)
+    start = inertia.body_momentum([cols[k] for k in ("wx0", "wy0", "wz0")], [cols[k] for k in OPTIONAL_INPUTS], cols)
+    names = [[f"{k}_at_{p.name}" for k in ("hx", "hy", "hz")] for p in steps.phases[:-1]]
+    points = [[start[k] for k in ("hx", "hy", "hz")]] + [[ends[k] for k in h] for h in names]
+    points.append([ends[k] for k in ("hx", "hy", "hz")])
+    return np.moveaxis(np.array(points), 2, 0)
+
+
 def _one_case(case):
     if isinstance(case, pd.DataFrame):
         if len(case) != 1:

@@ -16,6 +16,7 @@ import numpy as np
 from ..model import frames, inertia
 from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, PRINCIPAL_TILT, PRODUCTS, STATE
 from ..model.longuski import Layout, case_layouts, segment_times
+from ..model.pointing import pointing_outputs
 from ..model.sequence import BURN, COAST, PULSES, SINGLE_BURN, Sequence, at, start_spins
 from ..model.truth import DEFAULT_RTOL
 from ..model.validation import ValidityLimits, maneuver_validity
@@ -301,6 +302,7 @@ def _body_batch(cols, sequence, limits, o):
         rows = [end.row | inertia.body_momentum(*_split(end.row), cols) for end in ends]
     else:
         rows = [inertia.to_body(end.row, cols, principal) for end in ends]
+    rows = [_pointed(row, sequence) for row in rows]
     moments = dict(zip(("Ix", "Iy", "Iz"), principal.moments.T))
     out = rows[-1] | _validity(model | moments, sequence, ends, chain.tilt, limits)
     out[PRINCIPAL_TILT] = principal.tilt
@@ -339,10 +341,18 @@ def _batch(cols, sequence, limits, o):
     if inertia.mass_form(cols):
         return _body_batch(cols, sequence, limits, o)
     ends, chain = _ends(cols, sequence, o)
-    out = _state_outputs(cols, ends[-1], o) | _validity(cols, sequence, ends, chain.tilt, limits)
-    for phase, end in zip(sequence.phases[:-1], ends[:-1]):
-        out.update({at(k, phase.name): v for k, v in _state_outputs(cols, end, o).items()})
+    rows = [_pointed(_state_outputs(cols, end, o), sequence) for end in ends]
+    out = rows[-1] | _validity(cols, sequence, ends, chain.tilt, limits)
+    for phase, row in zip(sequence.phases[:-1], rows[:-1]):
+        out.update({at(k, phase.name): v for k, v in row.items()})
     return out
+
+
+def _pointed(row, sequence):
+    """A phase end's row with its ``POINTING`` outputs where the sequence has a target (``model.pointing``)."""
+    if sequence.pointing is None:
+        return row
+    return row | pointing_outputs([row[k] for k in ("hx", "hy", "hz")], sequence.pointing)
 
 
 def propagate_columns(cols, *, sequence=SINGLE_BURN, limits=ValidityLimits(), **options) -> dict[str, np.ndarray]:

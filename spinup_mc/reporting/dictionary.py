@@ -53,6 +53,11 @@ COLUMNS = {
     "hz": ("-", "final unit angular momentum H, inertial z"),
     "h_angle": ("rad", "angle of the final H from H(0)"),
     "nutation": ("rad", "final half-cone angle between the spin axis z and H"),
+    "h_error": (
+        "rad",
+        "angle of the final H from the maneuver's target (maneuver.target; nominal: the nominal's end H)",
+    ),
+    "precession": ("rad", "angle of the final H from the nominal's start H (a maneuver with a target)"),
     "phi_xy_max": ("rad", "largest |phi_x|, |phi_y| at the tilt checkpoints (small-angle validity)"),
     "asymmetry": ("-", "|Ix - Iy| / (Ix + Iy) (near-symmetry validity)"),
     "spin_through_zero": ("-", "true if wz changes sign during the maneuver"),
@@ -88,6 +93,11 @@ SUMMARY = {
 PATTERNS = {
     "thrust_scale_": ("-", "factor on the thrust, and so the torque, of phase {}"),
     "duration_": ("s", "duration of phase {}"),
+    "width_": ("s", "width of each pulse of the pulse train {}"),
+    "fire_at_": (
+        "rad",
+        "spin phase at each pulse's centre of the train {}, from the plane of H and maneuver.reference",
+    ),
     **{f"torque_{a}_": ("N m", f"torque about body {a} applied in phase {{}} (thrust_scale included)") for a in "xyz"},
     **{f"M{a}_": ("N m", f"phase {{}}'s own body-fixed torque about {a} (at thrust_scale 1)") for a in "xyz"},
     "thrust_": ("N", "thrust of thruster {}"),

@@ -8,6 +8,7 @@ import pandas as pd
 from .analysis_sections import analysis_sections, linear_h_direction, requirement_section
 from .markdown import markdown_table
 from .plotting import pyplot
+from .sky import sky_figure, sky_section
 
 _SCATTER_POINTS = 5000
 
@@ -103,7 +104,7 @@ def _truth_section(truth: pd.DataFrame | None) -> list[str]:
         f"{len(truth)} random cases propagated again with the numerical truth (diffrax"
         f"{', phase by phase through ' + ', '.join(phases + ['the last phase']) if phases else ''}); "
         f"analytic minus numerical (rad, rad/s). Median h_angle is {scale:.4g} rad, so the "
-        f"largest H-direction error is {truth['h_direction_error'].max() / scale:.3%} of it.",
+        f"largest H-direction error is {100 * truth['h_direction_error'].max() / scale:.2g} % of it.",
         "",
         markdown_table(pd.DataFrame(rows)),
         "",
@@ -163,10 +164,15 @@ def _plots(run_dir: Path, data, moments, analysis):
     _convergence(run_dir / "convergence.png", *running)
 
 
-def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, data, moments, analysis=None) -> Path:
-    """report.md: ``data`` is the aggregation's view of the run (``montecarlo.aggregation.RunData``)."""
+def write_report(
+    run_dir: Path, table: pd.DataFrame, counts: dict, truth, data, moments, analysis=None, sky=None
+) -> Path:
+    """report.md: ``data`` is the aggregation's view of the run (``montecarlo.aggregation.RunData``);
+    ``sky``: the paths of H of a maneuver with a target (``sky.Sky``), or None."""
     run_dir = Path(run_dir)
     _plots(run_dir, data, moments, analysis)
+    if sky is not None:
+        sky_figure(run_dir / "sky.png", sky)
     rejected = "; ".join(f"{k}: {v}" for k, v in counts["rejected"].items()) or "none"
     lines = [
         "# spinup_mc Monte Carlo report",
@@ -195,6 +201,7 @@ def write_report(run_dir: Path, table: pd.DataFrame, counts: dict, truth, data, 
         "",
         "![convergence](convergence.png)",
         "",
+        *sky_section(sky),
         *_truth_section(truth),
         *analysis_sections(run_dir, analysis, table),
         *_worst_section(run_dir, data),

@@ -14,6 +14,7 @@ from ..analysis.requirements import Requirement, parse_requirements
 from ..analysis.stopping import PrecisionTarget, look_sizes, parse_precision
 from ..dispersions.casefile import CaseFile, column_names, open_cases
 from ..dispersions.sampling import Plan, make_plan
+from ..dispersions.targets import aimed
 from ..dispersions.timers import timed
 from ..model.columns import METHODS, OUTPUTS, PRODUCTS, TILTS
 
@@ -288,14 +289,25 @@ def cache_settings(cfg: dict | DictConfig) -> CacheSettings:
 
 
 def _timed(plan: Plan, run: RunSettings) -> tuple[Plan, RunSettings]:
-    """The plan with its timed burns' nominal durations from the closed form (the cases file's filled
-    columns with them)."""
-    timed_plan = timed(plan, run.chunk_size, run.checkpoints)
+    """The plan with its timed burns' nominal durations and its train aimed at its target, from the
+    closed form (``timers``, ``targets``; the cases file's filled columns with them)."""
+    timed_plan = aimed(timed(plan, run.chunk_size, run.checkpoints), run.checkpoints)
     if run.cases is not None and timed_plan is not plan:
         nominal = timed_plan.nominal_dict
         filled = tuple((name, nominal[name]) for name, _ in run.cases.filled)
         run = replace(run, cases=replace(run.cases, filled=filled, plan=timed_plan))
     return timed_plan, run
+
+
+_TRAIN_KEYS = ("reference", "target", "count", "width", "fire_at", "every")
+
+
+def _without_unset_trains(maneuver: dict) -> dict:
+    """A maneuver without its unset pulse-train keys: the identity (and files) of before trains."""
+    out = {k: v for k, v in maneuver.items() if not (k in _TRAIN_KEYS and v is None)}
+    if isinstance(out.get("phases"), list):
+        out["phases"] = [_without_unset_trains(p) if isinstance(p, dict) else p for p in out["phases"]]
+    return out
 
 
 def load_settings(cfg: dict | DictConfig) -> Settings:
@@ -316,6 +328,8 @@ def load_settings(cfg: dict | DictConfig) -> Settings:
     if isinstance(identity.get("spacecraft"), dict):  # unset mass properties: the identity (and files) of before them
         unset = [k for k in PRODUCTS + TILTS if k in identity["spacecraft"] and identity["spacecraft"][k] is None]
         identity["spacecraft"] = {k: v for k, v in identity["spacecraft"].items() if k not in unset}
+    if isinstance(identity.get("maneuver"), dict):
+        identity["maneuver"] = _without_unset_trains(identity["maneuver"])
     if "shard" in identity:
         identity["shard"] = {"count": shard.count}  # every shard of a run has the same identity
     identity["n_samples"] = run.n_samples  # the number of rows, for cases from a file
