@@ -91,7 +91,7 @@ def test_a_long_train_compiles_what_a_short_one_does():
 @pytest.mark.parametrize(
     "change, message",
     [
-        ({"width_tilt": [25.0, 1.0]}, "width_tilt: a pulse of tilt must be shorter than its period"),
+        ({"width_tilt": [10.0, 1.0]}, "width_tilt: a pulse of tilt must fire on at most half a revolution"),
         ({"torque_z_tilt": [-60.0, 0.0]}, "torque_z_tilt: the spin must keep its sign through tilt"),
         ({"fire_at_tilt": [np.nan, 0.0]}, "fire_at_tilt: must be finite"),
     ],

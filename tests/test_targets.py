@@ -110,7 +110,7 @@ def _with(change):
     [
         ({"phase.count": 0}, r"maneuver.phases\[0\].count: must be an integer >= 1"),
         ({"phase.every": 1.5}, r"maneuver.phases\[0\].every: must be an integer >= 1"),
-        ({"phase.width": 25.0}, r"maneuver.phases\[0\].width: 25.0 s must be shorter than the pulse period"),
+        ({"phase.width": 10.0}, r"maneuver.phases\[0\].width: 10.0 s must fire on at most half a revolution"),
         ({"phase.width": None}, r"maneuver.phases\[0\].width: missing"),
         ({"phase.duration": 3.0}, r"maneuver.phases\[0\].duration: not a key of kind 'pulses'"),
         ({"target": {"precession": 3.0}}, r"maneuver.phases\[0\].width: maneuver.target solves it"),

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model import thrusters as thr
+from ..model.longuski import PULSE_PHASE
 from ..model.sequence import BURN, COAST, PULSES, SINGLE_BURN, Sequence, Train, fired
 from .checks import check_mapping, fail
 
@@ -226,29 +227,29 @@ def _train(entry, field, name, source, names, reference, target, torque, spin, i
         if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
             _fail(f"{field}.{key}", f"must be an integer >= 1, got {value!r}")
     spec = PhaseSpec(name, PULSES, source, names, train=Train(count, every, reference))
-    period = 2 * np.pi * every / abs(spin) if spin else np.inf
+    longest = PULSE_PHASE / abs(spin) if spin else np.inf  # (the model's rule: half a revolution)
     if isinstance(target, dict):
         for key in ("width", "fire_at"):
             if entry.get(key) is not None:
                 _fail(f"{field}.{key}", "maneuver.target solves it: leave it out, or give target: nominal")
         width, fire_at = first_guess(target, torque, spin * iz, count)
-        if not width < period:
-            _fail("maneuver.target", unreachable(count, width, period))
+        if not width <= longest:
+            _fail("maneuver.target", unreachable(count, width, longest))
         return spec, {spec.duration: width, spec.fire_at: fire_at}
     width = _number(entry.get("width"), f"{field}.width", lambda v: v > 0, "> 0 (s, each pulse)")
-    if not width < period:
-        _fail(f"{field}.width", f"{width} s must be shorter than the pulse period {period:.6g} s (every / spin)")
+    if not width <= longest:
+        _fail(f"{field}.width", f"{width} s must fire on at most half a revolution, {longest:.6g} s (pi / spin)")
     fire_at = _number(
         entry.get("fire_at"), f"{field}.fire_at", lambda _: True, "deg, the spin phase at each pulse's centre"
     )
     return spec, {spec.duration: width, spec.fire_at: float(np.deg2rad(fire_at))}
 
 
-def unreachable(count, width, period) -> str:
+def unreachable(count, width, longest) -> str:
     """The rule a commanded target breaks when its train's pulses would be ``width`` s long."""
     return (
-        f"the train of {count} pulses needs pulses of {width:.4g} s to reach it, not in (0, {period:.4g}) s "
-        "(the pulse period): raise the count or the thrust"
+        f"the train of {count} pulses needs pulses of {width:.4g} s to reach it, not in (0, {longest:.4g}] s "
+        "(half a revolution): raise the count or the thrust"
     )
 
 

@@ -7,8 +7,8 @@ and gate (``fire_at``) so that the nominal's end H lands on it, by Newton's meth
 form, as ``timers`` solves a burn's duration. The unknowns move H across the sky nearly at right
 angles (the width along the turn, the gate across it), so the residual is H's two components in the
 target's tangent plane and the Jacobian is of differences, one propagation of three rows a step.
-``phases.first_guess`` starts it within a few per cent; a target the train cannot reach (pulses as
-long as their period, a turn that its torque does not make) is refused by name.
+``phases.first_guess`` starts it within a few per cent; a target the train cannot reach (pulses
+longer than half a revolution, a turn that its torque does not make) is refused by name.
 """
 
 from dataclasses import replace
@@ -16,6 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..model import inertia
+from ..model.longuski import PULSE_PHASE
 from ..model.pointing import Pointing, commanded, tangent_basis
 from ..model.sequence import PULSES, start_spins
 from ..propagation.chain import propagate_columns
@@ -58,10 +59,10 @@ def aimed(plan: Plan, checkpoints: int = 8) -> Plan:
     e1, e2 = tangent_basis(target, train.train.reference)
     nominal = plan.nominal_dict
     x = np.array([nominal[train.duration], nominal[train.fire_at]])
-    period = 2 * np.pi * train.train.every / abs(_train_spin(plan, train))
+    longest = PULSE_PHASE / abs(_train_spin(plan, train))
     for _ in range(STEPS + 1):
-        if not 0 < x[0] < period:
-            fail("maneuver.target", unreachable(train.train.count, x[0], period))
+        if not 0 < x[0] <= longest:
+            fail("maneuver.target", unreachable(train.train.count, x[0], longest))
         h = STEP * np.array([x[0], 1.0])
         rows = x + np.array([[0.0, 0.0], [h[0], 0.0], [0.0, h[1]]])
         ends = _end_directions(plan, {train.duration: rows[:, 0], train.fire_at: rows[:, 1]}, checkpoints)

@@ -24,6 +24,12 @@ from .arrays import array_module
 from .attitude import dcm_312
 
 
+def product(a, b):
+    """``a @ b`` of 3x3 stacks ``(..., 3, 3)`` as sums of products: inside a kernel a matmul per case is
+    one tiny product call each, which costs more than the physics."""
+    return (a[..., :, :, None] * b[..., None, :, :]).sum(axis=-2)
+
+
 def spin_frame(phi_z):
     """``R3(phi_z)`` ``(..., 3, 3)``: the attitude of an untilted row in its frame."""
     xp = array_module(phi_z)
@@ -43,8 +49,8 @@ def restart(phi_x, phi_y, phi_z, frame=None):
     eye = xp.eye(3)
     r3 = spin_frame(phi_z)
     tilt = matrices(phi_x, phi_y, 0.0 * phi_z) - eye
-    turn = xp.swapaxes(r3, -1, -2) @ tilt @ r3
-    return eye + turn if frame is None else frame + turn @ frame
+    turn = product(product(xp.swapaxes(r3, -1, -2), tilt), r3)
+    return eye + turn if frame is None else frame + product(turn, frame)
 
 
 def angles_312(m, phi_z_near):
@@ -64,12 +70,12 @@ def attitude(phi_x, phi_y, phi_z, frame=None):
         return phi_x, phi_y, phi_z
     xp = array_module(phi_x, phi_y, phi_z, frame)
     own = xp.arctan2(-frame[..., 1, 0], frame[..., 1, 1])
-    return angles_312(matrices(phi_x, phi_y, phi_z) @ frame, phi_z + own)
+    return angles_312(product(matrices(phi_x, phi_y, phi_z), frame), phi_z + own)
 
 
 def sun_phase(c_bn, reference):
     """The spin phase a sun sensor measures (rad, NumPy or JAX) at the attitudes ``c_bn`` ``(..., 3, 3)``:
     the angle about body z from the plane of body z and the inertial ``reference`` direction (unit, 3)
     to body x, growing with a spin about +z. A train's pulses centre on it (``sequence.Train``)."""
-    r = c_bn @ array_module(c_bn).asarray(reference)
+    r = (c_bn * array_module(c_bn).asarray(reference)).sum(axis=-1)  # C_BN r, as sums of products
     return array_module(c_bn).arctan2(-r[..., 1], r[..., 0])

@@ -9,7 +9,7 @@ import pandas as pd
 from . import inertia
 from .arrays import array_module
 from .columns import METHODS, OPTIONAL_INPUTS, REQUIRED_INPUTS
-from .longuski import CORE_PHASE, short_burn, slower_spin
+from .longuski import CORE_PHASE, PULSE_PHASE, short_burn, slower_spin
 from .sequence import BURN, PULSES, SINGLE_BURN, Sequence, fired, start_spins
 
 # relative: within it of Iz = Ix + Iy the free coning at (1 - sigma) times the spin divides by ~0 in
@@ -201,15 +201,15 @@ def physics_violations(
 
 
 def _train_rules(c, phase, spin):
-    """A train's gates come once a revolution: the spin keeps its sign through it, and each pulse is
-    shorter than the time between gates."""
+    """A train's gates come once a revolution: the spin keeps its sign through it, and each pulse fires
+    on an arc of at most half a revolution (``PULSE_PHASE``: the core's ``PULSE_NODES`` take it whole)."""
     end = spin + c[phase.torque[2]] * fired(c, phase) / c["Iz"]
-    period = 2 * np.pi * phase.train.every / np.maximum(np.abs(spin), np.abs(end))
+    arc = c[phase.duration] * np.maximum(np.abs(spin), np.abs(end))
     return {
         f"{phase.torque[2]}: the spin must keep its sign through {phase.name}, never reaching 0 (a gate "
         "comes once a revolution)": (phase.torque[2], ~(spin * end > 0)),
-        f"{phase.duration}: a pulse of {phase.name} must be shorter than its period, 2 pi every / |wz| "
-        "at the faster end of the train": (phase.duration, ~(c[phase.duration] < period)),
+        f"{phase.duration}: a pulse of {phase.name} must fire on at most half a revolution, pi / |wz| "
+        "at the faster end of the train": (phase.duration, ~(arc <= PULSE_PHASE)),
     }
 
 

@@ -5,7 +5,8 @@ core, rising spin: its own ``Layout``), through the segment programs; the cases 
 take the same program run together, in a few bucketed shapes. So the programs a run compiles are
 fixed by the kinds of segment its cases meet, never by the number of phases or by how the layouts
 combine across phases. The choice of each case's layout, phase by phase, depends on the case alone
-(``case_layouts`` at the start spin of eq. 4), so its numbers are the same whatever its batch.
+(``case_layouts`` at the start spin of eq. 4), so its numbers are the same whatever its batch. A pulse
+train is one program over all its pulses (``segments.train``), whatever their count.
 """
 
 from concurrent.futures import ThreadPoolExecutor
@@ -24,7 +25,6 @@ from . import segments
 from .buckets import run
 
 CHUNKS_IN_FLIGHT = 2
-GATE_STEPS = 2  # a step at the spin rate, then a secant step: more move a gate by < 1.1e-8 s (3e-9 rad of spin)
 START = ("wx0", "wy0", "wz0") + OPTIONAL_INPUTS  # the start row, as read by ``segments.outputs``
 
 
@@ -140,60 +140,69 @@ class _Chain:
             local = np.maximum(np.abs(self.row["phi_x"]), np.abs(self.row["phi_y"]))
             self.tilt = np.maximum(self.tilt, local)
 
-    def train(self, phase, cols, spin, numerical):
-        """A pulse train: each pulse waits for its gate (``gate``: the spin phase ``fire_at`` at its
-        centre, ``every`` revolutions after the one before) and fires for its width; every coast and
-        pulse in its own frame. ``spin``: the train's start spin by eq. (4), for the pulses' layouts."""
-        torque, width = [cols[c] for c in phase.torque], cols[phase.duration]
-        wz_dot, zero = torque[2] / cols["Iz"], np.zeros(len(width))
+    def train(self, phase, cols, numerical, record=False):
+        """A pulse train (``segments.pulse``): each pulse waits for its gate (the spin phase ``fire_at`` at
+        its centre, ``every`` revolutions after the one before) and fires for its width; every coast and
+        pulse in its own frame. The closed form runs the whole train in one program (``segments.train``, a
+        loop on the device), or pulse by pulse where ``record`` keeps each gate's wait (``expanded``)."""
+        torque, n = [cols[c] for c in phase.torque], len(cols["Ix"])
+        given = {k: self.inertia[k] for k in ("Ix", "Iy", "Iz")} | {"duration": cols[phase.duration]}
+        given |= dict(zip(("Mx", "My", "Mz"), torque)) | {"fire_at": cols[phase.fire_at]}
+        given |= {} if self.body is None else {"body": self.body.reshape(n, 9)}
+        static = dict(reference=phase.train.reference, second_order=self.o.second_order)
+        if numerical:
+            return self._truth_train(phase, given, static)
+        static["checkpoints"] = self.o.checkpoints
+        if not record:
+            every = np.full(n, float(phase.train.every))
+            self._take(
+                run(
+                    segments.train,
+                    self._framed(given | {"count": np.full(n, float(phase.train.count))} | {"every": every}),
+                    self.o.chunk_size,
+                    self.o.reuse,
+                    **static,
+                )
+            )
+            return
         self.waits[phase.name] = []
         for j in range(phase.train.count):
-            skip = 0 if j == 0 else phase.train.every - 1
-            ahead = 0.5 * width * self.row["wz"] + 0.125 * wz_dot * width**2  # the spin phase to the centre
-            wait = self.gate(cols[phase.fire_at] - ahead, skip, phase.train.reference)
-            self.waits[phase.name].append(wait)
-            for step in ("coast", "pulse"):
-                if j or step == "pulse":
-                    self.phase_end()
-                    self.restart()
-                if numerical:
-                    self.truth(torque if step == "pulse" else [zero] * 3, width if step == "pulse" else wait)
-                elif step == "pulse":
-                    c = {"Ix": cols["Ix"], "Iy": cols["Iy"], "Iz": cols["Iz"], "Mz": torque[2]}
-                    layouts = case_layouts({**c, "wz0": spin + j * wz_dot * width, "t_f": width})
-                    self.burn(torque, width, *layouts)
-                else:
-                    self.coast(wait)
+            skip = np.full(n, 0.0 if j == 0 else phase.train.every - 1.0)
+            out = run(segments.pulse, self._framed(given | {"skip": skip}), self.o.chunk_size, self.o.reuse, **static)
+            self._take(out)
+            self.waits[phase.name].append(out["wait"])
 
-    def gate(self, target, skip, reference):
-        """The coast (s) from each case's own state until the sun phase (``frames.sun_phase``) reaches
-        ``target`` (rad), ``skip`` gates later: from the spin, then ``GATE_STEPS`` secant steps on the
-        coast's closed form (a nutating body's phase does not turn at the spin's rate: by up to the
-        nutation, relative, so a step at the spin's rate alone gains only that factor)."""
-        rate, sign = np.abs(self.row["wz"]), np.sign(self.row["wz"])
-        wait = (np.mod((target - self.sun_phase(self.row, reference)) * sign, 2 * np.pi) + 2 * np.pi * skip) / rate
-        slope, last = rate, None  # d(phase)/d(wait), sign-free; (wait, miss) of the step before
-        for _ in range(GATE_STEPS):
-            cols = {**self.inertia, **self.row, "Mx": 0 * wait, "My": 0 * wait, "Mz": 0 * wait, "duration": wait}
-            cols = {k: v for k, v in cols.items() if k not in _BODY_TRUTH}
-            end = run(segments.coast_program, cols, self.o.chunk_size, True, second_order=self.o.second_order)
-            miss = (target - self.sun_phase(end, reference)) * sign
-            miss = np.arctan2(np.sin(miss), np.cos(miss))
-            if last is not None:
-                moved = miss - last[1]
-                slope = np.where(np.abs(moved) > 0, -moved / np.where(wait == last[0], 1.0, wait - last[0]), slope)
-            last = (wait, miss)
-            wait = np.maximum(wait + miss / slope, 0.0)
-        return wait
+    def _framed(self, cols):
+        """``cols`` with the rows and their frames (9 columns; the identity for none)."""
+        n = len(self.tilt)
+        frame = np.broadcast_to(np.eye(3), (n, 3, 3)) if self.frame is None else self.frame
+        return cols | dict(self.row) | {"frame": frame.reshape(n, 9)}
 
-    def sun_phase(self, row, reference):
-        """``frames.sun_phase`` of the body at the rows ``row`` (angles in the phase's frame)."""
-        c_bn = frames.matrices(row["phi_x"], row["phi_y"], row["phi_z"])
-        if self.frame is not None:
-            c_bn = c_bn @ self.frame
-        if self.body is not None:
-            c_bn = np.swapaxes(self.body, 1, 2) @ c_bn
-        return frames.sun_phase(c_bn, reference)
+    def _take(self, out):
+        """The rows, frames and tilts a train's program ends in (``segments.FRAME``)."""
+        self.row.update({k: out[k] for k in STATE})
+        self.frame = np.stack([out[k] for k in segments.FRAME], axis=1).reshape(-1, 3, 3)
+        self.tilt = np.maximum(self.tilt, out["tilt"])
+        self.known[:] = False
+
+    def _truth_train(self, phase, given, static):
+        """The numerical truth's train: its gates from its own state (``segments.gate`` on the coast's
+        closed form, as the closed form's), each coast and pulse by the truth, each in its own frame."""
+        torque, width = [given[k] for k in ("Mx", "My", "Mz")], given["duration"]
+        wz_dot, zero = torque[2] / given["Iz"], np.zeros(len(width))
+        given = {k: v for k, v in given.items() if k not in ("Mx", "My", "Mz")}
+        for j in range(phase.train.count):
+            if j:
+                self.phase_end()
+                self.restart()
+            ahead = 0.5 * width * self.row["wz"] + 0.125 * wz_dot * width**2
+            skip = np.full(len(width), 0.0 if j == 0 else phase.train.every - 1.0)
+            gate = self._framed(given | {"target": given["fire_at"] - ahead, "skip": skip})
+            wait = run(segments.gate, gate, self.o.chunk_size, True, **static)["wait"]
+            self.truth([zero] * 3, wait)
+            self.phase_end()
+            self.restart()
+            self.truth(torque, width)
 
     def end(self) -> _End:
         """The rows at the phase's end, their angles from the maneuver's inertial frame."""
@@ -234,10 +243,10 @@ class Options(NamedTuple):
 _BODY_TRUTH = PRODUCTS + ("frame", "start_frame")  # the truth of a body frame that is not principal
 
 
-def _ends(cols, sequence, o, frame=None, body=None):
+def _ends(cols, sequence, o, frame=None, body=None, record=False):
     """The state rows at the end of every phase (angles from the maneuver's inertial frame), and the
     chain (its largest tilt of any phase from its own start frame, ``frames``; a train's waits for its
-    gates); ``frame``: the first phase's, ``body``: the body axes in the model's."""
+    gates, with ``record``); ``frame``: the first phase's, ``body``: the body axes in the model's."""
     names = ("Ix", "Iy", "Iz") + tuple(k for k in _BODY_TRUTH if k in cols)
     inertia, symmetric = {k: cols[k] for k in names}, o.method == "bodewadt"
     if symmetric:  # the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
@@ -246,12 +255,12 @@ def _ends(cols, sequence, o, frame=None, body=None):
     numerical = o.method == "numerical"
     layouts = None if numerical else _layouts(cols, sequence, o.layout)
     zero, ends = np.zeros(len(cols["Ix"])), []
-    for i, (phase, spin) in enumerate(zip(sequence.phases, start_spins(cols, sequence))):
+    for i, phase in enumerate(sequence.phases):
         torque = [cols[c] for c in phase.torque] if phase.kind == BURN else [zero] * 3
         if i:
             chain.restart()
         if phase.kind == PULSES:
-            chain.train(phase, cols, spin, numerical)
+            chain.train(phase, cols, numerical, record)
         elif numerical:
             chain.truth(torque, cols[phase.duration])
         elif phase.kind == BURN:
@@ -319,7 +328,7 @@ def expanded(cols, sequence, **options) -> tuple[Sequence, dict[str, np.ndarray]
     model, start = cols, {}
     if inertia.mass_form(cols):  # (the gates of the body's sun sensor, from the model's frames)
         model, _, start = _body_model(cols, sequence, o)
-    waits = _ends(model, sequence, o, **start)[1].waits
+    waits = _ends(model, sequence, o, **start, record=True)[1].waits
     phases, out = [], {k: v for k, v in cols.items() if k not in sequence.phase_inputs + ("t_f",)}
     for p in sequence.phases:
         if p.kind != PULSES:

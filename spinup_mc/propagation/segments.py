@@ -9,7 +9,10 @@ row ``(wx, wy, wz, phi_x, phi_y, phi_z)`` to the row at its end:
 * ``core``: a burn's stretch through zero spin, integrated on Chebyshev points;
 * ``coast``: a torque-free coast;
 * ``truth``: one phase of the numerical truth (diffrax), a burn or a coast;
-* ``outputs``: the momentum outputs of a row (of the cases whose phase ends in another segment).
+* ``outputs``: the momentum outputs of a row (of the cases whose phase ends in another segment);
+* ``gate``, ``pulse``, ``train``: a pulse train's coast to a gate (the wait, ``_gate``), one pulse (its
+  gate, the coast to it and the pulse on the core, each in its own frame), and the whole train as a loop
+  over its pulses on the device; a row then carries its phase's frame (``frames``) as 9 columns.
 
 Every program reads generic columns (``Ix, Iy, Iz``, the segment's torque ``Mx, My, Mz`` and its
 ``duration``), so a maneuver's phases and layouts share them: a 101-phase maneuver compiles what a
@@ -21,13 +24,14 @@ which of them are its own), 0 for none.
 from functools import partial
 
 import jax.numpy as jnp
+from jax import lax
 
-from ..model import truth
+from ..model import frames, truth
 from ..model.attitude import momentum_outputs
 from ..model.coast import coast, coast_tilt
 from ..model.columns import MOMENTUM, STATE
 from ..model.inertia import principal_tilts
-from ..model.longuski import CORE_NODES, body_constants, core_piece, far_piece, start_state
+from ..model.longuski import CORE_NODES, PULSE_NODES, body_constants, core_piece, far_piece, start_state
 from .batching import over_cases
 from .programs import Program
 
@@ -91,6 +95,106 @@ def _outputs_case(c):
     return momentum_outputs(inertia, w, phi, w0, phi0)
 
 
+GATE_STEPS = 2  # a step at the spin rate, then a secant step: more move a gate by < 1.1e-8 s (3e-9 rad of spin)
+FRAME = tuple(f"frame_{i}" for i in range(9))  # a row's phase frame C_PN, row-major
+
+
+def _sun_phase(c, row, frame, reference):
+    """``frames.sun_phase`` of the body at ``row`` (angles in the phase's ``frame``; ``c["body"]``: the
+    body axes in the model's, for principal axes that are not the body's)."""
+    c_bn = frames.product(frames.matrices(row["phi_x"], row["phi_y"], row["phi_z"]), frame)
+    if "body" in c:
+        c_bn = frames.product(c["body"].reshape(3, 3).T, c_bn)
+    return frames.sun_phase(c_bn, reference)
+
+
+def _gate(c, row, frame, target, skip, reference, second_order):
+    """The coast (s) from ``row`` until the sun phase reaches ``target`` (rad), ``skip`` gates later:
+    from the spin, then ``GATE_STEPS`` secant steps on the coast's closed form (a nutating body's phase
+    does not turn at the spin's rate: by up to the nutation, relative, so a step at the spin's rate
+    alone gains only that factor)."""
+    rate, sign = jnp.abs(row["wz"]), jnp.sign(row["wz"])
+    phase = _sun_phase(c, row, frame, reference)
+    wait = (jnp.mod((target - phase) * sign, 2 * jnp.pi) + 2 * jnp.pi * skip) / rate
+    body = _body(c, torque=False)
+    slope, last = rate, None  # d(phase)/d(wait), sign-free; (wait, miss) of the step before
+    for _ in range(GATE_STEPS):
+        end = _row(coast(body, _state(row, body.k), wait, second_order), 0.0, body.k)
+        miss = (target - _sun_phase(c, end, frame, reference)) * sign
+        miss = jnp.arctan2(jnp.sin(miss), jnp.cos(miss))
+        if last is not None:
+            moved = miss - last[1]
+            step = jnp.where(wait == last[0], 1.0, wait - last[0])
+            slope = jnp.where(jnp.abs(moved) > 0, -moved / step, slope)
+        last = (wait, miss)
+        wait = jnp.maximum(wait + miss / slope, 0.0)
+    return wait
+
+
+def _restarted(row, frame):
+    """``row`` and ``frame`` as the next phase starts them (``frames.restart``)."""
+    frame = frames.restart(row["phi_x"], row["phi_y"], row["phi_z"], frame)
+    return row | {"phi_x": 0.0 * row["phi_x"], "phi_y": 0.0 * row["phi_y"]}, frame
+
+
+def _local_tilt(row):
+    return jnp.maximum(jnp.abs(row["phi_x"]), jnp.abs(row["phi_y"]))
+
+
+def _pulse(c, row, frame, skip, reference, second_order, checkpoints):
+    """One pulse of a train from ``row`` in ``frame``: the coast to its gate (the spin phase ``fire_at``
+    at the pulse's centre, so the gate leads it by half a pulse's spin) and the pulse of ``duration`` s,
+    each starting in its own frame; the pulse on the core's ``PULSE_NODES`` (a pulse turns the body by
+    at most ``longuski.PULSE_PHASE``). ``(row, frame, tilt, wait)``: ``tilt`` the largest of the coast's
+    and of the pulse's checkpoints and ends, each from its own frame."""
+    width, wz_dot = c["duration"], c["Mz"] / c["Iz"]
+    row, frame = _restarted(row, frame)
+    ahead = 0.5 * width * row["wz"] + 0.125 * wz_dot * width**2
+    wait = _gate(c, row, frame, c["fire_at"] - ahead, skip, reference, second_order)
+    free = _body(c, torque=False)
+    state = _state(row, free.k)
+    row = _row(coast(free, state, wait, second_order), coast_tilt(free, state, wait), free.k)
+    tilt = jnp.maximum(row["tilt"], _local_tilt(row))
+    row, frame = _restarted(row, frame)
+    body = _body(c)
+    offsets = width * jnp.arange(1, checkpoints) / checkpoints
+    inside = jnp.ones(checkpoints - 1, dtype=bool)
+    row = _row(*core_piece(body, _state(row, body.k), width, offsets, inside, second_order, PULSE_NODES), body.k)
+    return row, frame, jnp.maximum(tilt, jnp.maximum(row["tilt"], _local_tilt(row))), wait
+
+
+def _start(c):
+    return {k: c[k] for k in STATE}, c["frame"].reshape(3, 3)
+
+
+def _ended(row, frame, tilt):
+    return {k: row[k] for k in STATE} | dict(zip(FRAME, frame.reshape(9))) | {"tilt": tilt}
+
+
+def _gate_case(c, reference, second_order):
+    """The wait for the gate at ``target`` (rad), ``skip`` gates later (the truth's gates)."""
+    row, frame = _start(c)
+    return {"wait": _gate(c, row, frame, c["target"], c["skip"], reference, second_order)}
+
+
+def _pulse_case(c, reference, second_order, checkpoints):
+    row, frame, tilt, wait = _pulse(c, *_start(c), c["skip"], reference, second_order, checkpoints)
+    return _ended(row, frame, tilt) | {"wait": wait}
+
+
+def _train_case(c, reference, second_order, checkpoints):
+    """The whole train, ``count`` pulses (a column: one program for any count), ``every`` revolutions apart."""
+
+    def step(j, carry):
+        row, frame, tilt = carry
+        skip = jnp.where(j == 0, 0.0, c["every"] - 1.0)
+        row, frame, t, _ = _pulse(c, row, frame, skip, reference, second_order, checkpoints)
+        return {k: row[k] for k in STATE}, frame, jnp.maximum(tilt, t)
+
+    row, frame = _start(c)
+    return _ended(*lax.fori_loop(0, c["count"].astype(jnp.int32), step, (row, frame, 0.0 * row["wz"])))
+
+
 def _unpack(x, columns):
     """The named columns of the packed matrix ``x`` (see ``buckets.pack``)."""
     out, i = {}, 0
@@ -122,7 +226,12 @@ core = _over_cases(_core_case)  # core(x, columns, second_order=bool, points=int
 coast_program = _over_cases(_coast_case, cheap=True)  # coast_program(x, columns, second_order=bool)
 truth_program = _over_cases(_truth_case)  # truth_program(x, columns, checkpoints=int, rtol=float)
 outputs = _over_cases(_outputs_case, MOMENTUM, cheap=True)  # outputs(x, columns)
-PROGRAMS = (far, core, coast_program, truth_program, outputs)
+gate = _over_cases(_gate_case, ("wait",), cheap=True)  # gate(x, columns, reference=tuple, second_order=bool)
+pulse = _over_cases(
+    _pulse_case, STATE + FRAME + ("tilt", "wait")
+)  # pulse(x, columns, reference, second_order, checkpoints)
+train = _over_cases(_train_case, STATE + FRAME + ("tilt",))  # train(x, columns, reference, second_order, checkpoints)
+PROGRAMS = (far, core, coast_program, truth_program, outputs, gate, pulse, train)
 
 
 def built() -> int:
