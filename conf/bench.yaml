@@ -48,7 +48,7 @@ presets:
     e2e_none_samples: 1000
     n_sequences: 1024
     sequence_repeats: 2
-    auto_samples: 300
+    auto_samples: 100
     cold_maneuvers: 4
     cold_phases: [3]
     cold_suite: false

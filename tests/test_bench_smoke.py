@@ -104,6 +104,6 @@ def test_bench_tiny(tmp_path):
     assert len(ratios) == 4 and ratios.ratio.iloc[0] > 0 and set(ratios.target) == {">= 0.4", "<= 0.2"}
     assert "## 11. Maneuver sequences" in (out / "summary.md").read_text()
     auto = tables["auto"].set_index("set")
-    assert len(auto) == 2 and set(auto.n_cases) == {300} and (auto[["analytic_s", "auto_s"]] > 0).all().all()
+    assert len(auto) == 2 and set(auto.n_cases) == {100} and (auto[["analytic_s", "auto_s"]] > 0).all().all()
     assert auto.truth_cases.iloc[0] == 0 and 0.03 < auto.truth_fraction.iloc[1] < 0.25  # ~10 % outside the limits
     assert "## 12. Cost of `method=auto`" in (out / "summary.md").read_text()
