@@ -139,9 +139,9 @@ def test_a_commanded_target_needs_one_train_and_a_reference_off_the_spin_axis():
 
 
 def test_the_precession_example_ends_in_a_verdict_that_its_truth_check_and_budget_support(tmp_path):
-    """``experiment=galileo_precession``, small (64 cases, 20 pulses): a verdict on ``h_error``, the truth check within the
-    allowance at the end, the budget naming the thrust, the width, the trigger and the inertias, and the
-    sky figure in the report."""
+    """``experiment=galileo_precession``, small (64 cases, 20 pulses): a verdict on ``h_error``, the truth
+    check within the allowance at the end, the budget naming the thrust, the width, the trigger and the
+    inertias, and the sky figure in the report."""
     overrides = ["experiment=galileo_precession", "n_samples=64", "chunk_size=256", "analysis.sobol.n_base=8"]
     overrides += ["maneuver.phases.0.count=20"]  # the same 20 deg in a quarter of the pulses (of 1.6 s)
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
