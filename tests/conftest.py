@@ -73,23 +73,3 @@ def plan_and_run(cfg):
     settings = load_settings(cfg)
     return settings.plan, settings.run
 
-
-# The files that take longest (measured: `pytest --durations=0`), first: `make test` runs them on two workers
-# file by file (``--dist loadfile``), and a long file dealt last leaves the other worker idle to the end.
-LONGEST_FIRST = (
-    "test_scale.py",
-    "test_bench_smoke.py",
-    "test_pipeline.py",
-    "test_stopping.py",
-    "test_validate_pipeline.py",
-    "test_speed.py",
-    "test_sequence_pipeline.py",
-    "test_targets.py",
-    "test_retention.py",
-    "test_programs.py",
-)
-
-
-def pytest_collection_modifyitems(items):
-    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest as collected
