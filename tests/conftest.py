@@ -72,4 +72,3 @@ def plan_and_run(cfg):
 
     settings = load_settings(cfg)
     return settings.plan, settings.run
-
