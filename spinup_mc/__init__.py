@@ -58,7 +58,7 @@ _MODULES = {
     ".model.sequence": ("SINGLE_BURN", "Phase", "Sequence", "Train"),
     ".model.validation": ("ValidityLimits", "as_columns"),
     ".montecarlo.rundir": ("read_run",),
-    ".propagation.api": ("final_state", "h_path", "trajectory"),
+    ".propagation.api": ("final_state", "h_path", "phase_ends", "trajectory"),
     ".propagation.compilation": ("enable_compilation_cache",),
     ".propagation.kernels": ("propagate",),
 }
@@ -66,6 +66,7 @@ _MODULES = {
 __all__ = [
     "final_state",
     "h_path",
+    "phase_ends",
     "trajectory",
     "propagate",
     "rates_and_angles",

@@ -92,6 +92,25 @@ def test_the_sky_path_runs_from_the_start_through_every_pulse_to_the_end():
     np.testing.assert_allclose(path[0, 1::2], path[0, 0:-1:2], rtol=0, atol=1e-4 * min(turns))
 
 
+def test_a_trains_phase_ends_are_its_trajectory_by_either_method():
+    """``sm.phase_ends`` (``rerun.py``'s trajectory of a train): a row at the end of every gate and pulse,
+    the last the final state; the closed form's and the truth's (each on its own gates) within the
+    allowance of each other at every row."""
+    plan = aimed(make_plan(SPACECRAFT, _maneuver("nominal", count=4, width=0.5, fire_at=10.0), {}))
+    case = {k: v[0] for k, v in nominal_columns(plan).items()}
+    analytic, truth = (sm.phase_ends(case, sequence=plan.sequence, method=m) for m in ("analytic", "numerical"))
+    assert list(analytic.phase) == [f"turn_{s}_{j}" for j in range(4) for s in ("gate", "pulse")]
+    assert np.all(np.diff(analytic.t) > 0) and abs(analytic.t.iloc[-1] - truth.t.iloc[-1]) < 1e-4  # 3e-5 rad of spin
+    end = sm.final_state(nominal_columns(plan), sequence=plan.sequence)
+    np.testing.assert_allclose(
+        analytic[list(sm.OUTPUTS)].to_numpy()[-1], end[list(sm.OUTPUTS)].to_numpy()[0], atol=1e-12
+    )
+    h = [f[["hx", "hy", "hz"]].to_numpy() for f in (analytic, truth)]
+    turn = [dop853.angle(v, [0.0, 0.0, 1.0]) for v in h[1]]
+    for a, b, angle in zip(*h, turn):
+        assert dop853.angle(a, b) < 0.1 * _allowance(angle)
+
+
 _GOOD = _maneuver("nominal", width=0.4, fire_at=0.0)
 
 

@@ -19,7 +19,15 @@ _PANELS = (  # (columns, label, scale to the plotted unit)
 
 def trajectories(case: dict, points: int, rtol: float, sequence=sm.SINGLE_BURN) -> pd.DataFrame:
     """Columns ``t`` and ``<output>_<method>`` for the closed form and the truth, 0 to t_f (through
-    every phase of a ``sequence``)."""
+    every phase of a ``sequence``); for a pulse train, at the end of each of its gates and pulses
+    (``sm.phase_ends``, each method on its own gates; ``t`` the closed form's)."""
+    if sequence.trains:
+        ends = {m: sm.phase_ends(case, sequence=sequence, method=m, rtol=rtol) for m in METHODS}
+        frame = pd.DataFrame({"t": ends["analytic"]["t"]})
+        for method, rows in ends.items():
+            for name in sm.OUTPUTS:
+                frame[f"{name}_{method}"] = rows[name].to_numpy()
+        return frame
     t = np.linspace(0.0, case["t_f"], points)
     frame = pd.DataFrame({"t": t})
     for method in METHODS:

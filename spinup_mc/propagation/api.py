@@ -87,19 +87,48 @@ def final_state(
     return _to_frame(out, index, sequence._replace(mass=mass_form(cols)).outputs)
 
 
+def _written_out(cols, sequence, method, checkpoints, rtol):
+    """``(steps, columns, ends)``: the maneuver with its trains written out as each case's gates and
+    pulses (``chain.expanded``, by ``method``'s own gates) and its outputs at the end of every step."""
+    steps, out = sequence, cols
+    if sequence.trains:
+        steps, out = expanded(cols, sequence, method=method, checkpoints=checkpoints, rtol=rtol, reuse=True)
+        out = as_columns(out, steps)
+    ends = propagate_columns(out, sequence=steps, method=method, checkpoints=checkpoints, rtol=rtol, reuse=True)
+    return steps, out, ends
+
+
+def _step_ends(steps, ends, names):
+    """``(steps, cases, names)``: ``names`` at the end of every step of ``steps``."""
+    suffixes = [f"_at_{p.name}" for p in steps.phases[:-1]] + [""]
+    return np.array([[ends[f"{k}{suffix}"] for k in names] for suffix in suffixes])
+
+
 def h_path(cases, *, sequence: Sequence, method="analytic", checkpoints=8, rtol=DEFAULT_RTOL) -> np.ndarray:
     """The path of each case's unit H across the sky, ``(n, points, 3)`` in the maneuver's inertial
     frame: at the start and at the end of every phase, a train's gates and pulses written out
     (``chain.expanded``). H is constant through a coast, so the points of a train are its path."""
     check_method(method)
     cols = as_columns(cases, sequence)
-    steps, out = expanded(cols, sequence, method=method, checkpoints=checkpoints, rtol=rtol)
-    ends = propagate_columns(out, sequence=steps, method=method, checkpoints=checkpoints, rtol=rtol, reuse=True)
+    steps, _, ends = _written_out(cols, sequence, method, checkpoints, rtol)
     start = inertia.body_momentum([cols[k] for k in ("wx0", "wy0", "wz0")], [cols[k] for k in OPTIONAL_INPUTS], cols)
-    names = [[f"{k}_at_{p.name}" for k in ("hx", "hy", "hz")] for p in steps.phases[:-1]]
-    points = [[start[k] for k in ("hx", "hy", "hz")]] + [[ends[k] for k in h] for h in names]
-    points.append([ends[k] for k in ("hx", "hy", "hz")])
-    return np.moveaxis(np.array(points), 2, 0)
+    h = ("hx", "hy", "hz")
+    points = np.concatenate([np.array([[start[k] for k in h]]), _step_ends(steps, ends, h)])
+    return np.moveaxis(points, 2, 0)
+
+
+def phase_ends(case, *, sequence: Sequence, method="analytic", rtol=DEFAULT_RTOL) -> pd.DataFrame:
+    """One case's ``OUTPUTS`` at the end of every phase, a train's gates and pulses written out (by
+    ``method``'s own gates): columns ``t`` (s), ``phase`` and the outputs, one row per phase end. The
+    trajectory of a train, whose written-out phases are too many for ``trajectory``'s one program."""
+    check_method(method, KERNEL_METHODS)
+    cols = as_columns({k: v for k, v in _one_case(case).items() if k != "t_f"}, sequence)
+    steps, out, ends = _written_out(cols, sequence, method, 8, rtol)
+    values = _step_ends(steps, ends, OUTPUTS)[:, :, 0]
+    frame = pd.DataFrame(values, columns=list(OUTPUTS))
+    frame.insert(0, "phase", [p.name for p in steps.phases])
+    frame.insert(0, "t", np.cumsum([out[p.duration][0] for p in steps.phases]))
+    return frame
 
 
 def _one_case(case):

@@ -191,6 +191,7 @@ class _Chain:
         torque, width = [given[k] for k in ("Mx", "My", "Mz")], given["duration"]
         wz_dot, zero = torque[2] / given["Iz"], np.zeros(len(width))
         given = {k: v for k, v in given.items() if k not in ("Mx", "My", "Mz")}
+        self.waits[phase.name] = []
         for j in range(phase.train.count):
             if j:
                 self.phase_end()
@@ -199,6 +200,7 @@ class _Chain:
             skip = np.full(len(width), 0.0 if j == 0 else phase.train.every - 1.0)
             gate = self._framed(given | {"target": given["fire_at"] - ahead, "skip": skip})
             wait = run(segments.gate, gate, self.o.chunk_size, True, **static)["wait"]
+            self.waits[phase.name].append(wait)
             self.truth([zero] * 3, wait)
             self.phase_end()
             self.restart()
