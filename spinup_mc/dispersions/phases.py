@@ -220,7 +220,7 @@ def reference_of(maneuver) -> tuple[float, float, float]:
 
 def _train(entry, field, name, source, names, reference, target, torque, spin, iz):
     """``(spec, values)`` of a pulse train: its shape and the nominals of its width and gate (rad);
-    with a commanded ``target``, both are ``targets.first_guess``'s (``targets.aimed`` solves them)."""
+    with a commanded ``target``, both are ``first_guess``'s (``targets.aimed`` solves them)."""
     count, every = entry.get("count"), entry.get("every", 1)
     every = 1 if every is None else every
     for key, value in (("count", count), ("every", every)):

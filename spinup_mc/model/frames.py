@@ -20,13 +20,18 @@ so its 3-1-2 kinematics stay regular whatever the maneuver turns, as long as one
 than 90 deg.
 """
 
+import numpy as np
+
 from .arrays import array_module
 from .attitude import dcm_312
 
 
 def product(a, b):
-    """``a @ b`` of 3x3 stacks ``(..., 3, 3)`` as sums of products: inside a kernel a matmul per case is
-    one tiny product call each, which costs more than the physics."""
+    """``a @ b`` of 3x3 stacks ``(..., 3, 3)``: inside a kernel (JAX) as sums of products, since a matmul
+    per case is one tiny product call each, which costs more than the physics; NumPy's matmul on the host
+    (3x faster there than the sums)."""
+    if array_module(a, b) is np:
+        return a @ b
     return (a[..., :, :, None] * b[..., None, :, :]).sum(axis=-2)
 
 
