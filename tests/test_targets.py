@@ -147,11 +147,18 @@ def test_a_bad_train_or_target_is_refused_by_name_before_any_work(change, messag
         make_plan(SPACECRAFT, _with(change), {})
 
 
-def test_a_commanded_target_needs_one_train_and_a_reference_off_the_spin_axis():
+def test_a_commanded_target_needs_one_train_and_a_reference_needs_a_train_off_the_spin_axis():
     two = _maneuver({"precession": 2.0})
     two["phases"].append(dict(two["phases"][0], name="again"))
     with pytest.raises(ValueError, match="maneuver.target: a commanded target solves one pulse train"):
         make_plan(SPACECRAFT, two, {})
+    burn = {
+        "name": "burn",
+        "reference": [1.0, 0.0, 0.0],
+        "phases": [{"name": "b", "kind": "duration", "duration": 1.0}],
+    }
+    with pytest.raises(ValueError, match="maneuver.reference: the direction a pulse train's sun sensor"):
+        make_plan(SPACECRAFT, burn, {})
     plan = make_plan(SPACECRAFT, _maneuver({"precession": 2.0}) | {"reference": [0.0, 0.0, 1.0]}, {})
     with pytest.raises(ValueError, match="maneuver.reference: must not be parallel to the start's H"):
         aimed(plan)

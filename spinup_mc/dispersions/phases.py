@@ -272,6 +272,8 @@ def parse_target(maneuver, specs):
     pointing outputs: the default of a maneuver without a pulse train)."""
     value = maneuver.get("target")
     trains = [s for s in specs if s.kind == PULSES]
+    if not trains and maneuver.get("reference") is not None:
+        fail("maneuver.reference", "the direction a pulse train's sun sensor measures from: this maneuver has no train")
     if value is None:
         return NOMINAL if trains else None
     if not specs:
