@@ -60,6 +60,24 @@ def test_the_plan_aims_the_nominal_train_at_a_commanded_target():
     assert dop853.angle(h, want) < 0.1 * _allowance(precession)
 
 
+def test_a_train_of_its_own_torque_on_a_components_spacecraft_is_aimed_too():
+    """A train's own ``torque: [Mx, My, Mz]`` (the torques models): its inputs ``M*_<p>`` and ``thrust_scale``,
+    the torque applied scaled, and the nominal on the target."""
+    spacecraft = yaml.safe_load((CONF / "spacecraft" / "galileo.yaml").read_text())
+    maneuver = _maneuver({"precession": 2.0, "azimuth": -30.0})
+    maneuver["phases"][0] = {
+        "name": "turn",
+        "kind": "pulses",
+        "count": 10,
+        "torque": [8.0, 6.0, 0.1],
+        "thrust_scale": 1.5,
+    }
+    plan = aimed(make_plan(spacecraft, maneuver, {"dispersions": {"Mx_turn": {"dist": "normal", "scale": 0.1}}}))
+    cols = nominal_columns(plan)
+    np.testing.assert_allclose([cols[f"torque_{a}_turn"][0] for a in "xyz"], [12.0, 9.0, 0.15], rtol=1e-15)
+    assert sm.final_state(cols, sequence=plan.sequence)["h_error"][0] < 1e-10
+
+
 def test_a_nominal_target_measures_each_case_from_the_nominals_end():
     """``target: nominal``: the nominal's ``h_error`` is 0 and a case's is the angle of its H from the
     nominal's end H; ``precession`` the angle from the nominal's start H."""
