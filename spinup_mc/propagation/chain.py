@@ -154,16 +154,8 @@ class _Chain:
             return self._truth_train(phase, given, static)
         static["checkpoints"] = self.o.checkpoints
         if not record:
-            every = np.full(n, float(phase.train.every))
-            self._take(
-                run(
-                    segments.train,
-                    self._framed(given | {"count": np.full(n, float(phase.train.count))} | {"every": every}),
-                    self.o.chunk_size,
-                    self.o.reuse,
-                    **static,
-                )
-            )
+            shape = {"count": np.full(n, float(phase.train.count)), "every": np.full(n, float(phase.train.every))}
+            self._take(run(segments.train, self._framed(given | shape), self.o.chunk_size, self.o.reuse, **static))
             return
         self.waits[phase.name] = []
         for j in range(phase.train.count):
