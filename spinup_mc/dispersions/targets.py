@@ -24,7 +24,7 @@ from .checks import fail
 from .phases import NOMINAL, unreachable
 from .sampling import Plan, nominal_columns
 
-STEPS = 8  # Newton steps at most; three or four meet TOLERANCE on the examples (tests/test_targets.py)
+STEPS = 8  # Newton steps at most; two meet TOLERANCE on the example (2.6e-4 rad off at the first guess)
 TOLERANCE = 1e-10  # rad: the nominal's end H within it of a commanded target, or the plan is refused
 STEP = 1e-6  # the difference step, as a fraction of the width (s) and in rad of the gate
 
