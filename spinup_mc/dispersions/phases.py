@@ -21,7 +21,7 @@ import numpy as np
 
 from ..model import thrusters as thr
 from ..model.longuski import PULSE_PHASE
-from ..model.sequence import BURN, COAST, PULSES, SINGLE_BURN, Sequence, Train, fired
+from ..model.sequence import BURN, COAST, PULSES, SINGLE_BURN, Phase, Sequence, Train, fired
 from .checks import check_mapping, fail
 
 PHASE_KINDS = ("final_spin", "duration", "coast", "pulses")
@@ -43,17 +43,22 @@ class PhaseSpec:
     train: Train | None = None  # PULSES: its shape
 
     @property
+    def phase(self) -> Phase:
+        """The model's phase: its columns' names (``model.sequence.Phase.named``)."""
+        return Phase.named(self.name, self.kind, self.train)
+
+    @property
     def duration(self) -> str:
-        """The column of its duration (s): of each pulse, for a train (``model.sequence.Phase``)."""
-        return f"width_{self.name}" if self.kind == PULSES else f"duration_{self.name}"
+        """The column of its duration (s): of each pulse, for a train."""
+        return self.phase.duration
 
     @property
     def fire_at(self) -> str:
-        return f"fire_at_{self.name}"
+        return self.phase.fire_at
 
     @property
     def fires(self) -> bool:
-        return self.kind != COAST
+        return self.phase.fires
 
     @property
     def scale(self) -> str:
@@ -65,8 +70,8 @@ class PhaseSpec:
 
     @property
     def applied(self) -> tuple[str, str, str]:
-        """The kernel's columns of its torque (N m, after ``thrust_scale``)."""
-        return tuple(f"torque_{a}_{self.name}" for a in "xyz")
+        """The kernel's columns of its torque (N m, after ``thrust_scale``; a burn's or a train's)."""
+        return self.phase.torque
 
 
 def sequence_of(specs, mass=(), pointing=None) -> Sequence:

@@ -43,6 +43,15 @@ class Phase(NamedTuple):
     duration: str  # the column of its duration (s): of each pulse, for a train
     train: Train | None = None  # a train's shape; its pulses centre on the spin phase ``fire_at`` (rad)
 
+    @classmethod
+    def named(cls, name: str, kind: str, train: Train | None = None) -> "Phase":
+        """The phase ``name`` of ``kind`` with its columns named after it: ``torque_<a>_<name>`` while it
+        fires, ``duration_<name>`` (a train's pulses: ``width_<name>``)."""
+        if kind not in KINDS:
+            raise ValueError(f"phase {name!r}: kind must be one of {KINDS}, got {kind!r}")
+        torque = tuple(f"torque_{a}_{name}" for a in "xyz") if kind != COAST else None
+        return cls(name, kind, torque, f"{'width' if kind == PULSES else 'duration'}_{name}", train)
+
     @property
     def fire_at(self) -> str:
         """A train's column of the spin phase at each pulse's centre (rad, ``frames.sun_phase``)."""
@@ -65,15 +74,10 @@ class Sequence(NamedTuple):
         columns named after the phases: a train ``p`` reads ``width_<p>`` for its pulses' duration."""
         out = []
         for name, kind, *train in phases:
-            if kind not in KINDS:
-                raise ValueError(f"phase {name!r}: kind must be one of {KINDS}, got {kind!r}")
+            phase = Phase.named(name, kind)
             if (kind == PULSES) != bool(train):
                 raise ValueError(f"phase {name!r}: a pulse train (and only one) gives its Train, got {train!r}")
-            torque = tuple(f"torque_{a}_{name}" for a in "xyz") if kind != COAST else None
-            if kind == PULSES:
-                out.append(Phase(name, kind, torque, f"width_{name}", _checked_train(name, *train)))
-                continue
-            out.append(Phase(name, kind, torque, f"duration_{name}"))
+            out.append(phase._replace(train=_checked_train(name, *train)) if train else phase)
         names = [p.name for p in out]
         if not names or len(set(names)) != len(names):
             raise ValueError(f"phases: need at least one, each named once, got {names}")

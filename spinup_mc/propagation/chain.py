@@ -18,7 +18,7 @@ from ..model import frames, inertia
 from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, PRINCIPAL_TILT, PRODUCTS, STATE
 from ..model.longuski import Layout, case_layouts, segment_times
 from ..model.pointing import pointing_outputs
-from ..model.sequence import BURN, COAST, PULSES, SINGLE_BURN, Sequence, at, start_spins
+from ..model.sequence import BURN, COAST, PULSES, SINGLE_BURN, Phase, Sequence, at, start_spins
 from ..model.truth import DEFAULT_RTOL
 from ..model.validation import ValidityLimits, maneuver_validity
 from . import segments
@@ -326,14 +326,15 @@ def expanded(cols, sequence, **options) -> tuple[Sequence, dict[str, np.ndarray]
     phases, out = [], {k: v for k, v in cols.items() if k not in sequence.phase_inputs + ("t_f",)}
     for p in sequence.phases:
         if p.kind != PULSES:
-            phases.append((p.name, p.kind))
+            phases.append(p)
             out.update({c: cols[c] for c in (p.torque or ()) + (p.duration,)})
             continue
         for j, wait in enumerate(waits[p.name]):
-            phases += [(f"{p.name}_gate_{j}", COAST), (f"{p.name}_pulse_{j}", BURN)]
-            out[f"duration_{p.name}_gate_{j}"], out[f"duration_{p.name}_pulse_{j}"] = wait, cols[p.duration]
-            out.update({f"torque_{a}_{p.name}_pulse_{j}": cols[c] for a, c in zip("xyz", p.torque)})
-    return Sequence.of(*phases), out
+            gate, pulse = Phase.named(f"{p.name}_gate_{j}", COAST), Phase.named(f"{p.name}_pulse_{j}", BURN)
+            phases += [gate, pulse]
+            out[gate.duration], out[pulse.duration] = wait, cols[p.duration]
+            out.update({c: cols[given] for c, given in zip(pulse.torque, p.torque)})
+    return Sequence.of(*((q.name, q.kind) for q in phases)), out
 
 
 def _split(row):
