@@ -29,14 +29,6 @@ TOLERANCE = 1e-10  # rad: the nominal's end H within it of a commanded target, o
 STEP = 1e-6  # the difference step, as a fraction of the width (s) and in rad of the gate
 
 
-def start_direction(plan: Plan) -> np.ndarray:
-    """The nominal's unit H at the start, in the maneuver's inertial frame."""
-    cols = nominal_columns(plan)
-    w0, phi0 = [cols[k] for k in ("wx0", "wy0", "wz0")], [cols[k] for k in ("phi_x0", "phi_y0", "phi_z0")]
-    h = inertia.body_momentum(w0, phi0, cols)
-    return np.array([h[k][0] for k in ("hx", "hy", "hz")])
-
-
 def _end_directions(plan: Plan, rows: dict, checkpoints: int) -> np.ndarray:
     """The nominal's end unit H ``(n, 3)`` at each of ``rows`` (the nominal's inputs, changed)."""
     cols = nominal_columns(plan, len(next(iter(rows.values()), [None])))
@@ -50,7 +42,7 @@ def aimed(plan: Plan, checkpoints: int = 8) -> Plan:
     nominal's start H; a commanded target's train solved (see the module)."""
     if plan.target is None:
         return plan
-    start = start_direction(plan)
+    start = inertia.start_direction(nominal_columns(plan))[0]
     if plan.target == NOMINAL:
         end = _end_directions(plan, {}, checkpoints)[0]
         return replace(plan, pointing=Pointing(tuple(map(float, end)), tuple(map(float, start))))

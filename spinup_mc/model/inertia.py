@@ -227,6 +227,13 @@ def body_momentum(w, phi, cols) -> dict[str, np.ndarray]:
     return momentum_of(_apply(j, list(w)), list(phi), h0, [cols["phi_x0"], cols["phi_y0"], cols["phi_z0"]])
 
 
+def start_direction(cols) -> np.ndarray:
+    """The unit H at the start of each case ``(n, 3)``, in the maneuver's inertial frame (NumPy)."""
+    w0, phi0 = [cols[k] for k in ("wx0", "wy0", "wz0")], [cols[k] for k in ("phi_x0", "phi_y0", "phi_z0")]
+    h = body_momentum(w0, phi0, cols)
+    return np.stack([h[k] for k in ("hx", "hy", "hz")], axis=-1)
+
+
 def principal_tilts(phi, c, c_mn):
     """``max(|phi_x|, |phi_y|)`` of the principal axes ``c`` (the model's small angles, from the
     model's inertial frame ``c_mn``) at the body's 3-1-2 angles ``phi`` (three arrays; NumPy or JAX,

@@ -111,10 +111,8 @@ def h_path(cases, *, sequence: Sequence, method="analytic", checkpoints=8, rtol=
     check_method(method)
     cols = as_columns(cases, sequence)
     steps, _, ends = _written_out(cols, sequence, method, checkpoints, rtol)
-    start = inertia.body_momentum([cols[k] for k in ("wx0", "wy0", "wz0")], [cols[k] for k in OPTIONAL_INPUTS], cols)
-    h = ("hx", "hy", "hz")
-    points = np.concatenate([np.array([[start[k] for k in h]]), _step_ends(steps, ends, h)])
-    return np.moveaxis(points, 2, 0)
+    ends = np.moveaxis(_step_ends(steps, ends, ("hx", "hy", "hz")), 2, 0)
+    return np.concatenate([inertia.start_direction(cols)[:, None], ends], axis=1)
 
 
 def phase_ends(case, *, sequence: Sequence, method="analytic", rtol=DEFAULT_RTOL) -> pd.DataFrame:

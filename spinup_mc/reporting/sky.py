@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..model.attitude import angle_between
 from ..model.pointing import Pointing, tangent_basis
 from .plotting import pyplot
 
@@ -27,7 +28,7 @@ def _projected(u, pointing, reference):
     """``(x, y)`` (deg) of the unit vectors ``u`` ``(..., 3)`` (see the module)."""
     target = np.asarray(pointing.target)
     e1, e2 = tangent_basis(target, reference)
-    theta = np.arctan2(np.linalg.norm(np.cross(u, target), axis=-1), u @ target)
+    theta = angle_between(np.moveaxis(u, -1, 0), target)
     a = np.arctan2(u @ e2, u @ e1)
     return np.rad2deg(theta * np.cos(a)), np.rad2deg(theta * np.sin(a))
 
