@@ -105,10 +105,15 @@ def _sun_phase(y, reference):
     return np.arctan2(-r[1], r[0])
 
 
-def train_end(c, i, train, name="tilt", reference=(1.0, 0.0, 0.0)):
+def train_end(c, i, train, name="tilt", reference=(1.0, 0.0, 0.0), errors=None):
     """``(state, waits)``: scipy's DOP853 (``solve_ivp``) through the pulse train ``name`` (``train``: its
     ``count`` and ``every``) of case ``i`` of the columns ``c``, from the case's rates, untilted: the coast
-    to each gate by event location on the spin phase a sun sensor measures from ``reference``, then the pulse."""
+    to each gate by event location on the spin phase a sun sensor measures from ``reference``, then the pulse.
+    ``errors``: each pulse's ``width_noise`` (s, added to its width), ``thrust_noise`` (its torque's factor
+    less 1) and ``jitter`` (s, added to its wait), arrays of ``count``; none by default."""
+    errors = errors or {}
+    zero = np.zeros(train.count)
+    dw, dthrust, jitter = (np.asarray(errors.get(k, zero)) for k in ("width_noise", "thrust_noise", "jitter"))
     inertia = (c["Ix"][i], c["Iy"][i], c["Iz"][i])
     torque = [c[f"torque_{a}_{name}"][i] for a in "xyz"]
     width, fire_at, wz_dot = c[f"width_{name}"][i], c[f"fire_at_{name}"][i], torque[2] / c["Iz"][i]
@@ -132,12 +137,14 @@ def train_end(c, i, train, name="tilt", reference=(1.0, 0.0, 0.0)):
             max_step=step,
         )
         times = [t for t, s in zip(sol.t_events[0], sol.y_events[0]) if np.cos(_sun_phase(s, reference) - target) > 0]
-        wait = times[skip]
+        wait = max(times[skip] + jitter[j], 0.0)
         waits.append(wait)
         y = (
             solve_ivp(_ivp_rhs(inertia, [0, 0, 0]), (0, wait), y, "DOP853", rtol=1e-12, atol=1e-15).y[:, -1]
             if wait
             else y
         )
-        y = solve_ivp(_ivp_rhs(inertia, torque), (0, width), y, "DOP853", rtol=1e-12, atol=1e-15).y[:, -1]
+        fired = [(1.0 + dthrust[j]) * m for m in torque]
+        pulse = max(width + dw[j], 0.0)
+        y = solve_ivp(_ivp_rhs(inertia, fired), (0, pulse), y, "DOP853", rtol=1e-12, atol=1e-15).y[:, -1]
     return y, np.array(waits)

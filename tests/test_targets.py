@@ -184,8 +184,8 @@ def test_a_commanded_target_needs_one_train_and_a_reference_needs_a_train_off_th
 
 def test_the_precession_example_ends_in_a_verdict_that_its_truth_check_and_budget_support(tmp_path):
     """``experiment=galileo_precession``, small (64 cases, 20 pulses): a verdict on ``h_error``, the truth
-    check within the allowance at the end, the budget naming the thrust, the width, the trigger and the
-    inertias, and the sky figure in the report."""
+    check within the allowance at the end, the budget naming the thrust, the width, the trigger, each
+    noise per pulse and the inertias, and the sky figure in the report."""
     overrides = ["experiment=galileo_precession", "n_samples=64", "chunk_size=256", "analysis.sobol.n_base=8"]
     overrides += ["maneuver.phases.0.count=20"]  # the same 20 deg in a quarter of the pulses (of 1.6 s)
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
@@ -204,6 +204,11 @@ def test_the_precession_example_ends_in_a_verdict_that_its_truth_check_and_budge
     assert np.all(truth["h_direction_error"].to_numpy() < 0.1 * _allowance(precession))
     assert np.all(np.abs(truth["h_error_error"].to_numpy()) < 0.1 * _allowance(precession))
     budget = pd.read_parquet(tmp_path / "budget.parquet")
-    assert {"thrust_p", "width_turn", "fire_at_turn", "Ix,Iy,Iz"} <= set(budget[budget.variable == "h_error"].source)
+    noise = {"width_noise_turn", "thrust_noise_turn", "jitter_turn"}  # each a source, whatever the count
+    assert {"thrust_p", "width_turn", "fire_at_turn", "Ix,Iy,Iz"} | noise <= set(
+        budget[budget.variable == "h_error"].source
+    )
+    assert noise <= set(cases.columns) and cases["jitter_turn"].nunique() == len(cases)  # a key per case
+    assert not noise & set(pd.read_parquet(tmp_path / "summary.parquet").variable)  # a key has no moments
     assert (tmp_path / "sky.png").stat().st_size > 0
     assert "## H on the sky" in (tmp_path / "report.md").read_text()

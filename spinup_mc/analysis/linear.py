@@ -15,11 +15,12 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
-from ..dispersions.phases import sequence_of
+from ..dispersions.phases import sequence_of, train_of
 from ..dispersions.sampling import Plan, kernel_inputs, variance
 from ..model import inertia
 from ..model.columns import OUTPUTS
 from ..model.longuski import case_layouts
+from ..model.noise import NO_PROBE, pulse_of, pulse_variables
 from ..model.sequence import phase_layouts
 from ..model.validation import as_columns
 from ..propagation.chain import Options, propagate_columns
@@ -27,7 +28,8 @@ from ..propagation.chain import Options, propagate_columns
 
 @dataclass(frozen=True)
 class Source:
-    """One independent error source: a dispersed variable, or a correlated group (one source)."""
+    """One independent error source: a dispersed variable, a correlated group, or a train's noise per
+    pulse (its variables one per pulse, ``model.noise.pulse_variables``)."""
 
     name: str  # the variable, or the group's members joined with commas
     variables: tuple[str, ...]
@@ -47,12 +49,16 @@ class LinearCovariance(NamedTuple):
 def sources(plan: Plan) -> list[Source]:
     """The plan's independent sources with their exact covariances (truncated normal, uniform and
     lognormal variances; a correlated group's covariance L L^T)."""
-    nominal = plan.nominal_dict
-    out = [
-        Source(d.name, (d.name,), np.array([[variance(d, nominal[d.name])]]))
-        for d in plan.dispersions
-        if d.dist != "fixed"
-    ]
+    nominal, out = plan.nominal_dict, []
+    for d in plan.dispersions:
+        if d.dist == "fixed":
+            continue
+        var = variance(d, nominal[d.name])
+        if d.per_pulse:  # independent per pulse: a variable each, one source
+            count = train_of(plan.phases, d.name).train.count
+            out.append(Source(d.name, pulse_variables(d.name, count), var * np.eye(count)))
+        else:
+            out.append(Source(d.name, (d.name,), np.array([[var]])))
     for g in plan.groups:
         factor = np.asarray(g.factor)
         out.append(Source(",".join(g.names), g.names, factor @ factor.T))
@@ -130,10 +136,11 @@ def jacobian(
     values, cols = _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases)
     sequence = sequence_of(phases, inertia.mass_form(values), pointing)
     names = list(names)
-    unknown = [n for n in names if n not in values and n not in sequence.inputs]
+    pulses = {n: pulse_of(n) for n in names if pulse_of(n) and pulse_of(n)[0] in sequence.inputs}
+    unknown = [n for n in names if n not in values and n not in sequence.inputs and n not in pulses]
     if unknown:
         raise ValueError(f"names: {unknown} are not inputs of the model")
-    base = {**{k: float(v[0]) for k, v in cols.items()}, **values}
+    base = {**{k: float(v[0]) for k, v in cols.items()}, **values, **dict.fromkeys(pulses, 0.0)}
     x0 = np.asarray([base[n] for n in names], dtype=np.float64)
     relative = np.where(x0 != 0, RELATIVE_SCALE * np.abs(x0), UNIT_SCALE)
     scale = relative if scales is None else np.asarray(scales, dtype=np.float64)
@@ -152,6 +159,7 @@ def jacobian(
         phases,
     )
     cols = as_columns({k: np.asarray(inputs[k], dtype=np.float64) for k in sequence.inputs}, sequence)
+    cols |= _probed(cols, points, names, pulses, sequence)
     options = dict(layout=_layout(cols, sequence), checkpoints=checkpoints, reuse=True)
     out = propagate_columns(cols, sequence=sequence, chunk_size=chunk_size or Options().chunk_size, **options)
     y = np.stack([out[k] for k in outputs], axis=1)
@@ -159,6 +167,25 @@ def jacobian(
     j = (8.0 * (f[:, 0] - f[:, 1]) - (f[:, 2] - f[:, 3])) / (12.0 * h[:, None])
     mean = pd.Series(y[0], index=list(outputs))
     return mean, pd.DataFrame(j.T, index=list(outputs), columns=names)
+
+
+def _probed(cols, points, names, pulses, sequence) -> dict[str, np.ndarray]:
+    """The columns of the trains' noise per pulse at the difference ``points`` (``model.noise``): a
+    point that moves pulse ``j``'s noise sets the noise's column to its value and the train's probe to
+    ``j``; every other point probes no pulse, its noise's column at the nominal's 0 (no noise)."""
+    out = {}
+    for phase in sequence.phases:
+        if not phase.noises:
+            continue
+        probe = np.full(len(points), NO_PROBE)
+        for i, name in enumerate(names):
+            if name in pulses and pulses[name][0] in phase.noises:
+                noise, j = pulses[name]
+                moved = points[:, i] != 0
+                out[noise] = np.where(moved, points[:, i], out.get(noise, cols[noise]))
+                probe = np.where(moved, float(j), probe)
+        out[phase.probe] = probe
+    return out
 
 
 def linear_covariance(

@@ -56,8 +56,8 @@ def _unit_values(plan: Plan, u):
     values = {k: jnp.full(len(u), v) for k, v in nominal.items()}
     col = 0
     for d in plan.dispersions:
-        if d.dist != "fixed":
-            values[d.name] = inverse_cdf(d, u[:, col], nominal[d.name])
+        if d.dist != "fixed":  # a noise per pulse: its key, from its coordinate (never the 0 of none)
+            values[d.name] = 1.0 + u[:, col] if d.per_pulse else inverse_cdf(d, u[:, col], nominal[d.name])
             col += 1
     for g in plan.groups:
         m = len(g.names)

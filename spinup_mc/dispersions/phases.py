@@ -11,16 +11,20 @@ in rad), its torque a burn's. A burn's torque is the spacecraft's: in the torque
 ``torque_model: thrusters`` the ``thrusters`` that fire (default all); ``thrust_scale`` (default 1)
 scales it. Inputs a phase adds: ``duration_<phase>`` (unless the burn stops at its spin rate),
 ``thrust_scale_<phase>`` and, with its own torque, ``Mx_<phase>, My_<phase>, Mz_<phase>``; a train's
-``width_<phase>`` and ``fire_at_<phase>`` (biases common to its pulses). A thruster's and the centre of
-mass's inputs are the same physical error in every phase.
+``width_<phase>`` and ``fire_at_<phase>`` (biases common to its pulses), and its noise per pulse
+``width_noise_<phase>``, ``thrust_noise_<phase>``, ``jitter_<phase>`` (``model.noise``: a key per case,
+each pulse's draw from it). A thruster's and the centre of mass's inputs are the same physical error
+in every phase.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..model import thrusters as thr
 from ..model.longuski import PULSE_PHASE
+from ..model.noise import KINDS as NOISE_KINDS
+from ..model.noise import Noise
 from ..model.sequence import BURN, COAST, PULSES, SINGLE_BURN, Phase, Sequence, Train, fired
 from .checks import check_mapping, fail
 
@@ -63,6 +67,11 @@ class PhaseSpec:
     @property
     def scale(self) -> str:
         return f"thrust_scale_{self.name}"
+
+    @property
+    def noises(self) -> tuple[str, ...]:
+        """A train's inputs of its noise per pulse, dispersed or not: ``<kind>_<name>`` (``model.noise``)."""
+        return tuple(f"{k}_{self.name}" for k in NOISE_KINDS) if self.kind == PULSES else ()
 
     @property
     def own_torque(self) -> tuple[str, str, str]:
@@ -315,8 +324,32 @@ def dispersible(specs, model, thrusters) -> list[str]:
         out += list(s.own_torque) if s.torque == OWN else []
         out += [s.scale] if s.fires else []
         out += [s.duration] if s.wz_final is None else []
-        out += [s.fire_at] if s.kind == PULSES else []
+        out += [s.fire_at, *s.noises] if s.kind == PULSES else []
     return out
+
+
+NOISE_DISTRIBUTIONS = ("fixed", "normal", "truncnormal", "uniform")
+
+
+def noise_inputs(specs) -> tuple[str, ...]:
+    """Every train's inputs of its noise per pulse (``model.noise``): drawn per pulse, not per case."""
+    return tuple(n for s in specs for n in s.noises)
+
+
+def with_noise(specs, dispersions) -> tuple[PhaseSpec, ...]:
+    """``specs`` with each train's dispersed noise per pulse (``Train.noise``), from ``dispersions``
+    (``sampling.Dispersion``: ``name, dist, scale, low, high``)."""
+    given = {d.name: (d.dist, d.scale, d.low, d.high) for d in dispersions if d.dist != "fixed"}
+    out = []
+    for s in specs:
+        noise = tuple(Noise(k, *given[n]) for k, n in zip(NOISE_KINDS, s.noises) if n in given)
+        out.append(replace(s, train=s.train._replace(noise=noise)) if noise else s)
+    return tuple(out)
+
+
+def train_of(specs, noise: str) -> PhaseSpec:
+    """The train of the noise input ``noise``."""
+    return next(s for s in specs if noise in s.noises)
 
 
 def check_names(specs, names) -> None:

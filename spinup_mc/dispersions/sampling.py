@@ -28,6 +28,7 @@ import numpy as np
 import scipy.special
 from jax.scipy.special import ndtr, ndtri
 
+from ..model import noise
 from ..model import thrusters as thr
 from ..model.arrays import array_module
 from ..model.columns import INPUTS, PRODUCTS, TILTS
@@ -36,7 +37,18 @@ from ..model.pointing import Pointing
 from ..model.sequence import SINGLE_BURN, Sequence, at
 from ..model.validation import as_columns, check_physics
 from .checks import check_mapping, fail
-from .phases import PhaseSpec, check_names, dispersible, parse_phases, parse_target, sequence_inputs, sequence_of
+from .phases import (
+    NOISE_DISTRIBUTIONS,
+    PhaseSpec,
+    check_names,
+    dispersible,
+    noise_inputs,
+    parse_phases,
+    parse_target,
+    sequence_inputs,
+    sequence_of,
+    with_noise,
+)
 
 VARIABLES = (
     "Ix",
@@ -78,6 +90,7 @@ class Dispersion:
     scale: float  # absolute
     low: float = -3.0
     high: float = 3.0
+    per_pulse: bool = False  # a train's noise per pulse (``model.noise``): its input is a key
 
 
 @dataclass(frozen=True)
@@ -190,12 +203,18 @@ def nominal_inputs(spacecraft, maneuver, mass=()):
 _DISPERSION_KEYS = ("dist", "scale", "relative", "low", "high")
 
 
-def _dispersion(name, spec, nominal):
+def _dispersion(name, spec, nominal, per_pulse=False):
     field = f"uncertainty.dispersions.{name}"
     _mapping(spec, field, _DISPERSION_KEYS)
     dist = spec.get("dist", "normal")
     if dist not in DISTRIBUTIONS:
         _fail(f"{field}.dist", f"unknown distribution {dist!r}; expected one of {DISTRIBUTIONS}")
+    if per_pulse and (dist not in NOISE_DISTRIBUTIONS or spec.get("relative")):
+        _fail(
+            f"{field}.{'relative' if dist in NOISE_DISTRIBUTIONS else 'dist'}",
+            f"a noise per pulse is drawn about 0 in absolute units (s; a fraction of the thrust): one of "
+            f"{NOISE_DISTRIBUTIONS[1:]}, not relative",
+        )
     if dist == "fixed":
         return Dispersion(name, dist, 0.0)
     scale = float(spec.get("scale", 0.0))
@@ -214,7 +233,18 @@ def _dispersion(name, spec, nominal):
     low, high = float(spec.get("low", -3.0)), float(spec.get("high", 3.0))
     if dist == "truncnormal" and not low < high:
         _fail(f"{field}.low", f"truncation bounds must satisfy low < high, got [{low}, {high}]")
-    return Dispersion(name, dist, scale, low, high)
+    return Dispersion(name, dist, scale, low, high, per_pulse)
+
+
+def _noise_nominals(phases, disp_specs, group_specs, nominal) -> tuple[str, ...]:
+    """The trains' noise inputs (``phases.noise_inputs``), their nominal 0 (no noise) set in ``nominal``;
+    none may be in a correlated group (each pulse draws its own)."""
+    names = noise_inputs(phases)
+    for i, g in enumerate(group_specs):
+        for name in set(g.get("names") or ()) & set(names):
+            _fail(f"uncertainty.correlated[{i}].names", f"{name!r} is a noise per pulse: each pulse draws its own")
+    nominal.update({n: 0.0 for n in names if n in disp_specs})
+    return names
 
 
 def _group(i, spec, nominal):
@@ -385,20 +415,12 @@ def make_plan(spacecraft, maneuver, uncertainty, columns=()) -> Plan:
             _fail(f"uncertainty: {name}", "is dispersed twice")
         if disp_specs.get(name, {}).get("dist") != "fixed":
             seen.append(name)
-    dispersions = tuple(_dispersion(k, v, nominal[k]) for k, v in disp_specs.items())
+    per_pulse = _noise_nominals(phases, disp_specs, group_specs, nominal)
+    dispersions = tuple(_dispersion(k, v, nominal[k], k in per_pulse) for k, v in disp_specs.items())
     groups = tuple(_group(i, g, nominal) for i, g in enumerate(group_specs))
+    phases = with_noise(phases, dispersions)
     target = parse_target(maneuver, phases)
     return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final, thrusters, phases, mass, timer, target)
-
-
-def _draw_one(d: Dispersion, key, nominal):
-    if d.dist == "uniform":
-        return nominal + d.scale * jax.random.uniform(key, minval=-1.0, maxval=1.0)
-    if d.dist == "truncnormal":
-        lo, hi = ndtr(d.low), ndtr(d.high)
-        return nominal + d.scale * ndtri(lo + (hi - lo) * jax.random.uniform(key))
-    z = jax.random.normal(key)
-    return nominal * jnp.exp(d.scale * z) if d.dist == "lognormal" else nominal + d.scale * z
 
 
 def inverse_cdf(d: Dispersion, u, nominal):
@@ -449,7 +471,7 @@ def _draw_case(plan: Plan, base_key, case_id):
     for d in plan.dispersions:
         if d.dist != "fixed":
             stream = jax.random.fold_in(key, _stream(d.name))
-            values[d.name] = _draw_one(d, stream, values[d.name])
+            values[d.name] = noise.key_value(stream) if d.per_pulse else noise.draw(d, stream, values[d.name])
     for i, g in enumerate(plan.groups):
         z = jax.random.normal(jax.random.fold_in(key, _GROUP_STREAM + i), (len(g.names),))
         delta = jnp.asarray(g.factor) @ z
@@ -506,7 +528,8 @@ def derived_inputs(plan: Plan) -> tuple[str, ...]:
 def physical_inputs(plan: Plan) -> tuple[str, ...]:
     """The sampled variables the kernel inputs are derived from (kept in the parts beside them)."""
     if plan.phases:
-        return tuple(v for v in dispersible(plan.phases, plan.torque_model, plan.thrusters) if v not in plan.inputs)
+        drawn = set(plan.inputs + noise_inputs(plan.phases))  # (a noise's key is an input where dispersed)
+        return tuple(v for v in dispersible(plan.phases, plan.torque_model, plan.thrusters) if v not in drawn)
     if plan.torque_model == "misalignment":
         return ("Mt", "theta")
     if plan.torque_model == "thrusters":

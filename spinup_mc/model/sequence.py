@@ -20,6 +20,8 @@ import numpy as np
 
 from .columns import INPUTS, OPTIONAL_INPUTS, OUTPUTS, POINTING, PRINCIPAL_TILT
 from .longuski import case_layouts
+from .noise import KINDS as NOISE_KINDS
+from .noise import Noise
 from .pointing import Pointing
 
 BURN, COAST, PULSES = "burn", "coast", "pulses"
@@ -29,11 +31,13 @@ BASE_INPUTS = ("Ix", "Iy", "Iz", "wx0", "wy0", "wz0")
 
 class Train(NamedTuple):
     """The static shape of a pulse train: ``count`` pulses, one every ``every`` revolutions, gated on
-    the spin phase measured from the inertial ``reference`` direction (``frames.sun_phase``)."""
+    the spin phase measured from the inertial ``reference`` direction (``frames.sun_phase``), and the
+    distributions of its noise per pulse (``model.noise``)."""
 
     count: int
     every: int = 1
     reference: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    noise: tuple[Noise, ...] = ()
 
 
 class Phase(NamedTuple):
@@ -56,6 +60,16 @@ class Phase(NamedTuple):
     def fire_at(self) -> str:
         """A train's column of the spin phase at each pulse's centre (rad, ``frames.sun_phase``)."""
         return f"fire_at_{self.name}"
+
+    @property
+    def noises(self) -> tuple[str, ...]:
+        """A train's key columns of its noise per pulse, ``<kind>_<name>`` (``model.noise``)."""
+        return tuple(f"{n.kind}_{self.name}" for n in self.train.noise) if self.kind == PULSES else ()
+
+    @property
+    def probe(self) -> str:
+        """A train's column of the pulse whose noise the linear covariance differentiates (``model.noise``)."""
+        return f"probe_{self.name}"
 
     @property
     def fires(self) -> bool:
@@ -90,7 +104,7 @@ class Sequence(NamedTuple):
     @property
     def phase_inputs(self) -> tuple[str, ...]:
         """Every phase's columns, in phase order."""
-        return tuple(c for p in self.phases for c in (p.torque or ()) + (p.duration,) + _gate(p))
+        return tuple(c for p in self.phases for c in (p.torque or ()) + (p.duration,) + _train_columns(p))
 
     @property
     def trains(self) -> bool:
@@ -124,21 +138,24 @@ class Sequence(NamedTuple):
         return OUTPUTS + tilt + pointing + tuple(at(o, p.name) for p in self.phases[:-1] for o in self.phase_outputs)
 
 
-def _gate(phase) -> tuple[str, ...]:
-    return (phase.fire_at,) if phase.kind == PULSES else ()
+def _train_columns(phase) -> tuple[str, ...]:
+    return (phase.fire_at,) + phase.noises if phase.kind == PULSES else ()
 
 
 def _checked_train(name, train) -> Train:
     if not isinstance(train, Train):
         raise ValueError(f"phase {name!r}: a pulse train's shape must be a Train, got {train!r}")
-    count, every, reference = train
+    count, every, reference, noise = train
+    kinds = [n.kind for n in noise]
+    if any(k not in NOISE_KINDS for k in kinds) or len(set(kinds)) != len(kinds):
+        raise ValueError(f"phase {name!r}: a noise of each kind {NOISE_KINDS} at most, got {kinds}")
     for field, value in (("count", count), ("every", every)):
         if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
             raise ValueError(f"phase {name!r}: {field} must be an integer >= 1, got {value!r}")
     norm = float(np.linalg.norm(np.asarray(reference, dtype=float))) if len(reference) == 3 else 0.0
     if not (np.isfinite(norm) and norm > 0):
         raise ValueError(f"phase {name!r}: reference must be a nonzero direction [x, y, z], got {reference!r}")
-    return Train(count, every, tuple(float(v) / norm for v in reference))
+    return Train(count, every, tuple(float(v) / norm for v in reference), tuple(Noise(*n) for n in noise))
 
 
 def at(output: str, phase: str) -> str:

@@ -28,6 +28,7 @@ from tqdm import tqdm
 
 from ..analysis.requirements import parse_requirements
 from ..dispersions.casefile import CaseFile
+from ..dispersions.phases import noise_inputs
 from ..dispersions.sampling import Plan, sample
 from ..model.columns import METHOD_USED, VALIDITY
 from ..propagation.compilation import CompileTimer
@@ -131,9 +132,10 @@ def case_source(plan: Plan, s: RunSettings):
     return FileCases(s.cases, s.chunk_size) if s.cases is not None else SampledCases(plan, s)
 
 
-def varying_inputs(source) -> tuple[str, ...]:
-    """The inputs that vary (the kernel's and the physical ones they derive from), from the first cases."""
-    return tuple(k for k, v in source.probe().items() if len(np.unique(v)) > 1)
+def varying_inputs(source, keys=()) -> tuple[str, ...]:
+    """The inputs that vary (the kernel's and the physical ones they derive from), from the first cases;
+    not the ``keys`` (a train's noise per pulse, ``model.noise``: a key has no moments to speak of)."""
+    return tuple(k for k, v in source.probe().items() if len(np.unique(v)) > 1 and k not in keys)
 
 
 def _drawn(source, chunk: int):
@@ -299,8 +301,8 @@ def _config_requirements(config_yaml: str):
     return parse_requirements(entries)
 
 
-def _new_statistics(source, s: RunSettings, requirements, outputs) -> RunStatistics:
-    names = varying_inputs(source) + outputs
+def _new_statistics(source, plan: Plan, s: RunSettings, requirements) -> RunStatistics:
+    names = varying_inputs(source, noise_inputs(plan.phases)) + plan.outputs
     r = s.retention
     return RunStatistics(names, requirements, r.quantile_accuracy, r.worst, s.n_samples, kept_positions(s), r.rows)
 
@@ -346,7 +348,7 @@ def run_cases(
     name = shard_name(*shard)
     if requirements is None:
         requirements = _config_requirements(config_yaml)
-    stats = _resumed(out_dir, name, meta) or _new_statistics(source, s, requirements, plan.outputs)
+    stats = _resumed(out_dir, name, meta) or _new_statistics(source, plan, s, requirements)
     stats.keep = kept_positions(s)  # a resumed shard keeps the rows of its chunks still to compute too
     all_rows = s.retention.rows == "all"
     mine = list(range(s.n_chunks) if chunks is None else chunks)

@@ -17,6 +17,8 @@ import numpy as np
 from ..model import frames, inertia
 from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, PRINCIPAL_TILT, PRODUCTS, STATE
 from ..model.longuski import Layout, case_layouts, segment_times
+from ..model.noise import KINDS as NOISE_KINDS
+from ..model.noise import NO_PROBE
 from ..model.pointing import pointing_outputs
 from ..model.sequence import BURN, COAST, PULSES, SINGLE_BURN, Phase, Sequence, at, start_spins
 from ..model.truth import DEFAULT_RTOL
@@ -37,6 +39,15 @@ class _End(NamedTuple):
     known: np.ndarray
 
 
+class _Fired(NamedTuple):
+    """How a train's pulse fired, per case: the coast to its gate (s, its jitter in), its width (s)
+    and the factor on the train's torque (``model.noise``)."""
+
+    wait: np.ndarray
+    width: np.ndarray
+    thrust: np.ndarray
+
+
 class _Chain:
     """The state of every case of a batch through a maneuver (rows and the largest tilt so far)."""
 
@@ -51,7 +62,7 @@ class _Chain:
         self.tilt = np.zeros(n)
         self.momentum = {k: np.zeros(n) for k in MOMENTUM}
         self.known = np.zeros(n, dtype=bool)
-        self.waits = {}  # a train's name -> the coast to each of its gates (s), per case
+        self.fired = {}  # a train's name -> how each of its pulses fired (``_Fired``), per case
         self.restart()
 
     def restart(self):
@@ -143,13 +154,19 @@ class _Chain:
     def train(self, phase, cols, numerical, record=False):
         """A pulse train (``segments.pulse``): each pulse waits for its gate (the spin phase ``fire_at`` at
         its centre, ``every`` revolutions after the one before) and fires for its width; every coast and
-        pulse in its own frame. The closed form runs the whole train in one program (``segments.train``, a
-        loop on the device), or pulse by pulse where ``record`` keeps each gate's wait (``expanded``)."""
+        pulse in its own frame, with its own errors (``model.noise``: the key columns, and the linear
+        covariance's ``probe`` where given). The closed form runs the whole train in one program
+        (``segments.train``, a loop on the device), or pulse by pulse where ``record`` keeps each gate's
+        wait, width and thrust (``expanded``)."""
         torque, n = [cols[c] for c in phase.torque], len(cols["Ix"])
         given = {k: self.inertia[k] for k in ("Ix", "Iy", "Iz")} | {"duration": cols[phase.duration]}
         given |= dict(zip(("Mx", "My", "Mz"), torque)) | {"fire_at": cols[phase.fire_at]}
         given |= {} if self.body is None else {"body": self.body.reshape(n, 9)}
-        static = dict(reference=phase.train.reference, second_order=self.o.second_order)
+        noise = phase.train.noise
+        if noise:
+            given |= {k.kind: cols[c] for k, c in zip(noise, phase.noises)}
+            given |= {"probe": cols.get(phase.probe, np.full(n, NO_PROBE))}
+        static = dict(noise=noise, reference=phase.train.reference, second_order=self.o.second_order)
         if numerical:
             return self._truth_train(phase, given, static)
         static["checkpoints"] = self.o.checkpoints
@@ -157,12 +174,12 @@ class _Chain:
             shape = {"count": np.full(n, float(phase.train.count)), "every": np.full(n, float(phase.train.every))}
             self._take(run(segments.train, self._framed(given | shape), self.o.chunk_size, self.o.reuse, **static))
             return
-        self.waits[phase.name] = []
+        self.fired[phase.name] = []
         for j in range(phase.train.count):
-            skip = np.full(n, 0.0 if j == 0 else phase.train.every - 1.0)
-            out = run(segments.pulse, self._framed(given | {"skip": skip}), self.o.chunk_size, self.o.reuse, **static)
+            at_j = {"skip": np.full(n, 0.0 if j == 0 else phase.train.every - 1.0), "pulse": np.full(n, float(j))}
+            out = run(segments.pulse, self._framed(given | at_j), self.o.chunk_size, self.o.reuse, **static)
             self._take(out)
-            self.waits[phase.name].append(out["wait"])
+            self.fired[phase.name].append(_Fired(out["wait"], out["width"], out["thrust"]))
 
     def _framed(self, cols):
         """``cols`` with the rows and their frames (9 columns; the identity for none)."""
@@ -179,24 +196,31 @@ class _Chain:
 
     def _truth_train(self, phase, given, static):
         """The numerical truth's train: its gates from its own state (``segments.gate`` on the coast's
-        closed form, as the closed form's), each coast and pulse by the truth, each in its own frame."""
+        closed form, as the closed form's), each pulse's errors the closed form's (``segments.errors``),
+        each coast and pulse by the truth, each in its own frame."""
         torque, width = [given[k] for k in ("Mx", "My", "Mz")], given["duration"]
-        wz_dot, zero = torque[2] / given["Iz"], np.zeros(len(width))
+        wz_dot, zero, n = torque[2] / given["Iz"], np.zeros(len(width)), len(width)
+        noise = static.pop("noise")
         given = {k: v for k, v in given.items() if k not in ("Mx", "My", "Mz")}
-        self.waits[phase.name] = []
+        self.fired[phase.name] = []
         for j in range(phase.train.count):
             if j:
                 self.phase_end()
                 self.restart()
+            errors = {k: zero for k in NOISE_KINDS}
+            if noise:
+                at_j = given | {"pulse": np.full(n, float(j))}
+                errors = run(segments.errors, at_j, self.o.chunk_size, True, noise=noise)
             ahead = 0.5 * width * self.row["wz"] + 0.125 * wz_dot * width**2
-            skip = np.full(len(width), 0.0 if j == 0 else phase.train.every - 1.0)
+            skip = np.full(n, 0.0 if j == 0 else phase.train.every - 1.0)
             gate = self._framed(given | {"target": given["fire_at"] - ahead, "skip": skip})
-            wait = run(segments.gate, gate, self.o.chunk_size, True, **static)["wait"]
-            self.waits[phase.name].append(wait)
+            wait = np.maximum(run(segments.gate, gate, self.o.chunk_size, True, **static)["wait"] + errors["jitter"], 0)
+            fired = _Fired(wait, np.maximum(width + errors["width_noise"], 0.0), 1.0 + errors["thrust_noise"])
+            self.fired[phase.name].append(fired)
             self.truth([zero] * 3, wait)
             self.phase_end()
             self.restart()
-            self.truth(torque, width)
+            self.truth([fired.thrust * m for m in torque], fired.width)
 
     def end(self) -> _End:
         """The rows at the phase's end, their angles from the maneuver's inertial frame."""
@@ -322,18 +346,18 @@ def expanded(cols, sequence, **options) -> tuple[Sequence, dict[str, np.ndarray]
     model, start = cols, {}
     if inertia.mass_form(cols):  # (the gates of the body's sun sensor, from the model's frames)
         model, _, start = _body_model(cols, sequence, o)
-    waits = _ends(model, sequence, o, **start, record=True)[1].waits
+    fired = _ends(model, sequence, o, **start, record=True)[1].fired
     phases, out = [], {k: v for k, v in cols.items() if k not in sequence.phase_inputs + ("t_f",)}
     for p in sequence.phases:
         if p.kind != PULSES:
             phases.append(p)
             out.update({c: cols[c] for c in (p.torque or ()) + (p.duration,)})
             continue
-        for j, wait in enumerate(waits[p.name]):
+        for j, how in enumerate(fired[p.name]):
             gate, pulse = Phase.named(f"{p.name}_gate_{j}", COAST), Phase.named(f"{p.name}_pulse_{j}", BURN)
             phases += [gate, pulse]
-            out[gate.duration], out[pulse.duration] = wait, cols[p.duration]
-            out.update({c: cols[given] for c, given in zip(pulse.torque, p.torque)})
+            out[gate.duration], out[pulse.duration] = how.wait, how.width
+            out.update({c: how.thrust * cols[given] for c, given in zip(pulse.torque, p.torque)})
     return Sequence.of(*((q.name, q.kind) for q in phases)), out
 
 

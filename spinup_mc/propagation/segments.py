@@ -12,7 +12,8 @@ row ``(wx, wy, wz, phi_x, phi_y, phi_z)`` to the row at its end:
 * ``outputs``: the momentum outputs of a row (of the cases whose phase ends in another segment);
 * ``gate``, ``pulse``, ``train``: a pulse train's coast to a gate (the wait, ``_gate``), one pulse (its
   gate, the coast to it and the pulse on the core, each in its own frame), and the whole train as a loop
-  over its pulses on the device; a row then carries its phase's frame (``frames``) as 9 columns.
+  over its pulses on the device; a row then carries its phase's frame (``frames``) as 9 columns;
+* ``errors``: a pulse's own errors (``model.noise``), which ``pulse`` and ``train`` draw inside.
 
 Every program reads generic columns (``Ix, Iy, Iz``, the segment's torque ``Mx, My, Mz`` and its
 ``duration``), so a maneuver's phases and layouts share them: a 101-phase maneuver compiles what a
@@ -32,6 +33,8 @@ from ..model.coast import coast, coast_tilt
 from ..model.columns import MOMENTUM, STATE
 from ..model.inertia import principal_tilts
 from ..model.longuski import CORE_NODES, PULSE_NODES, body_constants, core_piece, far_piece, start_state
+from ..model.noise import KINDS as NOISE_KINDS
+from ..model.noise import NO_PROBE, pulse_noise
 from .batching import over_cases
 from .programs import Program
 
@@ -141,26 +144,36 @@ def _local_tilt(row):
     return jnp.maximum(jnp.abs(row["phi_x"]), jnp.abs(row["phi_y"]))
 
 
-def _pulse(c, row, frame, skip, reference, second_order, checkpoints):
+def _pulse(c, row, frame, skip, noise, reference, second_order, checkpoints):
     """One pulse of a train from ``row`` in ``frame``: the coast to its gate (the spin phase ``fire_at``
     at the pulse's centre, so the gate leads it by half a pulse's spin) and the pulse of ``duration`` s,
     each starting in its own frame; the pulse on the core's ``PULSE_NODES`` (a pulse turns the body by
-    at most ``longuski.PULSE_PHASE``). ``(row, frame, tilt, wait)``: ``tilt`` the largest of the coast's
-    and of the pulse's checkpoints and ends, each from its own frame."""
-    width, wz_dot = c["duration"], c["Mz"] / c["Iz"]
+    at most ``longuski.PULSE_PHASE``). ``noise``: the pulse's own errors (``model.noise.pulse_noise``),
+    unknown to the gate's logic: it fires ``jitter`` s late, ``width_noise`` s longer, its thrust
+    ``1 + thrust_noise`` times the train's. ``(row, frame, tilt, wait, width)``: ``tilt`` the largest of
+    the coast's and of the pulse's checkpoints and ends, each from its own frame."""
+    wz_dot = c["Mz"] / c["Iz"]
     row, frame = _restarted(row, frame)
-    ahead = 0.5 * width * row["wz"] + 0.125 * wz_dot * width**2
+    ahead = 0.5 * c["duration"] * row["wz"] + 0.125 * wz_dot * c["duration"] ** 2
     wait = _gate(c, row, frame, c["fire_at"] - ahead, skip, reference, second_order)
+    wait = jnp.maximum(wait + noise["jitter"], 0.0)
     free = _body(c, torque=False)
     state = _state(row, free.k)
     row = _row(coast(free, state, wait, second_order), coast_tilt(free, state, wait), free.k)
     tilt = jnp.maximum(row["tilt"], _local_tilt(row))
     row, frame = _restarted(row, frame)
-    body = _body(c)
+    thrust = 1.0 + noise["thrust_noise"]
+    body = _body(c | {k: thrust * c[k] for k in ("Mx", "My", "Mz")})
+    width = jnp.maximum(c["duration"] + noise["width_noise"], 0.0)
     offsets = width * jnp.arange(1, checkpoints) / checkpoints
     inside = jnp.ones(checkpoints - 1, dtype=bool)
     row = _row(*core_piece(body, _state(row, body.k), width, offsets, inside, second_order, PULSE_NODES), body.k)
-    return row, frame, jnp.maximum(tilt, jnp.maximum(row["tilt"], _local_tilt(row))), wait
+    return row, frame, jnp.maximum(tilt, jnp.maximum(row["tilt"], _local_tilt(row))), wait, width
+
+
+def _noise(c, j, noise):
+    """Pulse ``j``'s errors (``model.noise``): ``c``'s key columns ``<kind>`` and its ``probe``."""
+    return pulse_noise(noise, c, j, c.get("probe", NO_PROBE))
 
 
 def _start(c):
@@ -177,18 +190,27 @@ def _gate_case(c, reference, second_order):
     return {"wait": _gate(c, row, frame, c["target"], c["skip"], reference, second_order)}
 
 
-def _pulse_case(c, reference, second_order, checkpoints):
-    row, frame, tilt, wait = _pulse(c, *_start(c), c["skip"], reference, second_order, checkpoints)
-    return _ended(row, frame, tilt) | {"wait": wait}
+def _pulse_case(c, noise, reference, second_order, checkpoints):
+    """Pulse ``c["pulse"]`` of a train, with its ``wait`` for the gate, its ``width`` and its ``thrust``
+    (the factor on the train's torque) for ``chain.expanded`` to write it out."""
+    errors = _noise(c, c["pulse"].astype(jnp.int32), noise)
+    row, frame, tilt, wait, width = _pulse(c, *_start(c), c["skip"], errors, reference, second_order, checkpoints)
+    thrust = 1.0 + errors["thrust_noise"] + 0.0 * wait  # (a column also without noise)
+    return _ended(row, frame, tilt) | {"wait": wait, "width": width, "thrust": thrust}
 
 
-def _train_case(c, reference, second_order, checkpoints):
+def _errors_case(c, noise):
+    """Pulse ``c["pulse"]``'s errors (the truth's train, which fires each pulse on the host)."""
+    return _noise(c, c["pulse"].astype(jnp.int32), noise)
+
+
+def _train_case(c, noise, reference, second_order, checkpoints):
     """The whole train, ``count`` pulses (a column: one program for any count), ``every`` revolutions apart."""
 
     def step(j, carry):
         row, frame, tilt = carry
         skip = jnp.where(j == 0, 0.0, c["every"] - 1.0)
-        row, frame, t, _ = _pulse(c, row, frame, skip, reference, second_order, checkpoints)
+        row, frame, t, _, _ = _pulse(c, row, frame, skip, _noise(c, j, noise), reference, second_order, checkpoints)
         return {k: row[k] for k in STATE}, frame, jnp.maximum(tilt, t)
 
     row, frame = _start(c)
@@ -227,11 +249,11 @@ coast_program = _over_cases(_coast_case, cheap=True)  # coast_program(x, columns
 truth_program = _over_cases(_truth_case)  # truth_program(x, columns, checkpoints=int, rtol=float)
 outputs = _over_cases(_outputs_case, MOMENTUM, cheap=True)  # outputs(x, columns)
 gate = _over_cases(_gate_case, ("wait",), cheap=True)  # gate(x, columns, reference=tuple, second_order=bool)
-pulse = _over_cases(
-    _pulse_case, STATE + FRAME + ("tilt", "wait")
-)  # pulse(x, columns, reference, second_order, checkpoints)
-train = _over_cases(_train_case, STATE + FRAME + ("tilt",))  # train(x, columns, reference, second_order, checkpoints)
-PROGRAMS = (far, core, coast_program, truth_program, outputs, gate, pulse, train)
+# pulse(x, columns, noise, reference, second_order, checkpoints); train(the same)
+pulse = _over_cases(_pulse_case, STATE + FRAME + ("tilt", "wait", "width", "thrust"))
+train = _over_cases(_train_case, STATE + FRAME + ("tilt",))
+errors = _over_cases(_errors_case, NOISE_KINDS, cheap=True)  # errors(x, columns, noise)
+PROGRAMS = (far, core, coast_program, truth_program, outputs, gate, pulse, train, errors)
 
 
 def built() -> int:

@@ -1,0 +1,82 @@
+"""A pulse train's noise per pulse: each pulse's own error of its width, its thrust and its trigger.
+
+A train ``p`` may have a noise of each ``KINDS``: ``width_noise_<p>`` (s, added to the train's
+``width_<p>``; a pulse's width stays >= 0), ``thrust_noise_<p>`` (a fraction: the pulse's torque is
+the train's times ``1 + noise``) and ``jitter_<p>`` (s: the pulse starts this late after its gate;
+its wait stays >= 0). Its distribution (``Noise``) is static, a draw per pulse. A case carries one
+number per noise, a kernel input column: 0 for none (the nominal), any other value the *key* of its
+pulses' draws, the 64 bits of the float64 a threefry key that pulse ``j`` folds ``j`` into. So the
+draws are a function of the case's inputs alone (any chunking, any shard, a case file, a rerun), a
+200-pulse train carries three numbers, not 600, and a source of the budget or of Sobol is one
+column (its value in sample A or in sample B).
+
+The linear covariance differentiates one pulse's noise at a time: a ``probe`` (the pulse's index,
+-1 for none) makes the column's value that pulse's noise and every other pulse's 0.
+"""
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+from jax.scipy.special import ndtr, ndtri
+
+KINDS = ("width_noise", "thrust_noise", "jitter")
+NO_PROBE = -1.0
+
+
+class Noise(NamedTuple):
+    """One noise of a train: ``kind`` (``KINDS``) and its distribution per pulse, about 0 (see
+    ``draw``: ``normal``, ``truncnormal`` to ``[low, high]`` sigmas, ``uniform`` of half width ``scale``)."""
+
+    kind: str
+    dist: str
+    scale: float
+    low: float = -3.0
+    high: float = 3.0
+
+
+def draw(d, key, nominal):
+    """One draw of the distribution ``d`` (``dist``, ``scale``, ``low``, ``high``) about ``nominal``
+    from ``key`` (``dispersions.sampling``'s, and each pulse's here)."""
+    if d.dist == "uniform":
+        return nominal + d.scale * jax.random.uniform(key, minval=-1.0, maxval=1.0)
+    if d.dist == "truncnormal":
+        lo, hi = ndtr(d.low), ndtr(d.high)
+        return nominal + d.scale * ndtri(lo + (hi - lo) * jax.random.uniform(key))
+    z = jax.random.normal(key)
+    return nominal * jnp.exp(d.scale * z) if d.dist == "lognormal" else nominal + d.scale * z
+
+
+def key_value(key):
+    """A case's key column from its stream ``key``: a uniform in (0, 1], never the 0 of no noise."""
+    return 1.0 - jax.random.uniform(key)
+
+
+def _pulse_draw(noise: Noise, u, j):
+    """Pulse ``j``'s draw of the case whose key column is ``u`` (0: none). The key is read from
+    ``u``'s bits only where ``u`` is nonzero (the double where: no key of the nominal's 0 is drawn)."""
+    bits = lax.bitcast_convert_type(jnp.where(u == 0, 1.0, u), jnp.uint32)
+    value = draw(noise, jax.random.fold_in(jax.random.wrap_key_data(bits), j), 0.0)
+    return jnp.where(u == 0, 0.0, value)
+
+
+def pulse_noise(noises, c, j, probe):
+    """``{kind: value}`` of pulse ``j`` (an integer, traced or not) for one case: ``c[kind]`` its key
+    columns; with a ``probe`` >= 0, the value of the probed pulse's column instead, 0 elsewhere."""
+    out = {k: 0.0 for k in KINDS}
+    for noise in noises:
+        u = c[noise.kind]
+        out[noise.kind] = jnp.where(probe >= 0, jnp.where(j == probe, u, 0.0), _pulse_draw(noise, u, j))
+    return out
+
+
+def pulse_variables(name: str, count: int) -> tuple[str, ...]:
+    """The linear covariance's variables of the noise ``name``: one per pulse, ``<name>[j]``."""
+    return tuple(f"{name}[{j}]" for j in range(count))
+
+
+def pulse_of(variable: str) -> tuple[str, int] | None:
+    """``(noise, j)`` of a ``pulse_variables`` name; None for any other."""
+    name, _, rest = variable.partition("[")
+    return (name, int(rest[:-1])) if rest[:-1].isdigit() and rest.endswith("]") else None
