@@ -62,13 +62,21 @@ def test_each_pulse_fires_with_its_own_errors_as_dop853_through_the_same_pulses(
     quiet = sm.final_state(
         nominal_columns(plan, 3) | {k: cols[k] for k in ("width_turn", "fire_at_turn")}, sequence=plan.sequence
     )
+    waits = {}
     for i in range(3):
-        y, waits = dop853.train_end(cols, i, Train(COUNT), name="turn", errors={k: v[i] for k, v in errors.items()})
+        y, waits[i] = dop853.train_end(cols, i, Train(COUNT), name="turn", errors={k: v[i] for k, v in errors.items()})
         h = dop853.momentum((cols["Ix"][i], cols["Iy"][i], cols["Iz"][i]), y)
         allowance = _allowance(dop853.angle(h, [0.0, 0.0, 1.0]))
         for out in (analytic, truth):
             assert dop853.angle(out[["hx", "hy", "hz"]].to_numpy()[i], h) < 0.1 * allowance
         assert dop853.angle(quiet[["hx", "hy", "hz"]].to_numpy()[i], h) > 0.2 * allowance  # without them: a miss
+    # rerun.py's trajectory fires the same pulses one program call each (their widths and waits written out)
+    ends = sm.phase_ends({k: v[0] for k, v in cols.items()}, sequence=plan.sequence)
+    np.testing.assert_allclose(
+        ends[list(sm.OUTPUTS)].to_numpy()[-1], analytic[list(sm.OUTPUTS)].to_numpy()[0], atol=1e-12
+    )
+    lasts = np.sum(waits[0]) + np.sum(cols["width_turn"][0] + errors["width_noise"][0])  # DOP853's, case 0
+    assert abs(ends.t.iloc[-1] - lasts) < 1e-4
 
 
 def test_the_draws_have_their_distribution_independent_pulse_to_pulse_and_case_to_case():

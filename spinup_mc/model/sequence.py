@@ -7,8 +7,9 @@ attitude at its start, ``frames``); the closed form chains them as it chains its
 and duration as columns: a burn ``p`` reads ``torque_x_<p>, torque_y_<p>, torque_z_<p>`` (N m) and
 ``duration_<p>`` (s), a coast ``duration_<p>``, a pulse train ``p`` (``Train``: ``count`` pulses,
 one every ``every`` revolutions) its torque while firing, each pulse's width ``width_<p>`` (s) and
-the spin phase at each pulse's centre ``fire_at_<p>`` (rad, ``frames.sun_phase``): each case waits
-for its own gate, solved from its own state (``propagation.chain``). ``SINGLE_BURN``, today's
+the spin phase at each pulse's centre ``fire_at_<p>`` (rad, ``frames.sun_phase``) and the key of each of
+its noises per pulse (``<kind>_<p>``, ``noise``): each case waits for its own gate, solved from its own
+state (``propagation.chain``). ``SINGLE_BURN``, today's
 one-burn maneuver, reads ``Mx, My, Mz`` and ``t_f``. The outputs are ``OUTPUTS`` (and ``POINTING``
 for a sequence with a ``pointing``, ``model.pointing``) at the end of the last phase and
 ``<output>_at_<p>`` at the end of every other phase.
