@@ -14,11 +14,12 @@ import scipy.stats
 from test_targets import SPACECRAFT, _allowance, _maneuver
 
 import spinup_mc as sm
+from spinup_mc.analysis.allocation import scaled_values
 from spinup_mc.analysis.linear import plan_linear_covariance, sources
 from spinup_mc.analysis.sobol import problem
-from spinup_mc.dispersions.sampling import make_plan, nominal_columns, sample
+from spinup_mc.dispersions.sampling import make_plan, nominal_columns, sample, to_kernel
 from spinup_mc.dispersions.targets import aimed
-from spinup_mc.model.noise import KINDS, pulse_noise
+from spinup_mc.model.noise import KINDS, pulse_noise, scale_of
 from spinup_mc.model.sequence import Train
 
 COUNT = 6
@@ -48,7 +49,7 @@ def _by_pulse(noise, keys, count):
 def _errors(plan, cols, count):
     """Each case's errors of pulses ``0 .. count - 1`` by ``model.noise`` (the draws the kernel makes)."""
     train = plan.sequence.phases[0].train
-    keys = {k: cols[f"{k}_turn"] for k in KINDS}
+    keys = {k: cols[f"{k}_turn"] for k in KINDS} | {scale_of(k): cols[f"{k}_scale_turn"] for k in KINDS}
     return {k: np.asarray(v).T for k, v in _by_pulse(train.noise, keys, count).items()}  # (cases, pulses)
 
 
@@ -103,6 +104,16 @@ def test_the_linear_covariance_takes_each_pulses_derivative_as_the_monte_carlo_v
     linear = plan_linear_covariance(plan, tuple(names), chunk_size=256)
     np.testing.assert_allclose(out[names].std(ddof=1).to_numpy(), linear.std[names].to_numpy(), rtol=0.07)
     assert [(s.name, len(s.variables)) for s in sources(plan)] == [(n, 4) for n in NOISE]
+    # a tolerance search's factor scales each noise on the same keys (common random numbers): at 0 none, at
+    # 0.5 half the change that 1 makes
+    scaled = [
+        sm.final_state(to_kernel(plan, scaled_values(plan, cols, list(NOISE), f)), sequence=plan.sequence)[names]
+        for f in (0.0, 0.5)
+    ]
+    quiet = sm.final_state(nominal_columns(plan, len(cols["Ix"])), sequence=plan.sequence)[names]
+    np.testing.assert_array_equal(scaled[0].to_numpy(), quiet.to_numpy())
+    change = [(o - quiet).abs().to_numpy().mean(axis=0) for o in (scaled[1], out[names])]
+    np.testing.assert_allclose(change[0], 0.5 * change[1], rtol=0.02)
     assert problem(plan)["num_vars"] == 3  # one factor of Sobol per noise, whatever the count
 
 

@@ -19,7 +19,9 @@ import numpy as np
 import pandas as pd
 from scipy.special import nctdtrit, ndtri  # scipy.stats' norm.ppf and nct.ppf, without its import
 
+from ..dispersions.phases import train_of
 from ..dispersions.sampling import Plan, sample, to_kernel
+from ..model.noise import pulse_of
 from ..propagation.screening import closed_form, refined
 from .linear import input_covariance, jacobian
 from .requirements import Requirement, verify_all
@@ -77,8 +79,13 @@ def scaled_values(plan: Plan, values: dict, names, factor: float) -> dict:
     """The draw ``values`` of ``plan`` with the dispersions of ``names`` scaled by ``factor``."""
     nominal = plan.nominal_dict
     lognormal = {d.name for d in plan.dispersions if d.dist == "lognormal"}
+    per_pulse = {d.name for d in plan.dispersions if d.per_pulse}
     out = dict(values)
     for name in names:
+        if name in per_pulse:  # its key stays (the same pulses' draws), its scale input scales
+            scale = train_of(plan.phases, name).noise_scale(name)
+            out[scale] = factor * np.asarray(values[scale])
+            continue
         x, x0 = np.asarray(values[name]), nominal[name]
         # written as the change from x, so that factor 1 gives the plan's own draw bit for bit
         out[name] = x * np.exp((factor - 1) * np.log(x / x0)) if name in lognormal else x + (factor - 1) * (x - x0)
@@ -143,7 +150,7 @@ def linear_prediction(plan: Plan, names, requirements, n_samples: int) -> tuple[
         pointing=plan.pointing,
         scales=np.sqrt(np.diag(sigma)),
     )
-    in_group = np.array([name in names for name in inputs])
+    in_group = np.array([(pulse_of(name) or (name,))[0] in names for name in inputs])  # (a noise's pulses too)
     best, limiting = float("inf"), None
     for r in requirements:
         if r.variable not in outputs:

@@ -73,6 +73,10 @@ class PhaseSpec:
         """A train's inputs of its noise per pulse, dispersed or not: ``<kind>_<name>`` (``model.noise``)."""
         return tuple(f"{k}_{self.name}" for k in NOISE_KINDS) if self.kind == PULSES else ()
 
+    def noise_scale(self, noise: str) -> str:
+        """The input of the scale of a train's noise ``noise`` (one of ``noises``): ``<kind>_scale_<name>``."""
+        return f"{noise.removesuffix(f'_{self.name}')}_scale_{self.name}"
+
     @property
     def own_torque(self) -> tuple[str, str, str]:
         return tuple(f"M{a}_{self.name}" for a in "xyz")
@@ -337,9 +341,9 @@ def noise_inputs(specs) -> tuple[str, ...]:
 
 
 def with_noise(specs, dispersions) -> tuple[PhaseSpec, ...]:
-    """``specs`` with each train's dispersed noise per pulse (``Train.noise``), from ``dispersions``
-    (``sampling.Dispersion``: ``name, dist, scale, low, high``)."""
-    given = {d.name: (d.dist, d.scale, d.low, d.high) for d in dispersions if d.dist != "fixed"}
+    """``specs`` with each train's dispersed noise per pulse (``Train.noise``: the shapes of their
+    distributions; their scales are inputs), from ``dispersions`` (``sampling.Dispersion``)."""
+    given = {d.name: (d.dist, d.low, d.high) for d in dispersions if d.dist != "fixed"}
     out = []
     for s in specs:
         noise = tuple(Noise(k, *given[n]) for k, n in zip(NOISE_KINDS, s.noises) if n in given)

@@ -47,6 +47,7 @@ from .phases import (
     parse_target,
     sequence_inputs,
     sequence_of,
+    train_of,
     with_noise,
 )
 
@@ -247,6 +248,13 @@ def _noise_nominals(phases, disp_specs, group_specs, nominal) -> tuple[str, ...]
     return names
 
 
+def _noise_scales(phases, dispersions, nominal) -> None:
+    """Set the nominal of each dispersed noise's scale input (``PhaseSpec.noise_scale``): its ``scale``."""
+    for d in dispersions:
+        if d.per_pulse and d.dist != "fixed":
+            nominal[train_of(phases, d.name).noise_scale(d.name)] = d.scale
+
+
 def _group(i, spec, nominal):
     field = f"uncertainty.correlated[{i}]"
     names = tuple(spec["names"])
@@ -419,6 +427,7 @@ def make_plan(spacecraft, maneuver, uncertainty, columns=()) -> Plan:
     dispersions = tuple(_dispersion(k, v, nominal[k], k in per_pulse) for k, v in disp_specs.items())
     groups = tuple(_group(i, g, nominal) for i, g in enumerate(group_specs))
     phases = with_noise(phases, dispersions)
+    _noise_scales(phases, dispersions, nominal)
     target = parse_target(maneuver, phases)
     return Plan(tuple(nominal.items()), dispersions, groups, model, wz_final, thrusters, phases, mass, timer, target)
 

@@ -3,12 +3,13 @@
 A train ``p`` may have a noise of each ``KINDS``: ``width_noise_<p>`` (s, added to the train's
 ``width_<p>``; a pulse's width stays >= 0), ``thrust_noise_<p>`` (a fraction: the pulse's torque is
 the train's times ``1 + noise``) and ``jitter_<p>`` (s: the pulse starts this late after its gate;
-its wait stays >= 0). Its distribution (``Noise``) is static, a draw per pulse. A case carries one
-number per noise, a kernel input column: 0 for none (the nominal), any other value the *key* of its
-pulses' draws, the 64 bits of the float64 a threefry key that pulse ``j`` folds ``j`` into. So the
-draws are a function of the case's inputs alone (any chunking, any shard, a case file, a rerun), a
-200-pulse train carries three numbers, not 600, and a source of the budget or of Sobol is one
-column (its value in sample A or in sample B).
+its wait stays >= 0). Its distribution's shape (``Noise``) is static, a draw per pulse; its scale is
+a column, ``<kind>_scale_<p>`` (so a tolerance search scales it without compiling anew). A case
+carries one more number per noise, a kernel input column: 0 for none (the nominal), any other value
+the *key* of its pulses' draws, the 64 bits of the float64 a threefry key that pulse ``j`` folds ``j``
+into. So the draws are a function of the case's inputs alone (any chunking, any shard, a case file, a
+rerun), a 200-pulse train carries three keys, not 600 draws, and a source of the budget or of Sobol
+is one column (its value in sample A or in sample B).
 
 The linear covariance differentiates one pulse's noise at a time: a ``probe`` (the pulse's index,
 -1 for none) makes the column's value that pulse's noise and every other pulse's 0.
@@ -26,14 +27,18 @@ NO_PROBE = -1.0
 
 
 class Noise(NamedTuple):
-    """One noise of a train: ``kind`` (``KINDS``) and its distribution per pulse, about 0 (see
-    ``draw``: ``normal``, ``truncnormal`` to ``[low, high]`` sigmas, ``uniform`` of half width ``scale``)."""
+    """One noise of a train: ``kind`` (``KINDS``) and the shape of its distribution per pulse, about 0
+    (see ``draw``: ``normal``, ``truncnormal`` to ``[low, high]`` sigmas, ``uniform``)."""
 
     kind: str
     dist: str
-    scale: float
     low: float = -3.0
     high: float = 3.0
+
+    @property
+    def scale(self) -> float:
+        """``draw``'s scale: 1 (the case's ``<kind>_scale_<p>`` multiplies the draw)."""
+        return 1.0
 
 
 def draw(d, key, nominal):
@@ -54,20 +59,26 @@ def key_value(key):
 
 
 def _pulse_draw(noise: Noise, u, j):
-    """Pulse ``j``'s draw of the case whose key column is ``u`` (0: none). The key is read from
-    ``u``'s bits only where ``u`` is nonzero (the double where: no key of the nominal's 0 is drawn)."""
+    """Pulse ``j``'s draw of unit scale of the case whose key column is ``u`` (0: none). The key is read
+    from ``u``'s bits only where ``u`` is nonzero (the double where: no key of the nominal's 0 is drawn)."""
     bits = lax.bitcast_convert_type(jnp.where(u == 0, 1.0, u), jnp.uint32)
     value = draw(noise, jax.random.fold_in(jax.random.wrap_key_data(bits), j), 0.0)
     return jnp.where(u == 0, 0.0, value)
 
 
+def scale_of(kind: str) -> str:
+    """The generic column of a noise's scale, as the programs read it (``<kind>_scale``)."""
+    return f"{kind}_scale"
+
+
 def pulse_noise(noises, c, j, probe):
     """``{kind: value}`` of pulse ``j`` (an integer, traced or not) for one case: ``c[kind]`` its key
-    columns; with a ``probe`` >= 0, the value of the probed pulse's column instead, 0 elsewhere."""
+    columns and ``c[scale_of(kind)]`` their scales; with a ``probe`` >= 0, the value of the probed
+    pulse's column instead, 0 elsewhere."""
     out = {k: 0.0 for k in KINDS}
     for noise in noises:
-        u = c[noise.kind]
-        out[noise.kind] = jnp.where(probe >= 0, jnp.where(j == probe, u, 0.0), _pulse_draw(noise, u, j))
+        u, scale = c[noise.kind], c[scale_of(noise.kind)]
+        out[noise.kind] = jnp.where(probe >= 0, jnp.where(j == probe, u, 0.0), scale * _pulse_draw(noise, u, j))
     return out
 
 

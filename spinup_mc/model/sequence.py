@@ -7,9 +7,9 @@ attitude at its start, ``frames``); the closed form chains them as it chains its
 and duration as columns: a burn ``p`` reads ``torque_x_<p>, torque_y_<p>, torque_z_<p>`` (N m) and
 ``duration_<p>`` (s), a coast ``duration_<p>``, a pulse train ``p`` (``Train``: ``count`` pulses,
 one every ``every`` revolutions) its torque while firing, each pulse's width ``width_<p>`` (s) and
-the spin phase at each pulse's centre ``fire_at_<p>`` (rad, ``frames.sun_phase``) and the key of each of
-its noises per pulse (``<kind>_<p>``, ``noise``): each case waits for its own gate, solved from its own
-state (``propagation.chain``). ``SINGLE_BURN``, today's
+the spin phase at each pulse's centre ``fire_at_<p>`` (rad, ``frames.sun_phase``), and the key and the
+scale of each of its noises per pulse (``<kind>_<p>``, ``<kind>_scale_<p>``, ``noise``): each case waits
+for its own gate, solved from its own state (``propagation.chain``). ``SINGLE_BURN``, today's
 one-burn maneuver, reads ``Mx, My, Mz`` and ``t_f``. The outputs are ``OUTPUTS`` (and ``POINTING``
 for a sequence with a ``pointing``, ``model.pointing``) at the end of the last phase and
 ``<output>_at_<p>`` at the end of every other phase.
@@ -66,6 +66,11 @@ class Phase(NamedTuple):
     def noises(self) -> tuple[str, ...]:
         """A train's key columns of its noise per pulse, ``<kind>_<name>`` (``model.noise``)."""
         return tuple(f"{n.kind}_{self.name}" for n in self.train.noise) if self.kind == PULSES else ()
+
+    @property
+    def noise_scales(self) -> tuple[str, ...]:
+        """A train's columns of its noises' scales, ``<kind>_scale_<name>`` (``model.noise``)."""
+        return tuple(f"{n.kind}_scale_{self.name}" for n in self.train.noise) if self.kind == PULSES else ()
 
     @property
     def probe(self) -> str:
@@ -140,7 +145,7 @@ class Sequence(NamedTuple):
 
 
 def _train_columns(phase) -> tuple[str, ...]:
-    return (phase.fire_at,) + phase.noises if phase.kind == PULSES else ()
+    return (phase.fire_at,) + phase.noises + phase.noise_scales if phase.kind == PULSES else ()
 
 
 def _checked_train(name, train) -> Train:

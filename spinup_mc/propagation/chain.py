@@ -18,7 +18,7 @@ from ..model import frames, inertia
 from ..model.columns import MOMENTUM, OPTIONAL_INPUTS, PRINCIPAL_TILT, PRODUCTS, STATE
 from ..model.longuski import Layout, case_layouts, segment_times
 from ..model.noise import KINDS as NOISE_KINDS
-from ..model.noise import NO_PROBE
+from ..model.noise import NO_PROBE, scale_of
 from ..model.pointing import pointing_outputs
 from ..model.sequence import BURN, COAST, PULSES, SINGLE_BURN, Phase, Sequence, at, start_spins
 from ..model.truth import DEFAULT_RTOL
@@ -165,6 +165,7 @@ class _Chain:
         noise = phase.train.noise
         if noise:
             given |= {k.kind: cols[c] for k, c in zip(noise, phase.noises)}
+            given |= {scale_of(k.kind): cols[c] for k, c in zip(noise, phase.noise_scales)}
             given |= {"probe": cols.get(phase.probe, np.full(n, NO_PROBE))}
         static = dict(noise=noise, reference=phase.train.reference, second_order=self.o.second_order)
         if numerical:

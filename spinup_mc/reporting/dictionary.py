@@ -88,18 +88,23 @@ SUMMARY = {
 }
 
 
+_NOISES = (
+    ("width_noise", "width error", "s"),
+    ("thrust_noise", "thrust error (a fraction)", "-"),
+    ("jitter", "trigger delay", "s"),
+)
 # the inputs of a maneuver's phases (maneuver.phases), one set per phase name, and of
-# torque_model=thrusters, one set per thruster name (thrust_scale_ and thrust_noise_ before thrust_,
-# width_noise_ before width_: the longer prefix first)
+# torque_model=thrusters, one set per thruster name (the longer prefix first: thrust_scale_ and
+# thrust_noise_ before thrust_, width_noise_ before width_, <noise>_scale_ before <noise>_)
 PATTERNS = {
     "thrust_scale_": ("-", "factor on the thrust, and so the torque, of phase {}"),
     **{
+        f"{kind}_scale_": (unit, f"scale of each pulse's {what} of the pulse train {{}} (model.noise)")
+        for kind, what, unit in _NOISES
+    },
+    **{
         f"{kind}_": ("-", f"key of each pulse's {what} of the pulse train {{}} (model.noise; 0: none)")
-        for kind, what in (
-            ("width_noise", "width error (s)"),
-            ("thrust_noise", "thrust error (a fraction)"),
-            ("jitter", "trigger delay (s)"),
-        )
+        for kind, what, _ in _NOISES
     },
     "duration_": ("s", "duration of phase {}"),
     "width_": ("s", "width of each pulse of the pulse train {}"),
