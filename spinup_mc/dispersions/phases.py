@@ -24,7 +24,7 @@ import numpy as np
 from ..model import thrusters as thr
 from ..model.longuski import PULSE_PHASE
 from ..model.noise import KINDS as NOISE_KINDS
-from ..model.noise import Noise
+from ..model.noise import Noise, key_column, scale_column
 from ..model.sequence import BURN, COAST, PULSES, SINGLE_BURN, Phase, Sequence, Train, fired
 from .checks import check_mapping, fail
 
@@ -70,12 +70,12 @@ class PhaseSpec:
 
     @property
     def noises(self) -> tuple[str, ...]:
-        """A train's inputs of its noise per pulse, dispersed or not: ``<kind>_<name>`` (``model.noise``)."""
-        return tuple(f"{k}_{self.name}" for k in NOISE_KINDS) if self.kind == PULSES else ()
+        """A train's inputs of its noise per pulse, dispersed or not: their keys (``model.noise``)."""
+        return tuple(key_column(k, self.name) for k in NOISE_KINDS) if self.kind == PULSES else ()
 
     def noise_scale(self, noise: str) -> str:
-        """The input of the scale of a train's noise ``noise`` (one of ``noises``): ``<kind>_scale_<name>``."""
-        return f"{noise.removesuffix(f'_{self.name}')}_scale_{self.name}"
+        """The input of the scale of the train's noise ``noise`` (one of ``noises``)."""
+        return dict(zip(self.noises, (scale_column(k, self.name) for k in NOISE_KINDS)))[noise]
 
     @property
     def own_torque(self) -> tuple[str, str, str]:

@@ -66,6 +66,16 @@ def _pulse_draw(noise: Noise, u, j):
     return jnp.where(u == 0, 0.0, value)
 
 
+def key_column(kind: str, train: str) -> str:
+    """The input of the key of train ``train``'s noise ``kind``: ``<kind>_<train>``."""
+    return f"{kind}_{train}"
+
+
+def scale_column(kind: str, train: str) -> str:
+    """The input of the scale of train ``train``'s noise ``kind``: ``<kind>_scale_<train>``."""
+    return f"{kind}_scale_{train}"
+
+
 def scale_of(kind: str) -> str:
     """The generic column of a noise's scale, as the programs read it (``<kind>_scale``)."""
     return f"{kind}_scale"

@@ -22,7 +22,7 @@ import numpy as np
 from .columns import INPUTS, OPTIONAL_INPUTS, OUTPUTS, POINTING, PRINCIPAL_TILT
 from .longuski import case_layouts
 from .noise import KINDS as NOISE_KINDS
-from .noise import Noise
+from .noise import Noise, key_column, scale_column
 from .pointing import Pointing
 
 BURN, COAST, PULSES = "burn", "coast", "pulses"
@@ -65,12 +65,12 @@ class Phase(NamedTuple):
     @property
     def noises(self) -> tuple[str, ...]:
         """A train's key columns of its noise per pulse, ``<kind>_<name>`` (``model.noise``)."""
-        return tuple(f"{n.kind}_{self.name}" for n in self.train.noise) if self.kind == PULSES else ()
+        return tuple(key_column(n.kind, self.name) for n in self.train.noise) if self.kind == PULSES else ()
 
     @property
     def noise_scales(self) -> tuple[str, ...]:
         """A train's columns of its noises' scales, ``<kind>_scale_<name>`` (``model.noise``)."""
-        return tuple(f"{n.kind}_scale_{self.name}" for n in self.train.noise) if self.kind == PULSES else ()
+        return tuple(scale_column(n.kind, self.name) for n in self.train.noise) if self.kind == PULSES else ()
 
     @property
     def probe(self) -> str:
