@@ -28,6 +28,7 @@ presets:
     cold_phases: [3, 9, 21, 101]            # ... one case through this many phases
     cold_suite: true                        # ... and the test suite with a fresh cache (minutes)
     pulse_counts: [10, 50, 200]             # section 15: pulses per train (a fresh process each)
+    pulse_noise_counts: [50]                # ... and with each pulse's own errors (model.noise)
     n_pulse_cases: 10000                    # ... cases per train
     n_pulse_truth: 4                        # ... of them against the numerical truth
   tiny:
@@ -53,6 +54,7 @@ presets:
     cold_phases: [3]
     cold_suite: false
     pulse_counts: [3]
+    pulse_noise_counts: [3]
     n_pulse_cases: 64
     n_pulse_truth: 1
 n_list: null
@@ -77,6 +79,7 @@ cold_maneuvers: null
 cold_phases: null
 cold_suite: null
 pulse_counts: null
+pulse_noise_counts: null
 n_pulse_cases: null
 n_pulse_truth: null
 

@@ -5,6 +5,7 @@ phases (short burns with coasts between, a pulsed maneuver)."""
 import numpy as np
 import pandas as pd
 
+from spinup_mc.model.noise import Noise
 from spinup_mc.model.sequence import BURN, COAST, PULSES, Sequence, Train
 
 FOUR_PHASES = Sequence.of(("up", BURN), ("coast", COAST), ("down", BURN), ("trim", BURN))
@@ -52,10 +53,15 @@ def many_phases(n_phases):
     return pd.DataFrame({k: np.asarray(v, dtype=float) for k, v in cols.items()}), sequence
 
 
-def pulse_train(count, n, seed):
+PULSE_NOISE = (Noise("width_noise", "normal"), Noise("thrust_noise", "normal"), Noise("jitter", "uniform"))
+PULSE_NOISE_SCALES = (2e-3, 0.01, 5e-3)  # s, a fraction, s: the example's (conf/uncertainty/galileo_precession)
+
+
+def pulse_train(count, n, seed, noise=False):
     """``(cases, sequence)``: a precession by ``count`` pulses (``sequence.Train``) on ``n`` Galileo-like
     bodies at 0.33 rad/s, 1.5 s pulses of 4 N m transverse (each turns H by about 4.5 mrad); the thrust,
-    the width, the inertias and the gate dispersed."""
+    the width, the inertias and the gate dispersed; with ``noise``, each pulse's width, thrust and trigger
+    too (``PULSE_NOISE``, a key per case)."""
     rng = np.random.default_rng(seed)
     it = 2985.0 * (1 + 0.01 * rng.normal(size=n))
     d = rng.uniform(-0.03, 0.03, n)
@@ -64,4 +70,10 @@ def pulse_train(count, n, seed):
     cols |= {"torque_x_tilt": 4.0 * (1 + 0.02 * rng.normal(size=n)), "torque_y_tilt": np.zeros(n)}
     cols |= {"torque_z_tilt": np.full(n, 0.05), "width_tilt": 1.5 * (1 + 0.01 * rng.normal(size=n))}
     cols["fire_at_tilt"] = rng.uniform(-np.pi, np.pi, n)
-    return pd.DataFrame(cols), Sequence.of(("tilt", PULSES, Train(count)))
+    train = Train(count, noise=PULSE_NOISE if noise else ())
+    sequence = Sequence.of(("tilt", PULSES, train))
+    if noise:
+        phase = sequence.phases[0]
+        cols |= {key: 1.0 - rng.uniform(size=n) for key in phase.noises}
+        cols |= {column: np.full(n, scale) for column, scale in zip(phase.noise_scales, PULSE_NOISE_SCALES)}
+    return pd.DataFrame(cols), sequence

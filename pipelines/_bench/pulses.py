@@ -25,8 +25,8 @@ sys.path.insert(0, "pipelines")
 from _bench.maneuvers import pulse_train
 import spinup_mc as sm
 from spinup_mc.propagation import segments
-count, n = int(sys.argv[1]), int(sys.argv[2])
-cases, sequence = pulse_train(count, n, seed=0)
+count, n, noise = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3] == "noise"
+cases, sequence = pulse_train(count, n, seed=0, noise=noise)
 start = time.perf_counter(); out = sm.final_state(cases, sequence=sequence); first = time.perf_counter() - start
 start = time.perf_counter(); sm.final_state(cases, sequence=sequence); second = time.perf_counter() - start
 print(json.dumps({"first_s": first, "second_s": second, "programs": segments.built(), "valid": float(out.valid.mean()),
@@ -34,18 +34,18 @@ print(json.dumps({"first_s": first, "second_s": second, "programs": segments.bui
 """
 
 
-def _fresh(repo, count, n):
+def _fresh(repo, count, n, noise):
     with tempfile.TemporaryDirectory(prefix="bench_pulses_") as cache:
-        args = [sys.executable, "-c", _FRESH, str(count), str(n)]
+        args = [sys.executable, "-c", _FRESH, str(count), str(n), "noise" if noise else "biases"]
         done = subprocess.run(
             args, cwd=repo, env=fresh_env(cache), check=True, capture_output=True, text=True, timeout=3600
         )
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def _accuracy(count, n):
+def _accuracy(count, n, noise):
     """The closed form's H direction against the truth's, as a fraction of the allowance, worst of ``n``."""
-    cases, sequence = pulse_train(count, n, seed=1)
+    cases, sequence = pulse_train(count, n, seed=1, noise=noise)
     got, truth = sm.final_state(cases, sequence=sequence), sm.final_state(cases, "numerical", sequence=sequence)
     h = lambda f: f[["hx", "hy", "hz"]].to_numpy(float)  # noqa: E731
     a, b = h(got), h(truth)
@@ -54,12 +54,16 @@ def _accuracy(count, n):
 
 
 def pulses(repo: Path, s):
+    """A row per count of ``pulse_counts``, then per count of ``pulse_noise_counts`` with each pulse's own
+    errors (``noise``: ``maneuvers.PULSE_NOISE``) besides the biases."""
     rows = []
-    for count in s["pulse_counts"]:
-        r = _fresh(repo, count, s["n_pulse_cases"])
+    runs = [(count, False) for count in s["pulse_counts"]] + [(count, True) for count in s["pulse_noise_counts"]]
+    for count, noise in runs:
+        r = _fresh(repo, count, s["n_pulse_cases"], noise)
         rows.append(
             {
                 "pulses": count,
+                "noise": noise,
                 "cases": s["n_pulse_cases"],
                 "first_s": r["first_s"],
                 "cases_per_s": s["n_pulse_cases"] / r["second_s"],
@@ -67,8 +71,9 @@ def pulses(repo: Path, s):
                 "programs": r["programs"],
                 "valid": r["valid"],
                 "precession_rad": r["precession"],
-                "h_error_over_allowance": _accuracy(count, s["n_pulse_truth"]),
+                "h_error_over_allowance": _accuracy(count, s["n_pulse_truth"], noise),
             }
         )
-        print(f"bench: pulses {count}: {rows[-1]['cases_per_s']:.0f} cases/s, first {r['first_s']:.1f} s", flush=True)
+        rate, first = rows[-1]["cases_per_s"], r["first_s"]
+        print(f"bench: pulses {count} (noise {noise}): {rate:.0f} cases/s, first {first:.1f} s", flush=True)
     return pd.DataFrame(rows)

@@ -130,6 +130,7 @@ COLUMNS = {
     "cold": ["what", "wall_s", "compile_s", "second_s", "programs", "warnings", "stages"],
     "pulses": [
         "pulses",
+        "noise",
         "cases",
         "first_s",
         "cases_per_s",
@@ -240,7 +241,8 @@ TITLES = {
     "pulses": "15. Pulse trains as one phase (`sequence.Train`; Galileo-like bodies at 0.33 rad/s, 1.5 s pulses of "
     "4 N m): first_s the first `sm.final_state` call of a fresh process with an empty cache, "
     "cases_per_s its second call, programs: segment programs built; h_error_over_allowance: the closed form's H "
-    "direction against the numerical truth through the same gates, worst of `n_pulse_truth`",
+    "direction against the numerical truth through the same gates, worst of `n_pulse_truth`; noise: each pulse's "
+    "own width, thrust and trigger errors too (`model.noise`, the example's scales)",
 }
 
 
