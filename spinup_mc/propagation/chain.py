@@ -264,8 +264,8 @@ _BODY_TRUTH = PRODUCTS + ("frame", "start_frame")  # the truth of a body frame t
 
 def _ends(cols, sequence, o, frame=None, body=None, record=False):
     """The state rows at the end of every phase (angles from the maneuver's inertial frame), and the
-    chain (its largest tilt of any phase from its own start frame, ``frames``; a train's waits for its
-    gates, with ``record``); ``frame``: the first phase's, ``body``: the body axes in the model's."""
+    chain (its largest tilt of any phase from its own start frame, ``frames``; how each train's pulses
+    fired, with ``record``); ``frame``: the first phase's, ``body``: the body axes in the model's."""
     names = ("Ix", "Iy", "Iz") + tuple(k for k in _BODY_TRUTH if k in cols)
     inertia, symmetric = {k: cols[k] for k in names}, o.method == "bodewadt"
     if symmetric:  # the symmetric body with I_T = sqrt(Ix Iy) (eq. 15)
