@@ -33,7 +33,7 @@ presets:
     n_pulse_truth: 4                        # ... of them against the numerical truth
   tiny:
     n_list: [1000]
-    repeats: 2
+    repeats: 1                              # (a smoke: the medians of 2 cost the suite 13 s)
     n_diffrax: 5
     n_scipy: 3
     revolutions: [10, 50]
