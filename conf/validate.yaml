@@ -5,9 +5,10 @@
 resolution: full        # full | low: picks n_times and grid from presets unless they are set
 n_times: null           # samples of [0, t_f] for the time histories and the accuracy table
 grid: null              # points per axis of each validity plane (odd: includes theta = 0)
+longest_coast: null     # s: the sequence table takes the plans whose coast is no longer
 presets:
-  full: {n_times: 2001, grid: 21}
-  low: {n_times: 200, grid: 4}
+  full: {n_times: 2001, grid: 21, longest_coast: .inf}
+  low: {n_times: 200, grid: 4, longest_coast: 2000.0}  # (the 10,000 s coast's truth: most of its 23 s)
 out_dir: results/paper  # relative to the repository root (not Hydra's run dir) unless absolute
 dpi: 100
 rtol: 1.0e-10           # relative tolerance of the numerical truths (diffrax Dopri8)

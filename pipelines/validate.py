@@ -26,7 +26,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def settings(cfg):
-    """``(n_times, grid, out_dir)`` from the preset of ``cfg.resolution`` and explicit overrides."""
+    """``(n_times, grid, plans, out_dir)`` from the preset of ``cfg.resolution`` and explicit overrides
+    (``plans``: the names of the sequence plans of ``sequence.PLANS`` that the sequence table takes)."""
     if cfg.resolution not in cfg.presets:
         raise ValueError(f"resolution: must be one of {list(cfg.presets)}, got {cfg.resolution!r}")
     preset = cfg.presets[cfg.resolution]
@@ -34,13 +35,17 @@ def settings(cfg):
     grid = int(cfg.grid if cfg.grid is not None else preset.grid)
     if n_times < 10 or grid < 2:
         raise ValueError(f"need n_times >= 10 and grid >= 2, got {n_times}, {grid}")
+    coast = float(cfg.longest_coast if cfg.longest_coast is not None else preset.longest_coast)
+    plans = tuple(name for name, (length, _) in sequence.PLANS.items() if length <= coast)
+    if not plans:
+        raise ValueError(f"longest_coast: {coast} s leaves no sequence plan (their coasts: {list(sequence.PLANS)})")
     out = Path(cfg.out_dir)
-    return n_times, grid, out if out.is_absolute() else REPO / out
+    return n_times, grid, plans, out if out.is_absolute() else REPO / out
 
 
 @hydra.main(config_path="../conf", config_name="validate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    n_times, grid, out = settings(cfg)
+    n_times, grid, plans, out = settings(cfg)
     use_compilation_cache(cfg.compilation_cache.enabled, cfg.compilation_cache.dir)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -57,7 +62,7 @@ def main(cfg: DictConfig) -> None:
     regions.to_frame(maps).to_csv(out / "validity_regions.csv", index=False)
     shown.append("fig7_validity_regions.png")
 
-    chained = sequence.accuracy_table(cfg.rtol)
+    chained = sequence.accuracy_table(cfg.rtol, plans)
     chained.to_csv(out / "sequence_accuracy.csv", index=False)
     text = readme.section(table, maps, shown, r.error_level) + readme.sequence_section(sequence.markdown(chained))
     (out / "README_SECTION.md").write_text(text)

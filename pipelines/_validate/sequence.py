@@ -21,9 +21,9 @@ PLANS = {  # name: (coast s, despin s)
 }
 
 
-def _cases() -> dict[str, np.ndarray]:
+def _cases(plans) -> dict[str, np.ndarray]:
     rows = []
-    for coast, despin in PLANS.values():
+    for coast, despin in (PLANS[p] for p in plans):
         row = {k: GALILEO[k] for k in ("Ix", "Iy", "Iz", "wx0", "wy0", "wz0")}
         for phase, torque, duration in (("spin_up", UP, GALILEO["t_f"]), ("despin", DOWN, despin)):
             row.update({f"torque_{a}_{phase}": m for a, m in zip("xyz", torque)}, **{f"duration_{phase}": duration})
@@ -37,9 +37,10 @@ def _direction_error(a, b, suffix):
     return np.arccos(np.clip(dot, -1.0, 1.0))
 
 
-def accuracy_table(rtol: float) -> pd.DataFrame:
-    """One row per plan, phase end and closed form: errors against the truth (rad, rad/s)."""
-    cases = _cases()
+def accuracy_table(rtol: float, plans=tuple(PLANS)) -> pd.DataFrame:
+    """One row per plan of ``plans`` (names of ``PLANS``), phase end and closed form: errors against the
+    truth (rad, rad/s)."""
+    cases = _cases(plans)
     truth = sm.final_state(cases, method="numerical", rtol=rtol, sequence=SEQUENCE)
     rows = []
     for second_order in (True, False):
@@ -52,7 +53,7 @@ def accuracy_table(rtol: float) -> pd.DataFrame:
                 **{f"{k}_error": (closed[f"{k}{suffix}"] - truth[f"{k}{suffix}"]).to_numpy() for k in ("wz", "phi_z")},
                 "nutation_error": (closed[f"nutation{suffix}"] - truth[f"nutation{suffix}"]).to_numpy(),
             }
-            for i, plan in enumerate(PLANS):
+            for i, plan in enumerate(plans):
                 rows.append(
                     {"plan": plan, "phase": phase.name, "second_order": second_order}
                     | {k: float(v[i]) for k, v in errors.items()}
