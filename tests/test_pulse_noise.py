@@ -14,8 +14,9 @@ import scipy.stats
 from test_targets import SPACECRAFT, _allowance, _maneuver
 
 import spinup_mc as sm
-from spinup_mc.analysis.allocation import scaled_values
+from spinup_mc.analysis.allocation import linear_prediction, scaled_values
 from spinup_mc.analysis.linear import plan_linear_covariance, sources
+from spinup_mc.analysis.requirements import Requirement
 from spinup_mc.analysis.sobol import problem
 from spinup_mc.dispersions.sampling import make_plan, nominal_columns, sample, to_kernel
 from spinup_mc.dispersions.targets import aimed
@@ -114,6 +115,12 @@ def test_the_linear_covariance_takes_each_pulses_derivative_as_the_monte_carlo_v
     np.testing.assert_array_equal(scaled[0].to_numpy(), quiet.to_numpy())
     change = [(o - quiet).abs().to_numpy().mean(axis=0) for o in (scaled[1], out[names])]
     np.testing.assert_allclose(change[0], 0.5 * change[1], rtol=0.02)
+    # the linear prediction of the noises' largest factor: their pulses are the group (twice the room, twice
+    # the factor); it was 0 when a pulse's variable did not count as the noise's (all of it outside the group)
+    room = [float(linear.mean["hx"] + r * linear.std["hx"]) for r in (1, 2)]
+    spec = {"name": "hx", "variable": "hx", "probability": 0.99, "confidence": 0.95}
+    factors = [linear_prediction(plan, tuple(NOISE), [Requirement.of(spec | {"max": b})], 1000)[0] for b in room]
+    assert 0 < factors[0] < np.inf and abs(factors[1] - 2 * factors[0]) < 1e-9 * factors[0]
     assert problem(plan)["num_vars"] == 3  # one factor of Sobol per noise, whatever the count
 
 
