@@ -136,7 +136,7 @@ def jacobian(
     values, cols = _nominal_inputs(nominal, torque_model, wz_final, thrusters, phases)
     sequence = sequence_of(phases, inertia.mass_form(values), pointing)
     names = list(names)
-    pulses = {n: pulse_of(n) for n in names if pulse_of(n) and pulse_of(n)[0] in sequence.inputs}
+    pulses = {n: p for n in names if (p := pulse_of(n)) and p[0] in sequence.inputs}
     unknown = [n for n in names if n not in values and n not in sequence.inputs and n not in pulses]
     if unknown:
         raise ValueError(f"names: {unknown} are not inputs of the model")

@@ -245,7 +245,7 @@ def _train(entry, field, name, source, names, reference, target, torque, spin, i
         if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
             _fail(f"{field}.{key}", f"must be an integer >= 1, got {value!r}")
     spec = PhaseSpec(name, PULSES, source, names, train=Train(count, every, reference))
-    longest = PULSE_PHASE / abs(spin) if spin else np.inf  # (the model's rule: half a revolution)
+    longest = longest_pulse(spin)
     if isinstance(target, dict):
         for key in ("width", "fire_at"):
             if entry.get(key) is not None:
@@ -261,6 +261,11 @@ def _train(entry, field, name, source, names, reference, target, torque, spin, i
         entry.get("fire_at"), f"{field}.fire_at", lambda _: True, "deg, the spin phase at each pulse's centre"
     )
     return spec, {spec.duration: width, spec.fire_at: float(np.deg2rad(fire_at))}
+
+
+def longest_pulse(spin) -> float:
+    """The longest pulse (s) at the spin ``spin`` (rad/s): the model's rule, half a revolution (``PULSE_PHASE``)."""
+    return PULSE_PHASE / abs(spin) if spin else np.inf
 
 
 def unreachable(count, width, longest) -> str:

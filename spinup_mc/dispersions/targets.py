@@ -16,12 +16,11 @@ from dataclasses import replace
 import numpy as np
 
 from ..model import inertia
-from ..model.longuski import PULSE_PHASE
 from ..model.pointing import Pointing, commanded, tangent_basis
 from ..model.sequence import PULSES, start_spins
 from ..propagation.chain import propagate_columns
 from .checks import fail
-from .phases import NOMINAL, unreachable
+from .phases import NOMINAL, longest_pulse, unreachable
 from .sampling import Plan, nominal_columns
 
 STEPS = 8  # Newton steps at most; two meet TOLERANCE on the example (2.6e-4 rad off at the first guess)
@@ -51,7 +50,7 @@ def aimed(plan: Plan, checkpoints: int = 8) -> Plan:
     e1, e2 = tangent_basis(target, train.train.reference)
     nominal = plan.nominal_dict
     x = np.array([nominal[train.duration], nominal[train.fire_at]])
-    longest = PULSE_PHASE / abs(_train_spin(plan, train))
+    longest = longest_pulse(_train_spin(plan, train))
     for _ in range(STEPS + 1):
         if not 0 < x[0] <= longest:
             fail("maneuver.target", unreachable(train.train.count, x[0], longest))
