@@ -162,15 +162,16 @@ class _Chain:
         given = {k: self.inertia[k] for k in ("Ix", "Iy", "Iz")} | {"duration": cols[phase.duration]}
         given |= dict(zip(("Mx", "My", "Mz"), torque)) | {"fire_at": cols[phase.fire_at]}
         given |= {} if self.body is None else {"body": self.body.reshape(n, 9)}
-        noise = phase.train.noise
+        noise, draws = phase.train.noise, {}  # ``draws``: the columns of the pulses' own errors
         if noise:
-            given |= {k.kind: cols[c] for k, c in zip(noise, phase.noises)}
-            given |= {scale_of(k.kind): cols[c] for k, c in zip(noise, phase.noise_scales)}
-            given |= {"probe": cols.get(phase.probe, np.full(n, NO_PROBE))}
-        static = dict(noise=noise, reference=phase.train.reference, second_order=self.o.second_order)
+            draws |= {k.kind: cols[c] for k, c in zip(noise, phase.noises)}
+            draws |= {scale_of(k.kind): cols[c] for k, c in zip(noise, phase.noise_scales)}
+            draws |= {"probe": cols.get(phase.probe, np.full(n, NO_PROBE))}
+        static = dict(reference=phase.train.reference, second_order=self.o.second_order)
         if numerical:
-            return self._truth_train(phase, given, static)
-        static["checkpoints"] = self.o.checkpoints
+            return self._truth_train(phase, given, noise, draws, static)
+        static |= dict(noise=noise, checkpoints=self.o.checkpoints)
+        given |= draws
         if not record:
             shape = {"count": np.full(n, float(phase.train.count)), "every": np.full(n, float(phase.train.every))}
             self._take(run(segments.train, self._framed(given | shape), self.o.chunk_size, self.o.reuse, **static))
@@ -195,13 +196,12 @@ class _Chain:
         self.tilt = np.maximum(self.tilt, out["tilt"])
         self.known[:] = False
 
-    def _truth_train(self, phase, given, static):
+    def _truth_train(self, phase, given, noise, draws, static):
         """The numerical truth's train: its gates from its own state (``segments.gate`` on the coast's
-        closed form, as the closed form's), each pulse's errors the closed form's (``segments.errors``),
-        each coast and pulse by the truth, each in its own frame."""
+        closed form, as the closed form's), each pulse's errors the closed form's (``segments.errors`` of
+        the ``draws`` columns), each coast and pulse by the truth, each in its own frame."""
         torque, width = [given[k] for k in ("Mx", "My", "Mz")], given["duration"]
         wz_dot, zero, n = torque[2] / given["Iz"], np.zeros(len(width)), len(width)
-        noise = static.pop("noise")
         given = {k: v for k, v in given.items() if k not in ("Mx", "My", "Mz")}
         self.fired[phase.name] = []
         for j in range(phase.train.count):
@@ -210,7 +210,7 @@ class _Chain:
                 self.restart()
             errors = {k: zero for k in NOISE_KINDS}
             if noise:
-                at_j = given | {"pulse": np.full(n, float(j))}
+                at_j = draws | {"pulse": np.full(n, float(j))}
                 errors = run(segments.errors, at_j, self.o.chunk_size, True, noise=noise)
             ahead = 0.5 * width * self.row["wz"] + 0.125 * wz_dot * width**2
             skip = np.full(n, 0.0 if j == 0 else phase.train.every - 1.0)
