@@ -1,11 +1,14 @@
-"""Dispersions: moments of each distribution, correlation, determinism, bad specifications."""
+"""Dispersions: moments of each distribution, correlation, determinism, JAX's streams, bad specifications."""
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy import stats
 
 from spinup_mc.dispersions import sampling
 from spinup_mc.galileo import GALILEO
+from spinup_mc.model import noise, threefry
 
 SPACECRAFT = {k: v for k, v in GALILEO.items() if k != "t_f"}
 SPIN_UP = {"kind": "final_spin", "wz_final": 1.047}
@@ -83,6 +86,90 @@ def test_case_draw_depends_only_on_seed_and_id():
     # dispersing another variable does not change this one's draws
     more = _plan({"Mx": {"dist": "normal", "scale": 0.2}, "My": {"dist": "normal", "scale": 0.2}})
     assert np.array_equal(sampling.sample(more, seed=5, case_ids=np.arange(1000))["Mx"], full["Mx"])
+
+
+def test_threefry_gives_jax_randoms_bits():
+    """Every function of ``model.threefry`` against ``jax.random``'s own, bit for bit, on many keys."""
+    seeds = np.random.default_rng(0).integers(0, 2**32, 300, dtype=np.uint64)
+    data = np.random.default_rng(1).integers(0, 2**32, 300, dtype=np.uint64)
+
+    def reference(seed, d):
+        key = jax.random.fold_in(jax.random.key(seed), d)
+        return (
+            jax.random.key_data(key),
+            jax.random.bits(key, (3,), jnp.uint64),
+            jax.random.uniform(key, (3,), jnp.float64, -2.0, 5.0),
+            jax.random.normal(key, (3,), jnp.float64),
+        )
+
+    def mine(seed, d):
+        key = threefry.fold_in(threefry.key(seed), d)
+        j = jnp.arange(3)
+        return jnp.stack(key), threefry.bits64(key, j), threefry.uniform(key, -2.0, 5.0, j), threefry.normal(key, j)
+
+    want = jax.jit(jax.vmap(reference))(seeds, data)
+    got = jax.jit(jax.vmap(mine))(seeds, data)
+    for a, b in zip(want, got):
+        assert np.array_equal(np.asarray(a).view(np.uint64), np.asarray(b).view(np.uint64))
+
+
+def _jax_random_draw(plan, seed, case_id):
+    """The streams as the sampler's module docstring defines them, with ``jax.random`` itself."""
+    key = jax.random.fold_in(jax.random.key(seed), case_id)
+    values = {k: jnp.asarray(v) for k, v in plan.nominal}
+    for d in plan.dispersions:
+        stream = jax.random.fold_in(key, sampling._stream(d.name))
+        if d.dist == "uniform":
+            values[d.name] = values[d.name] + d.scale * jax.random.uniform(stream, minval=-1.0, maxval=1.0)
+        elif d.dist == "truncnormal":
+            lo, hi = jax.scipy.special.ndtr(d.low), jax.scipy.special.ndtr(d.high)
+            u = jax.random.uniform(stream)
+            values[d.name] = values[d.name] + d.scale * jax.scipy.special.ndtri(lo + (hi - lo) * u)
+        elif d.dist == "lognormal":
+            values[d.name] = values[d.name] * jnp.exp(d.scale * jax.random.normal(stream))
+        else:
+            values[d.name] = values[d.name] + d.scale * jax.random.normal(stream)
+    for i, g in enumerate(plan.groups):
+        z = jax.random.normal(jax.random.fold_in(key, sampling._GROUP_STREAM + i), (len(g.names),))
+        delta = jnp.asarray(g.factor) @ z
+        for j, name in enumerate(g.names):
+            values[name] = values[name] + delta[j]
+    return sampling.to_kernel(plan, values)
+
+
+def test_the_sampler_draws_jax_randoms_streams():
+    """The sampler's unrolled threefry (``model.threefry``) gives the draws of ``jax.random``'s, bit
+    for bit: every distribution, a correlated group, a derived torque, ids up to 2**32 - 1."""
+    plan = _plan(
+        {
+            "Mt": {"dist": "normal", "scale": 0.2},
+            "theta": {"dist": "uniform", "scale": 3.0},
+            "wx0": {"dist": "truncnormal", "scale": 1e-3, "low": -1.0, "high": 2.5},
+            "Mz": {"dist": "lognormal", "scale": 0.1},
+            "t_f": {"dist": "normal", "scale": 0.5},
+        },
+        [{"names": ["Ix", "Iy", "Iz"], "scale": [20.0, 20.0, 30.0], "correlation": np.eye(3).tolist()}],
+        spacecraft={**SPACECRAFT, "torque_model": "misalignment"},
+    )
+    ids = np.r_[np.arange(2000), 2**32 - np.arange(1, 50)].astype(np.uint32)
+    got = sampling.sample(plan, seed=11, case_ids=ids)
+    want = jax.jit(jax.vmap(lambda i: _jax_random_draw(plan, 11, i)))(ids)
+    for name in got:
+        assert np.array_equal(got[name].view(np.uint64), np.asarray(want[name]).view(np.uint64)), name
+
+
+def test_a_pulse_noise_draws_from_its_key_as_jax_random():
+    """A pulse's draw (``model.noise``): pulse ``j`` folds ``j`` into the key the column's bits hold."""
+    u = np.random.default_rng(3).uniform(0.0, 1.0, 200)
+    j = np.arange(200) % 7
+    shape = noise.Noise("width_noise", "normal")
+    got = jax.vmap(lambda x, k: noise._pulse_draw(shape, x, k))(u, j)
+
+    def key(x, k):
+        return jax.random.fold_in(jax.random.wrap_key_data(jax.lax.bitcast_convert_type(x, jnp.uint32)), k)
+
+    want = jax.vmap(jax.random.normal)(jax.vmap(key)(u, j))
+    assert np.array_equal(np.asarray(got), np.asarray(want))
 
 
 @pytest.mark.parametrize(

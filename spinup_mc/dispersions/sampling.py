@@ -2,7 +2,8 @@
 
 Case ``i`` uses the key ``fold_in(key(seed), i)``, and each variable its own stream
 ``fold_in(case_key, VARIABLES.index(name))``, so a case's draw does not depend on the chunking,
-on the number of workers, or on which other variables are dispersed.
+on the number of workers, or on which other variables are dispersed. The keys and draws are
+``jax.random``'s (threefry-2x32), computed by ``model.threefry`` in straight-line code, bit for bit.
 
 Distributions (1-sigma convention: ``scale`` is one standard deviation, except ``uniform``):
 
@@ -28,7 +29,7 @@ import numpy as np
 import scipy.special
 from jax.scipy.special import ndtr, ndtri
 
-from ..model import noise
+from ..model import noise, threefry
 from ..model import thrusters as thr
 from ..model.arrays import array_module
 from ..model.columns import INPUTS, PRODUCTS, TILTS
@@ -474,16 +475,40 @@ def variance(d: Dispersion, nominal) -> float:
     return d.scale**2
 
 
-def _draw_case(plan: Plan, base_key, case_id):
-    key = jax.random.fold_in(base_key, case_id)
+def _draws(plan: Plan) -> tuple[tuple[int, int], ...]:
+    """``(stream, element)`` of each draw of a case: each dispersed variable's first (in
+    ``plan.dispersions``' order), then each correlated group's elements (one stream per group)."""
+    first = tuple((_stream(d.name), 0) for d in plan.dispersions if d.dist != "fixed")
+    return first + tuple((_GROUP_STREAM + i, j) for i, g in enumerate(plan.groups) for j in range(len(g.names)))
+
+
+@partial(jax.jit, static_argnames="draws")
+def _bits(draws, seed, case_ids):
+    """The 64 bits of each draw (rows) of each case (columns). A program of its own, so that XLA
+    hashes each stream once (fused into the draws, it copies the hashes into every one of them),
+    and one that depends on the streams only: plans that disperse the same variables share it."""
+    streams = sorted({s for s, _ in draws})
+    case = threefry.fold_in(threefry.key(seed), case_ids)
+    k1, k2 = threefry.fold_in(case, np.array(streams, np.uint32)[:, None])
+    row = np.array([streams.index(s) for s, _ in draws], np.int64)
+    return threefry.bits64((k1[row], k2[row]), np.array([j for _, j in draws], np.uint32)[:, None])
+
+
+def _case_values(plan: Plan, bits):
+    """A case's inputs from the bits of its draws (``_draws``): each ``jax.random``'s draw of its bits."""
     values = {k: jnp.asarray(v) for k, v in plan.nominal}
-    for d in plan.dispersions:
-        if d.dist != "fixed":
-            stream = jax.random.fold_in(key, _stream(d.name))
-            values[d.name] = noise.key_value(stream) if d.per_pulse else noise.draw(d, stream, values[d.name])
-    for i, g in enumerate(plan.groups):
-        z = jax.random.normal(jax.random.fold_in(key, _GROUP_STREAM + i), (len(g.names),))
-        delta = jnp.asarray(g.factor) @ z
+    drawn = [d for d in plan.dispersions if d.dist != "fixed"]
+    for i, d in enumerate(drawn):
+        if d.per_pulse:
+            values[d.name] = noise.key_value(bits[i])
+        else:
+            u = threefry.from_bits(bits[i], *noise.unit_interval(d.dist))
+            values[d.name] = noise.from_uniform(d, u, values[d.name])
+    at = len(drawn)
+    for g in plan.groups:
+        z = threefry.normal_of(threefry.from_bits(bits[at : at + len(g.names)], threefry.NORMAL_LOW, 1.0))
+        delta = jnp.asarray(g.factor) @ z  # z: jax.random.normal(key, (len(g.names),))
+        at += len(g.names)
         for j, name in enumerate(g.names):
             values[name] = values[name] + delta[j]
     return to_kernel(plan, values)
@@ -520,9 +545,8 @@ def kernel_inputs(values, torque_model="components", wz_final=None, thrusters=()
 
 
 @partial(jax.jit, static_argnames="plan")
-def _draw(plan: Plan, seed, case_ids):
-    base = jax.random.key(seed)
-    return jax.vmap(lambda i: _draw_case(plan, base, i))(case_ids)
+def _draw(plan: Plan, bits):
+    return jax.vmap(lambda b: _case_values(plan, b), in_axes=1)(bits)
 
 
 def derived_inputs(plan: Plan) -> tuple[str, ...]:
@@ -548,6 +572,7 @@ def physical_inputs(plan: Plan) -> tuple[str, ...]:
 
 def sample(plan: Plan, seed: int, case_ids) -> dict[str, np.ndarray]:
     """Inputs (``plan.inputs`` and the ``physical_inputs``) for the given case ids, as NumPy columns."""
-    out = _draw(plan, np.uint32(seed), np.asarray(case_ids, dtype=np.uint32))  # NumPy in: no op-by-op dispatch
+    ids = np.asarray(case_ids, dtype=np.uint32)  # NumPy in: no op-by-op dispatch
+    out = _draw(plan, _bits(_draws(plan), np.uint32(seed), ids))
     names = plan.inputs + physical_inputs(plan)
     return {k: np.asarray(out[k]) for k in names}

@@ -17,10 +17,11 @@ The linear covariance differentiates one pulse's noise at a time: a ``probe`` (t
 
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 from jax import lax
 from jax.scipy.special import ndtr, ndtri
+
+from . import threefry
 
 KINDS = ("width_noise", "thrust_noise", "jitter")
 NO_PROBE = -1.0
@@ -41,28 +42,41 @@ class Noise(NamedTuple):
         return 1.0
 
 
-def draw(d, key, nominal):
-    """One draw of the distribution ``d`` (``dist``, ``scale``, ``low``, ``high``) about ``nominal``
-    from ``key`` (``dispersions.sampling``'s, and each pulse's here)."""
+def unit_interval(dist: str) -> tuple[float, float]:
+    """The interval of the uniform that ``from_uniform`` maps to a draw of ``dist`` (``jax.random``'s
+    ``normal`` draws in (-1, 1), ``uniform`` in [minval, maxval), ``truncnormal``'s in [0, 1))."""
+    if dist == "uniform":
+        return -1.0, 1.0
+    return (0.0, 1.0) if dist == "truncnormal" else (threefry.NORMAL_LOW, 1.0)
+
+
+def from_uniform(d, u, nominal):
+    """The draw of the distribution ``d`` (``dist``, ``scale``, ``low``, ``high``) about ``nominal`` of
+    its uniform ``u`` on ``unit_interval(d.dist)``."""
     if d.dist == "uniform":
-        return nominal + d.scale * jax.random.uniform(key, minval=-1.0, maxval=1.0)
+        return nominal + d.scale * u
     if d.dist == "truncnormal":
         lo, hi = ndtr(d.low), ndtr(d.high)
-        return nominal + d.scale * ndtri(lo + (hi - lo) * jax.random.uniform(key))
-    z = jax.random.normal(key)
+        return nominal + d.scale * ndtri(lo + (hi - lo) * u)
+    z = threefry.normal_of(u)
     return nominal * jnp.exp(d.scale * z) if d.dist == "lognormal" else nominal + d.scale * z
 
 
-def key_value(key):
-    """A case's key column from its stream ``key``: a uniform in (0, 1], never the 0 of no noise."""
-    return 1.0 - jax.random.uniform(key)
+def draw(d, key, nominal):
+    """One draw of ``d`` about ``nominal`` from ``key`` (a ``threefry`` key: each pulse's)."""
+    return from_uniform(d, threefry.uniform(key, *unit_interval(d.dist)), nominal)
+
+
+def key_value(bits):
+    """A case's key column from the 64 ``bits`` of its stream: a uniform in (0, 1], never the 0 of no noise."""
+    return 1.0 - threefry.from_bits(bits)
 
 
 def _pulse_draw(noise: Noise, u, j):
     """Pulse ``j``'s draw of unit scale of the case whose key column is ``u`` (0: none). The key is read
     from ``u``'s bits only where ``u`` is nonzero (the double where: no key of the nominal's 0 is drawn)."""
     bits = lax.bitcast_convert_type(jnp.where(u == 0, 1.0, u), jnp.uint32)
-    value = draw(noise, jax.random.fold_in(jax.random.wrap_key_data(bits), j), 0.0)
+    value = draw(noise, threefry.fold_in((bits[..., 0], bits[..., 1]), j), 0.0)
     return jnp.where(u == 0, 0.0, value)
 
 
