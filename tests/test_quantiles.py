@@ -38,6 +38,34 @@ def test_every_value_is_in_its_bin_and_within_the_accuracy_of_its_representative
         assert np.all(np.diff(k[order]) >= 0), name  # keys sort as the values do
 
 
+def _definition_keys(x, n):
+    """The module docstring's key, from ``frexp`` (the sketch computes it from the bit pattern)."""
+    m, e = np.frexp(x)
+    with np.errstate(invalid="ignore"):
+        k = e.astype(np.int64) * n + 1100 * n + 1 + np.floor((np.abs(m) - 0.5) * 2 * n).astype(np.int64)
+    k = np.where(m < 0, -k, k)
+    k = np.where(np.isinf(x), np.sign(x) * (2 * 1100 + 1) * n, np.where(x == 0, 0, k)).astype(np.int64)
+    return np.where(np.isnan(x), np.iinfo(np.int64).max, k)
+
+
+@pytest.mark.parametrize("n", [1, 2, 64, 1024, 2**20])
+def test_the_keys_and_counts_are_the_definitions(n):
+    """Keys from the bit pattern equal the frexp definition's on every kind of float64 (normal across
+    the whole range, subnormal, signed zeros, infinities, NaN), and a sketch's counts are those keys'."""
+    rng = np.random.default_rng(5)
+    wide = rng.normal(0, 1, 5000) * 10.0 ** rng.integers(-300, 300, 5000)
+    odd = [0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, -5e-324, 2.2250738585072014e-308, 1e-310, -3e-320]
+    x = np.concatenate([wide, odd, [np.finfo(float).max, -np.finfo(float).max, np.finfo(float).tiny]])
+    assert np.array_equal(q.keys(x, n), _definition_keys(x, n))
+    special = x if n <= 64 else np.array(odd[:5] + [1.5, -2.5])  # (fine bins over the whole range: GBs)
+    for values in [rng.normal(0, 1e-3, 3000), np.abs(rng.normal(2, 1, 100)), special]:
+        sketch = q.QuantileSketch(n)
+        sketch.add(values)
+        k, c = np.unique(_definition_keys(values, n), return_counts=True)
+        got_k, got_c = sketch.counts()
+        assert np.array_equal(got_k, k) and np.array_equal(got_c, c)
+
+
 def test_percentiles_are_within_the_accuracy_of_numpys():
     for name, x in _samples().items():
         sketch = q.QuantileSketch.of(x, 1e-3)

@@ -30,19 +30,41 @@ def _inf_key(n: int) -> int:
     return (2 * _EXPONENT_OFFSET + 1) * n
 
 
-def keys(x: np.ndarray, n: int) -> np.ndarray:
-    """int64 keys, monotonic in ``x`` (NaN last), of the values ``x`` for ``N = n`` bins per octave."""
-    x = np.asarray(x, dtype=np.float64)
+def _frexp_keys(x: np.ndarray, n: int) -> np.ndarray:
+    """The keys by their definition (``frexp``): every value, zeros, subnormals, infinities and NaN."""
     m, e = np.frexp(x)  # x = m 2**e, |m| in [1/2, 1)
     with np.errstate(invalid="ignore"):  # inf and NaN get their keys below
         j = np.floor((np.abs(m) - 0.5) * (2 * n)).astype(np.int64)  # exact: 2n is a power of two
     k = e.astype(np.int64) * n + (_EXPONENT_OFFSET * n + 1) + j
     k = np.where(m < 0, -k, k)
-    odd = ~np.isfinite(x) | (x == 0)
-    if odd.any():  # rare: exact zeros, infinities, NaN
-        k[x == 0] = 0
-        k[np.isinf(x)] = np.sign(x[np.isinf(x)]).astype(np.int64) * _inf_key(n)
-        k[np.isnan(x)] = _NAN
+    k[x == 0] = 0
+    k[np.isinf(x)] = np.sign(x[np.isinf(x)]).astype(np.int64) * _inf_key(n)
+    k[np.isnan(x)] = _NAN
+    return k
+
+
+def _normal_parts(x: np.ndarray, n: int):
+    """``(top, negative, odd)``: for a normal number (biased exponent ``E``, mantissa bits ``f``),
+    ``frexp`` gives ``e = E - 1022`` and ``j = f >> (52 - log2 n)``, so its key's magnitude ``e n + j +
+    OFFSET n + 1`` is ``top + _TOP_TO_KEY n + 1``, ``top`` the bits of ``|x|`` above ``j``'s: two integer
+    operations a value. ``odd``: the values that are not normal numbers (zeros, subnormals, inf, NaN)."""
+    bits = np.ascontiguousarray(x, dtype=np.float64).view(np.uint64)
+    magnitude = bits & np.uint64(0x7FFF_FFFF_FFFF_FFFF)
+    top = (magnitude >> np.uint64(53 - n.bit_length())).view(np.int64)
+    odd = (magnitude < np.uint64(1 << 52)) | (magnitude >= np.uint64(0x7FF << 52))
+    return top, (bits >> np.uint64(63)).view(np.int64), odd
+
+
+_TOP_TO_KEY = _EXPONENT_OFFSET - 1022
+
+
+def keys(x: np.ndarray, n: int) -> np.ndarray:
+    """int64 keys, monotonic in ``x`` (NaN last), of the values ``x`` for ``N = n`` bins per octave."""
+    top, negative, odd = _normal_parts(x, n)
+    k = top + (_TOP_TO_KEY * n + 1)
+    k = np.where(negative != 0, -k, k)
+    if odd.any():  # rare
+        k[odd] = _frexp_keys(np.asarray(x, np.float64)[odd], n)
     return k
 
 
@@ -128,7 +150,19 @@ class QuantileSketch:
         return int(self._pos.counts.sum() + self._neg.counts.sum() + sum(self._special.values()))
 
     def add(self, values) -> None:
-        k = keys(values, self.n_per_octave)
+        top, negative, odd = _normal_parts(values, self.n_per_octave)
+        if odd.any():  # rare: the general path
+            return self._add_keys(keys(values, self.n_per_octave))
+        if len(top) == 0:
+            return
+        first = int(top.min())
+        # both signs in one bincount: |key| interleaved with the sign
+        both = np.bincount(((top - first) << 1) | negative, minlength=2 * (int(top.max()) - first + 1))
+        first += _TOP_TO_KEY * self.n_per_octave + 1
+        self._pos.add(first, both[0::2])
+        self._neg.add(first, both[1::2])
+
+    def _add_keys(self, k) -> None:
         inf = _inf_key(self.n_per_octave)
         odd = (k == 0) | (np.abs(k) >= inf)
         if odd.any():
@@ -138,7 +172,6 @@ class QuantileSketch:
             return
         a = np.abs(k)
         first = int(a.min())
-        # both signs in one bincount: |key| interleaved with the sign
         both = np.bincount((a - first) * 2 + (k < 0), minlength=2 * (int(a.max()) - first + 1))
         self._pos.add(first, both[0::2])
         self._neg.add(first, both[1::2])
