@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 
 from .markdown import markdown_table
-from .plotting import pyplot
+from .plotting import figure
 
 BUDGET_PLOT_OUTPUTS = ("h_angle", "hx", "hy", "nutation")
 
@@ -132,15 +132,15 @@ def _budget_figure(path: Path, budget: pd.DataFrame) -> bool:
     shown = [v for v in BUDGET_PLOT_OUTPUTS if v in set(budget["variable"])]
     if not shown:
         return False
-    plt = pyplot()
-    fig, axes = plt.subplots(1, len(shown), figsize=(3.2 * len(shown), 3.6), sharey=False)
+    longest = max(len(str(s)) for s in budget["source"])  # the labels' room: 7 pt, about 0.06 in a letter
+    left = 0.2 + 0.06 * longest
+    plt, fig, axes = figure((3.2 * len(shown) + left, 3.6), len(shown), margins=(left, 0.5, 0.15, 0.3))
     for ax, name in zip(np.atleast_1d(axes), shown):
         rows = budget[budget["variable"] == name]
         ax.barh(rows["source"], rows["variance_fraction"], color="C0" if rows["method"].iloc[0] == "linear" else "C1")
         ax.set(title=f"{name} ({rows['method'].iloc[0]})", xlabel="variance fraction")
         ax.invert_yaxis()
         ax.tick_params(axis="y", labelsize=7)
-    fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return True

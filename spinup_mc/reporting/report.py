@@ -7,7 +7,7 @@ import pandas as pd
 
 from .analysis_sections import analysis_sections, linear_h_direction, requirement_section
 from .markdown import markdown_table
-from .plotting import pyplot
+from .plotting import figure
 from .sky import sky_figure, sky_section
 
 _SCATTER_POINTS = 5000
@@ -23,8 +23,7 @@ def _ellipse(mean, cov, k):
 
 def _h_direction(path, hx, hy, mean, cov, linear=None):
     """The kept cases (none for retention.rows=none) and the ellipses of every case's moments."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(5.5, 5))
+    plt, fig, ax = figure((5.5, 5))
     if hx is not None:
         ax.plot(hx[:_SCATTER_POINTS] * 1e3, hy[:_SCATTER_POINTS] * 1e3, ".", ms=2, alpha=0.4, label="cases")
     for k, style in ((1, "-"), (3, "--")):
@@ -39,18 +38,15 @@ def _h_direction(path, hx, hy, mean, cov, linear=None):
         title="Final H direction (inertial transverse components)",
     )
     ax.axis("equal")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    ax.legend(fontsize=8, loc="upper right")  # (not "best": it tests every place against every point)
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
 def _histogram(path, values, label, title, weights=None):
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(5.5, 3.5))
-    ax.hist(values, bins=60, weights=weights)
+    plt, fig, ax = figure((5.5, 3.5))
+    ax.stairs(*np.histogram(values, bins=60, weights=weights), fill=True)  # one artist, not 60 bars
     ax.set(xlabel=label, ylabel="cases", title=title)
-    fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
@@ -66,15 +62,13 @@ def _convergence(path, n, std):
     if len(n) > 2000:  # a log axis shows ~1000 points: the rest only cost drawing time
         at = np.unique(np.geomspace(1, len(n), 1000).astype(np.int64)) - 1
         n, std = n[at], std[at]
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(5.5, 3.5))
+    plt, fig, ax = figure((5.5, 3.5))
     ax.semilogx(n, std * 1e3, ".-" if len(n) < 50 else "-")
     ax.set(
         xlabel="number of cases n (in case-id order)",
         ylabel="std of h_angle (mrad)",
         title="Convergence: running std of h_angle",
     )
-    fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
 

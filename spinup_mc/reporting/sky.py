@@ -13,7 +13,7 @@ import numpy as np
 
 from ..model.attitude import angle_between
 from ..model.pointing import Pointing, tangent_basis
-from .plotting import pyplot
+from .plotting import figure
 
 
 class Sky(NamedTuple):
@@ -35,8 +35,7 @@ def _projected(u, pointing, reference):
 
 def sky_figure(path, sky: Sky):
     """``sky.png``: the whole turn, and the end about the target with the requirements' circles."""
-    plt = pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.8))
+    plt, fig, axes = figure((10, 4.8), 2)
     ring = np.linspace(0, 2 * np.pi, 200)
     for ax, zoom in zip(axes, (False, True)):
         for i, p in enumerate(sky.paths):
@@ -67,8 +66,7 @@ def sky_figure(path, sky: Sky):
         ax.set(xlim=(-1.15 * r, 1.15 * r), ylim=(-1.15 * r, 1.15 * r), title=title)
         ax.set(xlabel="deg, in the plane of the target and the reference", ylabel="deg, normal to it")
         ax.set_aspect("equal")
-        ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
+        ax.legend(fontsize=7, loc="upper right")
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
