@@ -16,6 +16,7 @@ presets:
     compile_aot: true                       # also time propagate.lower(...).compile() alone
     n_regimes: 100000                       # sections 6 and 8: cases per regime / per ablation
     n_compile: 10000                        # ... cases of the first call in a fresh process
+    profile_flops: true                     # section 8: XLA's flop count per ablation (each lowers the kernel unrolled)
     retention_samples: [1000000, 10000000]  # section 9: run_mc.py in each retention mode
     retention_none_samples: [100000000]     # ... and rows=none only
     retention_ray: true                     # ... a 2-worker Ray run at the largest retention_samples
@@ -42,6 +43,7 @@ presets:
     compile_aot: false
     n_regimes: 1000
     n_compile: 300
+    profile_flops: false                    # (12 s of the smoke's 85 s)
     retention_samples: [300, 600]
     retention_none_samples: []
     retention_ray: false
@@ -67,6 +69,7 @@ mc_samples: null
 compile_aot: null
 n_regimes: null
 n_compile: null
+profile_flops: null
 retention_samples: null
 retention_none_samples: null
 retention_ray: null

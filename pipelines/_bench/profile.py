@@ -43,6 +43,9 @@ def _per_case(params, checkpoints, layout):
     return {"flops_per_case": cost["flops"] / BLOCK, "transcendentals_per_case": cost["transcendentals"] / BLOCK}
 
 
+_NOT_COUNTED = {"flops_per_case": np.nan, "transcendentals_per_case": np.nan}
+
+
 @contextlib.contextmanager
 def _replaced(stand_ins):
     saved = [(module, name, getattr(module, name)) for module, name, _ in stand_ins]
@@ -57,7 +60,8 @@ def _replaced(stand_ins):
 
 def profile(s):
     """cases/s of ``sm.propagate`` on ``n_regimes`` Galileo-like cases per ablation, and the share
-    of the whole kernel's time that each removed part accounts for."""
+    of the whole kernel's time that each removed part accounts for; with ``profile_flops``, XLA's
+    count of each variant's flops per case."""
     cols = sm.as_columns(galileo_like(s["n_regimes"], s["seed"]))
     layout, params = sm.Layout.of(cols), device_batch(cols)
     calls, costs = {}, {}
@@ -66,7 +70,7 @@ def profile(s):
         with _replaced(stand_ins):
             compiled = kernels.propagate.lower(params, checkpoints=checkpoints, **layout._asdict()).compile()
             jax.clear_caches()
-            costs[name] = _per_case(params, checkpoints, layout)
+            costs[name] = _per_case(params, checkpoints, layout) if s["profile_flops"] else _NOT_COUNTED
         calls[name] = lambda c=compiled: jax.block_until_ready(c(params))
         calls[name]()
     steady = {name: [] for name in calls}

@@ -306,11 +306,14 @@ def _findings(tables):
         parts = "; ".join(
             f"{r.variant.removeprefix('no ')}: {r.share_of_whole:.0%}" for r in prof.iloc[1:].itertuples()
         )
-        out.append(
-            f"Galileo kernel {prof.cases_per_s.iloc[0]:,.0f} cases/s, {prof.flops_per_case.iloc[0]:,.0f} flops and "
-            f"{prof.transcendentals_per_case.iloc[0]:,.0f} transcendentals per case (XLA's cost analysis); "
-            f"shares of its time: {parts}."
+        whole = prof.iloc[0]
+        counted = (
+            f", {whole.flops_per_case:,.0f} flops and {whole.transcendentals_per_case:,.0f} transcendentals per case "
+            "(XLA's cost analysis)"
+            if np.isfinite(whole.flops_per_case)
+            else ""
         )
+        out.append(f"Galileo kernel {whole.cases_per_s:,.0f} cases/s{counted}; shares of its time: {parts}.")
     out += _endtoend_findings(tables.get("endtoend"))
     out += _retention_findings(tables.get("retention"))
     out += _sequence_findings(tables.get("sequences"))
