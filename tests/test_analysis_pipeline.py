@@ -68,10 +68,10 @@ def test_typos_and_wrong_types_fail_at_compose(override):
 )
 def test_bad_requirements_and_analysis_options_fail_at_plan_time(override, message):
     plain = OmegaConf.to_container(_compose(override), resolve=True)
-    before = segments.built(), sampling._draw._cache_size()
+    before = segments.built(), sampling._draw.cache_size()
     with pytest.raises(ValueError, match=message):
         plan_and_run(plain)
-    assert (segments.built(), sampling._draw._cache_size()) == before
+    assert (segments.built(), sampling._draw.cache_size()) == before
 
 
 def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):

@@ -81,10 +81,10 @@ def test_typos_and_wrong_types_fail_at_compose(override, error):
     ],
 )
 def test_bad_config_fails_before_any_compilation(override, message):
-    before = segments.built(), sampling._draw._cache_size()
+    before = segments.built(), sampling._draw.cache_size()
     with pytest.raises(ValueError, match=message):
         plan_and_run(_plain(override))
-    assert (segments.built(), sampling._draw._cache_size()) == before
+    assert (segments.built(), sampling._draw.cache_size()) == before
 
 
 def _run(tmp_path, name, *overrides):
@@ -110,9 +110,9 @@ def test_kernel_compiles_once_per_run(tmp_path):
     """The closed form's kernel (``far``, every Galileo case's) and the sampler compile at most once for
     the run's five chunks (the truth check's and the analysis' programs are counted by the bench's
     ``cold`` section: which of them an earlier test in this process built depends on the schedule)."""
-    before = segments.far.cache_size(), sampling._draw._cache_size()
+    before = segments.far.cache_size(), sampling._draw.cache_size()
     _, info = _run(tmp_path, "once", "n_samples=200", "chunk_size=48")  # 5 chunks, the last padded
-    after = segments.far.cache_size(), sampling._draw._cache_size()
+    after = segments.far.cache_size(), sampling._draw.cache_size()
     assert info["chunks"] == 5 and after[0] - before[0] <= 1 and after[1] - before[1] <= 1
 
 

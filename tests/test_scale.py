@@ -149,17 +149,17 @@ def test_shards_split_the_chunks_round_robin():
     ],
 )
 def test_bad_shard_fails_before_any_work(tmp_path, overrides, message):
-    before = segments.built(), sampling._draw._cache_size()
+    before = segments.built(), sampling._draw.cache_size()
     with pytest.raises(ValueError, match=message):
         _run(tmp_path / "run", *SMOKE, *overrides)
-    assert (segments.built(), sampling._draw._cache_size()) == before
+    assert (segments.built(), sampling._draw.cache_size()) == before
     assert not (tmp_path / "run").exists()
 
 
 def test_run_dir_of_another_configuration_is_refused_before_any_work(tmp_path, reference):
     run = tmp_path / "run"
     shutil.copytree(reference, run)  # a complete run of SMOKE
-    before = segments.built(), sampling._draw._cache_size()
+    before = segments.built(), sampling._draw.cache_size()
     for other in (("seed=1",), ("shard.count=2", "shard.index=1"), ("n_samples=301",)):
         with pytest.raises(ValueError, match="holds a run with a different configuration"):
             _run(run, *SMOKE, *other)
@@ -167,7 +167,7 @@ def test_run_dir_of_another_configuration_is_refused_before_any_work(tmp_path, r
     with pytest.raises(ValueError, match="holds a run with a different configuration"):
         _run(run, *SMOKE, "seed=1")
     assert not (run / "run.json").exists()
-    assert (segments.built(), sampling._draw._cache_size()) == before
+    assert (segments.built(), sampling._draw.cache_size()) == before
     sharded = tmp_path / "sharded"
     _run(sharded, *SMOKE, "shard.count=3", "shard.index=0")
     _run(sharded, *SMOKE, "shard.count=3", "shard.index=2")  # another index of the same run: accepted

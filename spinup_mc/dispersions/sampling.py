@@ -21,7 +21,6 @@ thrust misalignment: magnitude ``Mt`` and direction ``theta`` (rad, from body x 
 
 import zlib
 from dataclasses import dataclass
-from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -37,6 +36,7 @@ from ..model.inertia import mass_form
 from ..model.pointing import Pointing
 from ..model.sequence import SINGLE_BURN, Sequence, at
 from ..model.validation import as_columns, check_physics
+from ..propagation.programs import Program
 from .checks import check_mapping, fail
 from .phases import (
     NOISE_DISTRIBUTIONS,
@@ -482,8 +482,7 @@ def _draws(plan: Plan) -> tuple[tuple[int, int], ...]:
     return first + tuple((_GROUP_STREAM + i, j) for i, g in enumerate(plan.groups) for j in range(len(g.names)))
 
 
-@partial(jax.jit, static_argnames="draws")
-def _bits(draws, seed, case_ids):
+def _bits_of(seed, case_ids, draws):
     """The 64 bits of each draw (rows) of each case (columns). A program of its own, so that XLA
     hashes each stream once (fused into the draws, it copies the hashes into every one of them),
     and one that depends on the streams only: plans that disperse the same variables share it."""
@@ -544,9 +543,12 @@ def kernel_inputs(values, torque_model="components", wz_final=None, thrusters=()
     return values
 
 
-@partial(jax.jit, static_argnames="plan")
-def _draw(plan: Plan, bits):
+def _draw_of(bits, plan: Plan):
     return jax.vmap(lambda b: _case_values(plan, b), in_axes=1)(bits)
+
+
+# traced once per machine (``propagation.programs``): a warm process loads them without tracing
+_bits, _draw = Program(_bits_of), Program(_draw_of)
 
 
 def derived_inputs(plan: Plan) -> tuple[str, ...]:
@@ -573,6 +575,6 @@ def physical_inputs(plan: Plan) -> tuple[str, ...]:
 def sample(plan: Plan, seed: int, case_ids) -> dict[str, np.ndarray]:
     """Inputs (``plan.inputs`` and the ``physical_inputs``) for the given case ids, as NumPy columns."""
     ids = np.asarray(case_ids, dtype=np.uint32)  # NumPy in: no op-by-op dispatch
-    out = _draw(plan, _bits(_draws(plan), np.uint32(seed), ids))
+    out = _draw(_bits(np.uint32(seed), ids, draws=_draws(plan)), plan=plan)
     names = plan.inputs + physical_inputs(plan)
     return {k: np.asarray(out[k]) for k in names}
