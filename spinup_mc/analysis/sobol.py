@@ -10,9 +10,7 @@ The cost is ``n_base * (number of sources + 2)`` cases.
 """
 
 import time
-from functools import partial
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
@@ -21,6 +19,7 @@ from jax.scipy.special import ndtri
 from ..dispersions.sampling import Plan, inverse_cdf, to_kernel
 from ..model.validation import physics_violations
 from ..propagation.chain import propagate_columns
+from ..propagation.programs import Program
 from . import sobol_estimators
 
 COLUMNS = ("variable", "source", "S1", "S1_conf", "ST", "ST_conf")
@@ -46,12 +45,11 @@ def unit_to_values(plan: Plan, u: np.ndarray) -> dict[str, np.ndarray]:
     """The plan's variables (every one, fixed ones at their nominal) for points ``u`` of the cube,
     columns in the order of ``problem(plan)``."""
     u = np.clip(np.asarray(u, dtype=np.float64), _U_EPS, 1 - _U_EPS)
-    return {k: np.asarray(v) for k, v in _unit_values(plan, u).items()}
+    return {k: np.asarray(v) for k, v in _unit_values(u, plan=plan).items()}
 
 
-@partial(jax.jit, static_argnames="plan")
-def _unit_values(plan: Plan, u):
-    """``unit_to_values`` as one program (op by op, each special function is a dispatch of its own)."""
+def _unit_values_of(u, plan: Plan):
+    """``unit_to_values``' map of the clipped points ``u``."""
     nominal = plan.nominal_dict
     values = {k: jnp.full(len(u), v) for k, v in nominal.items()}
     col = 0
@@ -68,7 +66,13 @@ def _unit_values(plan: Plan, u):
     return values
 
 
-_to_kernel = jax.jit(to_kernel, static_argnames="plan")  # the torque maps as one program
+def _kernel_values_of(values, plan: Plan):
+    return to_kernel(plan, values)
+
+
+# each as one program (op by op, each special function is a dispatch of its own), traced once per
+# machine (``propagation.programs``)
+_unit_values, _to_kernel = Program(_unit_values_of), Program(_kernel_values_of)
 
 
 def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=16384, rtol=1e-10, outputs=None):
@@ -79,7 +83,7 @@ def kernel_model(plan: Plan, *, method="analytic", checkpoints=8, chunk_size=163
     sequence = plan.sequence
 
     def model(values):
-        cols = _to_kernel(plan, values)
+        cols = _to_kernel(values, plan=plan)
         cols = {k: np.asarray(cols[k], dtype=np.float64) for k in plan.inputs}
         for rule, (field, mask) in physics_violations(cols, sequence).items():
             if mask.any():
