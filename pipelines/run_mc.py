@@ -49,9 +49,22 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     return result
 
 
+def _import_late_stages():
+    """The modules only the stages after the loop need (the report's Matplotlib, Sobol's scipy.stats),
+    imported while the run computes: XLA's compiles and loops release the GIL."""
+    from scipy.stats import qmc  # noqa: F401
+
+    from spinup_mc.reporting.plotting import pyplot
+
+    pyplot()
+
+
 def _run(cfg, run_dir, overrides, multirun):
     """``(result or None, the name of this job's timings)``."""
     # Imported here: Hydra's launcher processes start before JAX does (JAX must not be forked).
+    import threading
+
+    threading.Thread(target=_import_late_stages, daemon=True, name="spinup_mc-imports").start()
     import jax
 
     from spinup_mc.montecarlo.aggregation import finish_run
