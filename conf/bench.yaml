@@ -43,7 +43,7 @@ presets:
     compile_aot: false
     n_regimes: 1000
     n_compile: 300
-    profile_flops: false                    # (12 s of the smoke's 85 s)
+    profile_flops: false                    # (four unrolled lowerings: most of the smoke's profile section)
     retention_samples: [300, 600]
     retention_none_samples: []
     retention_ray: false

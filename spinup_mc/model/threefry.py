@@ -1,7 +1,7 @@
 """JAX's random keys and draws (threefry-2x32, float64), computed as ``jax.random`` computes them, bit
 for bit, in straight-line code that XLA fuses: on a CPU, JAX lowers the hash's five rounds as a loop
-over whole arrays, and a case's draws in the sampler cost several times what the same arithmetic
-costs fused into one pass (``tests/test_sampling.py`` holds every function to ``jax.random``'s bits).
+over whole arrays, and a case's draws in the sampler cost twice what the same arithmetic costs
+fused into one pass (``tests/test_sampling.py`` holds every function to ``jax.random``'s bits).
 
 A key is its raw data, a pair ``(k1, k2)`` of uint32 arrays (``jax.random.key_data``'s two words, of
 any shape: one key per case), so every function is elementwise and needs no ``vmap``.

@@ -11,20 +11,20 @@ def pyplot():
     return plt
 
 
-def figure(size, ncols=1, margins=(0.75, 0.5, 0.15, 0.35), gap=None, **subplots):
+def figure(size, ncols=1, margins=(0.75, 0.5, 0.15, 0.35), gap=None):
     """``(plt, fig, axes)``: ``ncols`` panels on a figure of ``size`` (in), its ``margins`` (left, bottom,
     right, top) and the ``gap`` between panels (default: the left margin) set in inches. Fixed margins,
     not ``tight_layout``: that draws the figure once more to measure its labels, and was half of a
     report's time in figures."""
     plt = pyplot()
     (width, height), (left, bottom, right, top) = size, margins
-    fig, axes = plt.subplots(1, ncols, figsize=size, **subplots)
-    panel = (width - left - right - (ncols - 1) * (left if gap is None else gap)) / ncols
+    gap = left if gap is None else gap
+    fig, axes = plt.subplots(1, ncols, figsize=size)
     fig.subplots_adjust(
         left=left / width,
         bottom=bottom / height,
         right=1 - right / width,
         top=1 - top / height,
-        wspace=(left if gap is None else gap) / panel,
+        wspace=gap * ncols / (width - left - right - (ncols - 1) * gap),  # the gap over a panel's width
     )
     return plt, fig, axes
