@@ -17,6 +17,7 @@ The linear covariance differentiates one pulse's noise at a time: a ``probe`` (t
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 from jax import lax
 from jax.scipy.special import ndtr, ndtri
@@ -38,7 +39,7 @@ class Noise(NamedTuple):
 
     @property
     def scale(self) -> float:
-        """``draw``'s scale: 1 (the case's ``<kind>_scale_<p>`` multiplies the draw)."""
+        """``from_uniform``'s scale: 1 (the case's ``<kind>_scale_<p>`` multiplies the draw)."""
         return 1.0
 
 
@@ -62,11 +63,6 @@ def from_uniform(d, u, nominal):
     return nominal * jnp.exp(d.scale * z) if d.dist == "lognormal" else nominal + d.scale * z
 
 
-def draw(d, key, nominal):
-    """One draw of ``d`` about ``nominal`` from ``key`` (a ``threefry`` key: each pulse's)."""
-    return from_uniform(d, threefry.uniform(key, *unit_interval(d.dist)), nominal)
-
-
 def key_value(bits):
     """A case's key column from the 64 ``bits`` of its stream: a uniform in (0, 1], never the 0 of no noise."""
     return 1.0 - threefry.from_bits(bits)
@@ -74,9 +70,13 @@ def key_value(bits):
 
 def _pulse_draw(noise: Noise, u, j):
     """Pulse ``j``'s draw of unit scale of the case whose key column is ``u`` (0: none). The key is read
-    from ``u``'s bits only where ``u`` is nonzero (the double where: no key of the nominal's 0 is drawn)."""
+    from ``u``'s bits only where ``u`` is nonzero (the double where: no key of the nominal's 0 is drawn).
+    ``jax.random``'s own functions here (the same bits as ``threefry``'s): inside the train's loop over
+    the pulses the unrolled hash was no faster, and in 4 alternated pairs slower (the example's train,
+    best of 3: 870-1,390 against 1,180-1,640 cases/s)."""
     bits = lax.bitcast_convert_type(jnp.where(u == 0, 1.0, u), jnp.uint32)
-    value = draw(noise, threefry.fold_in((bits[..., 0], bits[..., 1]), j), 0.0)
+    key = jax.random.fold_in(jax.random.wrap_key_data(bits), j)
+    value = from_uniform(noise, jax.random.uniform(key, (), jnp.float64, *unit_interval(noise.dist)), 0.0)
     return jnp.where(u == 0, 0.0, value)
 
 
