@@ -30,7 +30,7 @@ NO_PROBE = -1.0
 
 class Noise(NamedTuple):
     """One noise of a train: ``kind`` (``KINDS``) and the shape of its distribution per pulse, about 0
-    (see ``draw``: ``normal``, ``truncnormal`` to ``[low, high]`` sigmas, ``uniform``)."""
+    (see ``from_uniform``: ``normal``, ``truncnormal`` to ``[low, high]`` sigmas, ``uniform``)."""
 
     kind: str
     dist: str
