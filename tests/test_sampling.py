@@ -104,8 +104,9 @@ def test_threefry_gives_jax_randoms_bits():
 
     def mine(seed, d):
         key = threefry.fold_in(threefry.key(seed), d)
-        j = jnp.arange(3)
-        return jnp.stack(key), threefry.bits64(key, j), threefry.uniform(key, -2.0, 5.0, j), threefry.normal(key, j)
+        bits = threefry.bits64(key, jnp.arange(3))
+        normal = threefry.normal_of(threefry.from_bits(bits, threefry.NORMAL_LOW, 1.0))
+        return jnp.stack(key), bits, threefry.from_bits(bits, -2.0, 5.0), normal
 
     want = jax.jit(jax.vmap(reference))(seeds, data)
     got = jax.jit(jax.vmap(mine))(seeds, data)

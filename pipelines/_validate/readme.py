@@ -36,7 +36,9 @@ python pipelines/validate.py            # or: make validate   (full resolution, 
 python pipelines/validate.py resolution=low out_dir=/tmp/paper   # quick smoke run elsewhere
 ```
 
-The configuration is `conf/validate.yaml` (its own primary Hydra config). The case is Table 1
+The configuration is `conf/validate.yaml` (its own primary Hydra config; `resolution=low` takes 200
+time samples, a 4-point validity grid and the sequence plans whose coast is at most `longest_coast`, 2000 s).
+The case is Table 1
 (`spinup_mc.galileo.GALILEO`, t_f = {maps["t_f"]:.1f} s). Time histories come from the numerical truth
 (diffrax, rtol 1e-10), eq. (5), Bodewadt's symmetric solution with I_T = sqrt(Ix Iy) (eq. 15) and
 eqs. (68)-(70).

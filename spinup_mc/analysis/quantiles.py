@@ -153,14 +153,7 @@ class QuantileSketch:
         top, negative, odd = _normal_parts(values, self.n_per_octave)
         if odd.any():  # rare: the general path
             return self._add_keys(keys(values, self.n_per_octave))
-        if len(top) == 0:
-            return
-        first = int(top.min())
-        # both signs in one bincount: |key| interleaved with the sign
-        both = np.bincount(((top - first) << 1) | negative, minlength=2 * (int(top.max()) - first + 1))
-        first += _TOP_TO_KEY * self.n_per_octave + 1
-        self._pos.add(first, both[0::2])
-        self._neg.add(first, both[1::2])
+        self._count(top, negative, _TOP_TO_KEY * self.n_per_octave + 1)
 
     def _add_keys(self, k) -> None:
         inf = _inf_key(self.n_per_octave)
@@ -168,13 +161,17 @@ class QuantileSketch:
         if odd.any():
             self._add_special(*np.unique(k[odd], return_counts=True))
             k = k[~odd]
-        if len(k) == 0:
+        self._count(np.abs(k), (k < 0).astype(np.int64), 0)
+
+    def _count(self, magnitude, negative, offset: int) -> None:
+        """Count finite nonzero keys ``offset + magnitude`` (``negative``: 1 for a negative key, else 0)."""
+        if len(magnitude) == 0:
             return
-        a = np.abs(k)
-        first = int(a.min())
-        both = np.bincount((a - first) * 2 + (k < 0), minlength=2 * (int(a.max()) - first + 1))
-        self._pos.add(first, both[0::2])
-        self._neg.add(first, both[1::2])
+        first = int(magnitude.min())
+        # both signs in one bincount: |key| interleaved with the sign
+        both = np.bincount(((magnitude - first) << 1) | negative, minlength=2 * (int(magnitude.max()) - first + 1))
+        self._pos.add(first + offset, both[0::2])
+        self._neg.add(first + offset, both[1::2])
 
     def _add_special(self, k, c) -> None:
         for key, count in zip(k.tolist(), c.tolist()):

@@ -475,10 +475,15 @@ def variance(d: Dispersion, nominal) -> float:
     return d.scale**2
 
 
+def _drawn(plan: Plan) -> list[Dispersion]:
+    """The dispersions that draw (not ``fixed``), in ``plan.dispersions``' order: the first draws."""
+    return [d for d in plan.dispersions if d.dist != "fixed"]
+
+
 def _draws(plan: Plan) -> tuple[tuple[int, int], ...]:
-    """``(stream, element)`` of each draw of a case: each dispersed variable's first (in
-    ``plan.dispersions``' order), then each correlated group's elements (one stream per group)."""
-    first = tuple((_stream(d.name), 0) for d in plan.dispersions if d.dist != "fixed")
+    """``(stream, element)`` of each draw of a case: each of ``_drawn``'s first, then each correlated
+    group's elements (one stream per group)."""
+    first = tuple((_stream(d.name), 0) for d in _drawn(plan))
     return first + tuple((_GROUP_STREAM + i, j) for i, g in enumerate(plan.groups) for j in range(len(g.names)))
 
 
@@ -496,7 +501,7 @@ def _bits_of(seed, case_ids, draws):
 def _case_values(plan: Plan, bits):
     """A case's inputs from the bits of its draws (``_draws``): each ``jax.random``'s draw of its bits."""
     values = {k: jnp.asarray(v) for k, v in plan.nominal}
-    drawn = [d for d in plan.dispersions if d.dist != "fixed"]
+    drawn = _drawn(plan)
     for i, d in enumerate(drawn):
         if d.per_pulse:
             values[d.name] = noise.key_value(bits[i])

@@ -65,16 +65,6 @@ def from_bits(bits, minval=0.0, maxval=1.0):
     return jnp.maximum(minval, u * (maxval - minval) + minval)
 
 
-def uniform(key, minval=0.0, maxval=1.0, index=0):
-    """``jax.random.uniform(key, dtype=float64, minval=minval, maxval=maxval)`` (element ``index``)."""
-    return from_bits(bits64(key, index), minval, maxval)
-
-
 def normal_of(u):
-    """``jax.random.normal``'s value of its uniform ``u`` in ``(NORMAL_LOW, 1)``: sqrt(2) erfinv(u)."""
+    """``jax.random.normal``'s value of its uniform ``u`` (``from_bits(bits, NORMAL_LOW, 1)``): sqrt(2) erfinv(u)."""
     return np.sqrt(2.0) * lax.erf_inv(u)
-
-
-def normal(key, index=0):
-    """``jax.random.normal(key, dtype=float64)`` (element ``index``)."""
-    return normal_of(uniform(key, NORMAL_LOW, 1.0, index))
