@@ -36,3 +36,38 @@ def test_standardised_regression_coefficients():
     np.testing.assert_allclose(sens.loc["b", "src"], -2 * 2 * b.std(ddof=1) / frame.y.std(), rtol=1e-9)
     assert abs(sens.loc["c", "src"]) < 1e-5 and sens.loc["a", "r2"] > 1 - 1e-9
     assert abs(sens.loc["a", "src"] - 3 / sy) < 0.02
+
+
+def test_worst_cases_of_many_chunks_are_a_sort_of_every_value():
+    """The worst cases kept chunk by chunk (a chunk's candidates picked against the n-th kept value)
+    are the first n of a sort of every value by (value, case id), NaN after every number; ties and
+    NaN included."""
+    from spinup_mc.montecarlo.statistics import Worst
+
+    rng = np.random.default_rng(3)
+    values = np.round(rng.normal(size=5000), 1)  # many ties
+    values[rng.choice(5000, 40, replace=False)] = np.nan
+    values[rng.choice(5000, 3, replace=False)] = np.inf
+    ids = rng.permutation(5000).astype(np.int64)
+    worst = Worst(25)
+    for lo in range(0, 5000, 313):
+        part = slice(lo, lo + 313)
+        for side in ("max", "min"):
+            worst.update("x", side, values[part], ids[part], np.full(len(ids[part]), lo, np.int64))
+    frame = pd.DataFrame({"value": values, "case_id": ids})
+    for side, key in (("max", -values), ("min", values)):
+        order = frame.assign(key=np.where(np.isnan(values), np.inf, key)).sort_values(["key", "case_id"])
+        kept_values, kept_ids, _ = worst.entries[("x", side)]
+        np.testing.assert_array_equal(kept_ids, order.case_id.to_numpy()[:25])
+        np.testing.assert_array_equal(kept_values, order.value.to_numpy()[:25])
+
+
+def test_extremes_by_halving_are_numpy_reductions_with_nan_kept():
+    from spinup_mc.analysis.moments import _halved
+
+    rng = np.random.default_rng(4)
+    for n in (1, 2, 33, 65, 1000, 4095, 4096):
+        x = rng.normal(size=(n, 5))
+        x[rng.integers(0, n), 2] = np.nan
+        np.testing.assert_array_equal(_halved(np.minimum, x), x.min(axis=0))
+        np.testing.assert_array_equal(_halved(np.maximum, x), x.max(axis=0))

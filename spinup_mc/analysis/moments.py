@@ -11,6 +11,18 @@ import pandas as pd
 PERCENTILES = (0.135, 2.5, 50.0, 97.5, 99.865)  # 3-sigma and 2-sigma two-sided bounds, median
 
 
+def _halved(extreme, x: np.ndarray) -> np.ndarray:
+    """``extreme.reduce(x, axis=0)`` (``np.minimum`` or ``np.maximum``: exact, NaN kept) by halving the
+    rows: whole-row operations that vectorise, where a reduction down the columns takes 1.8 ns a value."""
+    while len(x) > 32:
+        h = len(x) // 2
+        y = extreme(x[:h], x[h : 2 * h])
+        if len(x) % 2:
+            y[0] = extreme(y[0], x[-1])
+        x = y
+    return extreme.reduce(x, axis=0)
+
+
 @dataclass
 class Moments:
     """Count, mean, co-moment matrix, min and max of a fixed set of columns (Chan et al. merge)."""
@@ -39,7 +51,7 @@ class Moments:
             out.mean = x.mean(axis=0)
             dev = x - out.mean
             out.comoment = dev.T @ dev
-            out.low, out.high = x.min(axis=0), x.max(axis=0)
+            out.low, out.high = _halved(np.minimum, x), _halved(np.maximum, x)
         return out
 
     def merge(self, other: "Moments") -> None:

@@ -14,6 +14,8 @@ import numpy as np
 
 _EXPONENT_OFFSET = 1100  # frexp exponents are in [-1073, 1024]
 _NAN = np.iinfo(np.int64).max  # key of NaN: above +inf (NaN breaks a 'max' requirement)
+_MAGNITUDE = np.uint64(0x7FFF_FFFF_FFFF_FFFF)  # a float64's bits without the sign
+_SMALLEST_NORMAL, _INF_BITS = np.uint64(1 << 52), np.uint64(0x7FF << 52)  # the normal numbers' magnitudes
 
 
 def bins_per_octave(accuracy: float) -> int:
@@ -49,9 +51,9 @@ def _normal_parts(x: np.ndarray, n: int):
     OFFSET n + 1`` is ``top + _TOP_TO_KEY n + 1``, ``top`` the bits of ``|x|`` above ``j``'s: two integer
     operations a value. ``odd``: the values that are not normal numbers (zeros, subnormals, inf, NaN)."""
     bits = np.ascontiguousarray(x, dtype=np.float64).view(np.uint64)
-    magnitude = bits & np.uint64(0x7FFF_FFFF_FFFF_FFFF)
+    magnitude = bits & _MAGNITUDE
     top = (magnitude >> np.uint64(53 - n.bit_length())).view(np.int64)
-    odd = (magnitude < np.uint64(1 << 52)) | (magnitude >= np.uint64(0x7FF << 52))
+    odd = (magnitude < _SMALLEST_NORMAL) | (magnitude >= _INF_BITS)
     return top, (bits >> np.uint64(63)).view(np.int64), odd
 
 
@@ -150,10 +152,25 @@ class QuantileSketch:
         return int(self._pos.counts.sum() + self._neg.counts.sum() + sum(self._special.values()))
 
     def add(self, values) -> None:
-        top, negative, odd = _normal_parts(values, self.n_per_octave)
-        if odd.any():  # rare: the general path
+        """Count ``values``: for normal numbers, ``_normal_parts``'s ``top`` (the magnitude's bits above
+        ``j``'s) and sign interleaved, in place (8 passes over the values, the statistics' largest part)."""
+        bits = np.ascontiguousarray(values, dtype=np.float64).view(np.uint64)
+        if len(bits) == 0:
+            return
+        index = bits & _MAGNITUDE
+        lo, hi = index.min(), index.max()  # the magnitudes are monotonic in |x|: one check for every value
+        if lo < _SMALLEST_NORMAL or hi >= _INF_BITS:  # zeros, subnormals, inf or NaN (rare): the general path
             return self._add_keys(keys(values, self.n_per_octave))
-        self._count(top, negative, _TOP_TO_KEY * self.n_per_octave + 1)
+        shift = np.uint64(53 - self.n_per_octave.bit_length())
+        first, last = int(lo >> shift), int(hi >> shift)
+        index >>= shift
+        index -= np.uint64(first)
+        index <<= np.uint64(1)
+        index |= bits >> np.uint64(63)
+        both = np.bincount(index.view(np.int64), minlength=2 * (last - first + 1))
+        offset = first + _TOP_TO_KEY * self.n_per_octave + 1
+        self._pos.add(offset, both[0::2])
+        self._neg.add(offset, both[1::2])
 
     def _add_keys(self, k) -> None:
         inf = _inf_key(self.n_per_octave)

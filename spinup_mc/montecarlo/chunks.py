@@ -166,9 +166,11 @@ def chunk_rows(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), comp
     n_cases = done[0] + int(keep.sum())
     with timings.stage("truth_auto"):
         out = refined(safe, out, keep, s, n_cases=n_cases, n_truth_before=done[1], sequence=plan.sequence)
-    rows = {"case_id": ids[keep], **{k: v[keep] for k, v in cols.items()}}
-    for name in plan.outputs + VALIDITY + (METHOD_USED,):
-        rows[name] = out[name][keep]
+    columns = {"case_id": ids, **cols, **{name: out[name] for name in plan.outputs + VALIDITY + (METHOD_USED,)}}
+    if keep.all():  # every case accepted (the usual chunk): the columns as they are, no copy
+        rows = {k: np.asarray(v) for k, v in columns.items()}
+    else:
+        rows = {k: np.asarray(v)[keep] for k, v in columns.items()}
     positions = chunk * s.chunk_size + np.flatnonzero(keep)
     return rows, positions, counts, int(real.sum())
 

@@ -43,6 +43,15 @@ def _top(values, ids, chunks, n, largest, ascending_ids=False):
     return values[order], ids[order], chunks[order]
 
 
+def _reaching(values, last, largest):
+    """The positions of ``values`` at or beyond ``last`` in ``_top``'s order (ties kept: the smaller
+    case id decides), or None for all of them (``last`` is NaN, or infinite the wrong way). A chunk's
+    candidates are a few of its values: one comparison a value, where ``_top`` partitions them all."""
+    if np.isnan(last) or (last == -np.inf if largest else last == np.inf):
+        return None
+    return np.flatnonzero(values >= last if largest else values <= last)  # NaN compares false: it is last
+
+
 @dataclass
 class Worst:
     """Per output and side (``max``, ``min``): the ``n`` extreme values with their case ids and chunks."""
@@ -51,8 +60,14 @@ class Worst:
     entries: dict = field(default_factory=dict)  # (output, side) -> (values, ids, chunks)
 
     def update(self, output, side, values, ids, chunks, ascending_ids=False) -> None:
-        new = _top(values, ids, chunks, self.n, side == "max", ascending_ids)
         old = self.entries.get((output, side))
+        if old is not None and len(old[0]) == self.n:  # full: only what reaches the n-th can enter
+            pick = _reaching(values, old[0][-1], side == "max")
+            if pick is not None and len(pick) == 0:
+                return
+            if pick is not None:
+                values, ids, chunks = values[pick], ids[pick], chunks[pick]
+        new = _top(values, ids, chunks, self.n, side == "max", ascending_ids)
         if old is not None:
             new = _top(*(np.concatenate([a, b]) for a, b in zip(old, new)), self.n, side == "max")
         self.entries[(output, side)] = new

@@ -9,7 +9,16 @@ import pandas as pd
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ..model import frames, inertia
-from ..model.columns import KERNEL_METHODS, METHOD_USED, OPTIONAL_INPUTS, OUTPUTS, PRINCIPAL_TILT, STATE, VALIDITY
+from ..model.columns import (
+    KERNEL_METHODS,
+    METHOD_USED,
+    OPTIONAL_INPUTS,
+    OUTPUTS,
+    PRINCIPAL_TILT,
+    STATE,
+    VALIDITY,
+    method_used,
+)
 from ..model.inertia import mass_form
 from ..model.longuski import Layout, case_layouts
 from ..model.sequence import BURN, SINGLE_BURN, Sequence, at, start_spins
@@ -82,7 +91,7 @@ def final_state(
     if method == "auto":
         out = auto.refine(cols, out, max_truth_fraction=max_truth_fraction, **options)
     else:
-        out[METHOD_USED] = np.full(len(cols["Ix"]), method, dtype=object)
+        out[METHOD_USED] = method_used(len(cols["Ix"]), method)
     index = cases.index if isinstance(cases, pd.DataFrame) else None
     return _to_frame(out, index, sequence._replace(mass=mass_form(cols)).outputs)
 

@@ -3,7 +3,7 @@
 
 import numpy as np
 
-from ..model.columns import METHOD_USED
+from ..model.columns import METHOD_USED, method_used
 from ..model.sequence import SINGLE_BURN
 from .chain import propagate_columns
 
@@ -64,12 +64,13 @@ def refine(
     outside = np.flatnonzero(consider & ~np.asarray(out["valid"], dtype=bool))
     n_cases = int(consider.sum()) if n_cases is None else n_cases
     check_truth_fraction(n_truth_before + len(outside), n_cases, max_truth_fraction)
+    used = method_used(len(consider), "analytic")
+    if not len(outside):  # the closed form's columns as they are (a copy of each costs 2 ms a chunk)
+        return {**{k: np.asarray(v) for k, v in out.items()}, METHOD_USED: used}
     new = {k: np.array(v) for k, v in out.items()}
-    used = np.full(len(consider), "analytic", dtype=object)
-    if len(outside):
-        truth = truth_rows(cols, outside, checkpoints=checkpoints, rtol=rtol, limits=limits, sequence=sequence)
-        for k, v in truth.items():
-            new[k][outside] = v
-        used[outside] = "numerical"
+    truth = truth_rows(cols, outside, checkpoints=checkpoints, rtol=rtol, limits=limits, sequence=sequence)
+    for k, v in truth.items():
+        new[k][outside] = v
+    used[outside] = "numerical"
     new[METHOD_USED] = used
     return new

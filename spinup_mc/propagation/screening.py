@@ -6,7 +6,7 @@ its cases alone."""
 
 import numpy as np
 
-from ..model.columns import METHOD_USED
+from ..model.columns import METHOD_USED, method_used
 from ..model.sequence import SINGLE_BURN
 from ..model.validation import ValidityLimits, physics_violations
 from . import auto
@@ -43,7 +43,7 @@ def refined(safe, out, keep, run, *, n_cases, n_truth_before, sequence=SINGLE_BU
     by the truth. ``n_cases``, ``n_truth_before``: the stop rule's counts (this batch included, and
     the truth cases of the batches before); raises ``RuntimeError`` past ``max_truth_fraction``."""
     if run.method != "auto":
-        return {**out, METHOD_USED: np.full(len(keep), run.method, dtype=object)}
+        return {**out, METHOD_USED: method_used(len(keep), run.method)}
     return auto.refine(
         safe,
         out,
