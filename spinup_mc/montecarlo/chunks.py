@@ -20,7 +20,6 @@ from pathlib import Path
 
 import jax
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import yaml
@@ -177,7 +176,7 @@ def chunk_rows(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), comp
 
 def _write_part(path: Path, rows: dict, meta: dict[str, str]):
     with timings.stage("write"):  # with each column's unit and description (hidden temp file, renamed)
-        write_table(pd.DataFrame(rows), path, meta)
+        write_table(rows, path, meta)
 
 
 def _update(stats: RunStatistics, *args):

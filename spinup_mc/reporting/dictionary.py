@@ -157,10 +157,20 @@ def describe(table: pa.Table, entries: dict = COLUMNS) -> pa.Table:
     return table.cast(pa.schema(fields, metadata=table.schema.metadata))
 
 
-def write_table(frame: pd.DataFrame, path: Path, meta: dict | None = None, entries: dict = COLUMNS) -> None:
-    """Write ``frame`` as Parquet with the dictionary's field metadata and ``meta`` as key-value
-    metadata, to a temporary name then renamed (a crash leaves no half-written file)."""
-    table = pa.Table.from_pandas(frame, preserve_index=False)
+def _arrow(data) -> pa.Table:
+    """A DataFrame's table, or that of a mapping of NumPy columns (a chunk's rows) without a DataFrame:
+    text as pandas gives it (``large_string``), and no pandas metadata (its conversion was a third of
+    a part's write)."""
+    if isinstance(data, pd.DataFrame):
+        return pa.Table.from_pandas(data, preserve_index=False)
+    return pa.table({k: pa.array(v, pa.large_string()) if v.dtype == object else v for k, v in data.items()})
+
+
+def write_table(data, path: Path, meta: dict | None = None, entries: dict = COLUMNS) -> None:
+    """Write ``data`` (a DataFrame, or a mapping of NumPy columns) as Parquet with the dictionary's
+    field metadata and ``meta`` as key-value metadata, to a temporary name then renamed (a crash
+    leaves no half-written file)."""
+    table = _arrow(data)
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **(meta or {})})
     path = Path(path)
     # A hidden name of its own: two jobs given the same chunk never write one file (the last rename
