@@ -21,8 +21,9 @@ from spinup_mc.montecarlo.timings import STAGES
 
 from .mc import RATE, child, kernel_rate
 
-TARGET_S = {"defaults": 4.0, "run": 8.0, "aggregate": 3.0}
-LOOP_VS_KERNEL = 0.85  # the chunk loop's rate over sm.final_state's, at least
+TARGET_S = {"defaults": 4.0, "run": 6.0, "aggregate": 2.0}  # issue 40's, warm
+# the chunk loop's rate over sm.final_state's, at least (issue 40): keeping every row, and none
+LOOP_VS_KERNEL = {"all": 0.6, "none": 0.8}
 IMPORT_REPEATS = 5
 STAGE_COLUMNS = [f"{name}_s" for name in STAGES] + ["recorded_wall_s"]
 COLUMNS = [
@@ -87,17 +88,18 @@ class _Measures:
         return [{"measure": f"import {m}", "wall_s": w, "peak_rss_mb": p} for m, (w, p) in medians.items()]
 
 
-def _loop_vs_kernel(row: dict, kernel: float) -> dict:
-    """The chunk loop of ``row``'s run against ``sm.final_state``, judged against ``LOOP_VS_KERNEL``."""
-    ratio = row["loop_cases_per_s"] / kernel
+def _loop_vs_kernel(row: dict, kernel: float, rows: str) -> dict:
+    """The chunk loop of ``row``'s run (``retention.rows``: ``rows``) against ``sm.final_state``, judged
+    against ``LOOP_VS_KERNEL[rows]``."""
+    ratio, target = row["loop_cases_per_s"] / kernel, LOOP_VS_KERNEL[rows]
     return {
         "measure": f"chunk loop / sm.final_state, {row['measure']}",
         "n_samples": row["n_samples"],
         "loop_cases_per_s": row["loop_cases_per_s"],
         "kernel_cases_per_s": kernel,
         "loop_vs_kernel": ratio,
-        "target_loop_vs_kernel": LOOP_VS_KERNEL,
-        "met": bool(ratio >= LOOP_VS_KERNEL),
+        "target_loop_vs_kernel": target,
+        "met": bool(ratio >= target),
     }
 
 
@@ -114,7 +116,7 @@ def _measured(m: _Measures, s) -> list[dict]:
     none = m.run("none", "run_mc.py retention.rows=none", n_none, [f"n_samples={n_none}", "retention.rows=none"])
     rows += [none, _judged(m.aggregate("none", "aggregate.py on the rows=none run", n_none), TARGET_S["aggregate"])]
     kernel = kernel_rate(n, s)
-    return [*rows, _loop_vs_kernel(big, kernel), _loop_vs_kernel(none, kernel), *m.imports()]
+    return [*rows, _loop_vs_kernel(big, kernel, "all"), _loop_vs_kernel(none, kernel, "none"), *m.imports()]
 
 
 def end_to_end(repo: Path, s) -> pd.DataFrame:

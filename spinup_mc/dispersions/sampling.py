@@ -487,12 +487,19 @@ def _draws(plan: Plan) -> tuple[tuple[int, int], ...]:
     return first + tuple((_GROUP_STREAM + i, j) for i, g in enumerate(plan.groups) for j in range(len(g.names)))
 
 
-def _bits_of(seed, case_ids, draws):
-    """The 64 bits of each draw (rows) of each case (columns). A program of its own, so that XLA
-    hashes each stream once (fused into the draws, it copies the hashes into every one of them),
-    and one that depends on the streams only: plans that disperse the same variables share it."""
+def _case_keys_of(seed, case_ids):
+    """Each case's key, ``fold_in(key(seed), case_id)``: a program of its own, so that the bits' hash
+    each case's key once (in one fusion with them, XLA hashed it again for every draw: 30 hashes a
+    case of 10 draws where 21 are needed, and 111 against 87 ns a case)."""
+    return threefry.fold_in(threefry.key(seed), case_ids)
+
+
+def _bits_of(case, draws):
+    """The 64 bits of each draw (rows) of each case (columns) of the ``case`` keys. A program of its
+    own, so that XLA hashes each stream once (fused into the draws, it copies the hashes into every
+    one of them), and one that depends on the streams only: plans that disperse the same variables
+    share it."""
     streams = sorted({s for s, _ in draws})
-    case = threefry.fold_in(threefry.key(seed), case_ids)
     k1, k2 = threefry.fold_in(case, np.array(streams, np.uint32)[:, None])
     row = np.array([streams.index(s) for s, _ in draws], np.int64)
     return threefry.bits64((k1[row], k2[row]), np.array([j for _, j in draws], np.uint32)[:, None])
@@ -553,7 +560,7 @@ def _draw_of(bits, plan: Plan):
 
 
 # traced once per machine (``propagation.programs``): a warm process loads them without tracing
-_bits, _draw = Program(_bits_of), Program(_draw_of)
+_case_keys, _bits, _draw = Program(_case_keys_of), Program(_bits_of), Program(_draw_of)
 
 
 def derived_inputs(plan: Plan) -> tuple[str, ...]:
@@ -580,6 +587,6 @@ def physical_inputs(plan: Plan) -> tuple[str, ...]:
 def sample(plan: Plan, seed: int, case_ids) -> dict[str, np.ndarray]:
     """Inputs (``plan.inputs`` and the ``physical_inputs``) for the given case ids, as NumPy columns."""
     ids = np.asarray(case_ids, dtype=np.uint32)  # NumPy in: no op-by-op dispatch
-    out = _draw(_bits(np.uint32(seed), ids, draws=_draws(plan)), plan=plan)
+    out = _draw(_bits(_case_keys(np.uint32(seed), ids), draws=_draws(plan)), plan=plan)
     names = plan.inputs + physical_inputs(plan)
     return {k: np.asarray(out[k]) for k in names}
