@@ -14,7 +14,7 @@ import hydra
 from omegaconf import DictConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _run_mc.workers import grant_xla_devices  # noqa: E402
+from _run_mc.workers import exit_quickly, grant_xla_devices  # noqa: E402
 
 
 @hydra.main(config_path="../conf", config_name="aggregate", version_base="1.3")
@@ -44,3 +44,4 @@ def main(cfg: DictConfig) -> None:
 
 if __name__ == "__main__":
     main()
+    exit_quickly()

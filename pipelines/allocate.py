@@ -19,7 +19,7 @@ from omegaconf import DictConfig
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _allocate import report  # noqa: E402
 from _run_mc.schema import register  # noqa: E402
-from _run_mc.workers import grant_xla_devices  # noqa: E402
+from _run_mc.workers import exit_quickly, grant_xla_devices  # noqa: E402
 
 register()
 log = logging.getLogger("allocate")
@@ -79,3 +79,4 @@ def main(cfg: DictConfig) -> None:
 
 if __name__ == "__main__":
     main()
+    exit_quickly()

@@ -17,6 +17,7 @@ import hydra  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _run_mc.workers import exit_quickly  # noqa: E402
 
 
 def rerun(run_dir: Path, case_ids, points: int = 401, rtol: float = 1e-10) -> list[Path]:
@@ -62,3 +63,4 @@ def main(cfg: DictConfig) -> None:
 
 if __name__ == "__main__":
     main()
+    exit_quickly()

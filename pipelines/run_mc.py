@@ -26,7 +26,7 @@ os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (HERE, os.environ.get("PYT
 from _run_mc.callbacks import absolute  # noqa: E402
 from _run_mc.gate import apply_gate, check_gate  # noqa: E402
 from _run_mc.schema import register  # noqa: E402
-from _run_mc.workers import grant_xla_devices  # noqa: E402
+from _run_mc.workers import exit_quickly, grant_xla_devices  # noqa: E402
 
 register()
 log = logging.getLogger("run_mc")
@@ -150,3 +150,4 @@ def main(cfg: DictConfig) -> float | None:
 
 if __name__ == "__main__":
     main()
+    exit_quickly()

@@ -15,6 +15,7 @@ from omegaconf import DictConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # sibling modules, whatever the cwd
 
+from _run_mc.workers import exit_quickly  # noqa: E402
 from _validate import accuracy, figures, readme, regions, sequence  # noqa: E402  (the package beside this file)
 
 from spinup_mc.galileo import GALILEO  # noqa: E402
@@ -74,3 +75,4 @@ def main(cfg: DictConfig) -> None:
 
 if __name__ == "__main__":
     main()
+    exit_quickly()

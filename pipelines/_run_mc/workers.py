@@ -1,5 +1,7 @@
-"""Give JAX, before it starts in a launcher's worker, one XLA CPU device per core the job was granted."""
+"""Give JAX, before it starts in a launcher's worker, one XLA CPU device per core the job was granted;
+and leave the process without collecting what it loaded (``exit_quickly``)."""
 
+import gc
 import os
 import sys
 
@@ -29,3 +31,10 @@ def grant_xla_devices(launcher_cfg=None) -> None:
     if "jax" in sys.modules or DEVICE_FLAG in flags:
         return
     os.environ["XLA_FLAGS"] = f"{flags} {DEVICE_FLAG}={granted_cpus(launcher_cfg)}".strip()
+
+
+def exit_quickly() -> None:
+    """Let the interpreter exit without a last garbage collection of every object the process holds
+    (``gc.freeze``): with JAX, SciPy, pandas and Matplotlib loaded that took 0.35-0.5 s of a 5 s run.
+    The atexit handlers still run (logging's flush, Ray's shutdown), and every file is closed by then."""
+    gc.freeze()
