@@ -30,6 +30,8 @@ TRAINS = {
     "20 pulses of 2 N m": (Train(20), dict(torque=2.0)),
     "60 pulses of 6 N m, prolate": (Train(60), dict(torque=6.0, iz_over_it=0.8)),
     "15 of 4 N m every 2 revolutions, spinning up": (Train(15, every=2), dict(torque=4.0, mz=3.0)),
+    "200 pulses of 4.5 N m, a radian": (Train(200), dict(torque=4.5)),
+    "150 pulses of 3.5 N m, prolate, a radian": (Train(150), dict(torque=3.5, iz_over_it=0.8)),
 }
 
 
@@ -53,7 +55,7 @@ def test_a_train_waits_for_each_cases_own_gates_and_turns_h(name):
         h = dop853.momentum(inertia, y)
         h0 = dop853.momentum(inertia, np.array([c["wx0"][i], c["wy0"][i], c["wz0"][i], 0, 0, 0]))
         precession = dop853.angle(h, h0)
-        assert precession > 0.03
+        assert precession > (0.8 if train.count >= 150 else 0.03)
         assert dop853.angle(out.loc[i, ["hx", "hy", "hz"]].to_numpy(float), h) < 0.1 * (0.02 * precession + 2e-5)
         nutation = dop853.angle(dop853.dcm_312(*y[3:])[2], h)
         assert abs(out.loc[i, "nutation"] - nutation) < 0.02 * nutation + 2e-5

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 import spinup_mc as sm
-from spinup_mc.model.sequence import Sequence
+from spinup_mc.model.sequence import Sequence, merged_layouts, phase_layouts
 
 PHASES = ("up", "coast", "down", "trim")
 SEQUENCE = Sequence.of(("up", "burn"), ("coast", "coast"), ("down", "burn"), ("trim", "burn"))
@@ -75,6 +75,17 @@ def test_the_spin_phase_flags_what_the_tilt_does_not(mapped):
     assert missed.any() and not out["valid"][missed].any()
     prolate_despin = errors[GRID["Iz"] < GRID["Ix"], 2].reshape(len(NUTATIONS), len(COASTS))
     assert np.all(np.diff(prolate_despin[0]) > 0)  # it grows with the coast
+
+
+def test_the_fused_kernel_flags_what_final_state_flags(mapped):
+    """``sm.propagate`` (the fused kernel, one program for the whole maneuver) holds the same rules as the
+    chain, the spin-phase rule included (it had none): the same ``valid``, and the maneuvers only that
+    rule flags are among them."""
+    out, tilt_only, _ = mapped
+    cols = sm.as_columns(GRID, SEQUENCE)
+    fused = sm.propagate(cols, sequence=SEQUENCE, layouts=merged_layouts(phase_layouts(cols, SEQUENCE)[1]))
+    assert np.asarray(fused["valid"]).tolist() == out["valid"].tolist()
+    assert (tilt_only["valid"].to_numpy() & ~np.asarray(fused["valid"])).any()
 
 
 def test_a_trajectory_is_flagged_from_the_burn_the_spin_angle_turns(mapped):

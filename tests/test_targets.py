@@ -60,6 +60,16 @@ def test_the_plan_aims_the_nominal_train_at_a_commanded_target():
     assert dop853.angle(h, want) < 0.1 * _allowance(precession)
 
 
+def test_a_target_the_newton_steps_do_not_reach_is_refused_by_name(monkeypatch):
+    """The residual after the Newton steps is checked, not assumed: with none taken, the first guess
+    misses, and the plan is refused naming the target."""
+    from spinup_mc.dispersions import targets
+
+    monkeypatch.setattr(targets, "STEPS", 0)
+    with pytest.raises(ValueError, match=r"maneuver.target: the nominal's H misses it by .* after 0 Newton steps"):
+        aimed(make_plan(SPACECRAFT, _maneuver({"precession": 3.0, "azimuth": 40.0}), {}))
+
+
 def test_a_train_of_its_own_torque_on_a_components_spacecraft_is_aimed_too():
     """A train's own ``torque: [Mx, My, Mz]`` (the torques models): its inputs ``M*_<p>`` and ``thrust_scale``,
     the torque applied scaled, and the nominal on the target."""
