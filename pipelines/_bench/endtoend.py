@@ -2,7 +2,8 @@
 persistent compilation cache of its own: ``run_mc.py`` on its defaults (truth check, linear
 covariance, Sobol) with the cache empty (which warms it), then warm; ``run_mc.py n_samples=
 <e2e_samples>`` after an untimed warm-up of the same size and ``aggregate.py`` on it;
-``aggregate.py`` on a ``retention.rows=none`` run of ``e2e_none_samples`` cases; ``import
+``aggregate.py`` on a ``retention.rows=none`` run of ``e2e_none_samples`` cases, whose peak RSS is
+held against a ``rows=none`` run of ``e2e_samples``; ``import
 spinup_mc`` against ``import jax``. The seconds per stage come from each run's ``run.json``; the
 chunk loops' rates are held against ``sm.final_state``'s, measured beside in this process."""
 
@@ -24,6 +25,7 @@ from .mc import RATE, child, kernel_rate
 TARGET_S = {"defaults": 4.0, "run": 6.0, "aggregate": 2.0}  # issue 40's, warm
 # the chunk loop's rate over sm.final_state's, at least (issue 40): keeping every row, and none
 LOOP_VS_KERNEL = {"all": 0.6, "none": 0.8}
+RSS_VS_SMALLER = 1.2  # the peak RSS of the large rows=none run over that of n_samples=N, at most (issue 40)
 IMPORT_REPEATS = 5
 STAGE_COLUMNS = [f"{name}_s" for name in STAGES] + ["recorded_wall_s"]
 COLUMNS = [
@@ -37,6 +39,8 @@ COLUMNS = [
     "kernel_cases_per_s",
     "loop_vs_kernel",
     "target_loop_vs_kernel",
+    "rss_vs_smaller",
+    "target_rss_vs_smaller",
     *STAGE_COLUMNS,
 ]
 
@@ -103,6 +107,19 @@ def _loop_vs_kernel(row: dict, kernel: float, rows: str) -> dict:
     }
 
 
+def _rss_vs_smaller(large: dict, small: dict) -> dict:
+    """The peak RSS of the large ``retention.rows=none`` run against that of the smaller one, judged
+    against ``RSS_VS_SMALLER`` (memory flat in n)."""
+    ratio = large["peak_rss_mb"] / small["peak_rss_mb"]
+    return {
+        "measure": f"peak RSS, {large['measure']} / {small['measure']}",
+        "n_samples": large["n_samples"],
+        "rss_vs_smaller": ratio,
+        "target_rss_vs_smaller": RSS_VS_SMALLER,
+        "met": bool(ratio <= RSS_VS_SMALLER),
+    }
+
+
 def _measured(m: _Measures, s) -> list[dict]:
     """The rows in order: each timed process finds the kernels it needs in the cache already."""
     defaults = OmegaConf.load(m.repo / "conf" / "config.yaml").n_samples
@@ -113,8 +130,10 @@ def _measured(m: _Measures, s) -> list[dict]:
     shutil.rmtree(m.work / "warmup")
     big = _judged(m.run("big", "run_mc.py n_samples=N", n, [f"n_samples={n}"]), TARGET_S["run"])
     rows += [big, _judged(m.aggregate("big", "aggregate.py on the n_samples=N run", n), TARGET_S["aggregate"])]
+    small = m.run("small", "run_mc.py retention.rows=none, n_samples=N", n, [f"n_samples={n}", "retention.rows=none"])
     none = m.run("none", "run_mc.py retention.rows=none", n_none, [f"n_samples={n_none}", "retention.rows=none"])
     rows += [none, _judged(m.aggregate("none", "aggregate.py on the rows=none run", n_none), TARGET_S["aggregate"])]
+    rows += [small, _rss_vs_smaller(none, small)]
     kernel = kernel_rate(n, s)
     return [*rows, _loop_vs_kernel(big, kernel, "all"), _loop_vs_kernel(none, kernel, "none"), *m.imports()]
 

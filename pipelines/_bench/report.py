@@ -215,7 +215,8 @@ TITLES = {
     "(child processes; loop: the chunk loop's cases/s after compilation; kernel: `final_state` in this process)",
     "endtoend": "10. What a user waits for, against the targets: `run_mc.py` on its defaults (truth check, linear "
     "covariance, Sobol) and at n_samples=N (`e2e_samples`), `aggregate.py` on that run and on a "
-    "`retention.rows=none` run, and `import spinup_mc` against `import jax` (new processes on a warm persistent "
+    "`retention.rows=none` run (its peak RSS against a `rows=none` run of N: `rss_vs_smaller`), and "
+    "`import spinup_mc` against `import jax` (new processes on a warm persistent "
     f"cache of their own but the first; imports: median of {endtoend.IMPORT_REPEATS}; kernel: `final_state` in "
     "this process; `<stage>_s`: `run.json`'s timings, recorded_wall_s: the recording's own wall time, without the "
     "process's start-up)",
@@ -372,11 +373,12 @@ def _endtoend_findings(e2e) -> list[str]:
         return []
     judged = []
     for r in e2e[e2e.met.notna()].itertuples():
-        value = (
-            f"{r.wall_s:.2f} s (target <= {r.target_s:g} s"
-            if np.isfinite(r.target_s)
-            else f"{r.loop_vs_kernel:.2f}x (target >= {r.target_loop_vs_kernel:g}x"
-        )
+        if np.isfinite(r.target_s):
+            value = f"{r.wall_s:.2f} s (target <= {r.target_s:g} s"
+        elif np.isfinite(getattr(r, "target_rss_vs_smaller", np.nan)):
+            value = f"{r.rss_vs_smaller:.2f}x (target <= {r.target_rss_vs_smaller:g}x"
+        else:
+            value = f"{r.loop_vs_kernel:.2f}x (target >= {r.target_loop_vs_kernel:g}x"
         judged.append(f"{r.measure} ({int(r.n_samples):,} cases): {value}, {'met' if r.met else 'missed'})")
     wall = e2e.set_index("measure").wall_s
     return [
