@@ -153,7 +153,7 @@ class QuantileSketch:
 
     def add(self, values) -> None:
         """Count ``values``: for normal numbers, ``_normal_parts``'s ``top`` (the magnitude's bits above
-        ``j``'s) and sign interleaved, in place (8 passes over the values, the statistics' largest part)."""
+        ``j``'s) and sign interleaved, computed in place in one array (the statistics' largest part)."""
         bits = np.ascontiguousarray(values, dtype=np.float64).view(np.uint64)
         if len(bits) == 0:
             return

@@ -488,9 +488,9 @@ def _draws(plan: Plan) -> tuple[tuple[int, int], ...]:
 
 
 def _case_keys_of(seed, case_ids):
-    """Each case's key, ``fold_in(key(seed), case_id)``: a program of its own, so that the bits' hash
-    each case's key once (in one fusion with them, XLA hashed it again for every draw: 30 hashes a
-    case of 10 draws where 21 are needed, and 111 against 87 ns a case)."""
+    """Each case's key, ``fold_in(key(seed), case_id)``: a program of its own, so that it is hashed once
+    a case (in one fusion with the bits, XLA hashed it again for every draw: 30 hashes a case of 10
+    draws where 21 are needed, and 111 against 87 ns a case)."""
     return threefry.fold_in(threefry.key(seed), case_ids)
 
 
