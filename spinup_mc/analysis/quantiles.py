@@ -167,10 +167,7 @@ class QuantileSketch:
         index -= np.uint64(first)
         index <<= np.uint64(1)
         index |= bits >> np.uint64(63)
-        both = np.bincount(index.view(np.int64), minlength=2 * (last - first + 1))
-        offset = first + _TOP_TO_KEY * self.n_per_octave + 1
-        self._pos.add(offset, both[0::2])
-        self._neg.add(offset, both[1::2])
+        self._add_interleaved(index.view(np.int64), last - first, first + _TOP_TO_KEY * self.n_per_octave + 1)
 
     def _add_keys(self, k) -> None:
         inf = _inf_key(self.n_per_octave)
@@ -185,10 +182,14 @@ class QuantileSketch:
         if len(magnitude) == 0:
             return
         first = int(magnitude.min())
-        # both signs in one bincount: |key| interleaved with the sign
-        both = np.bincount(((magnitude - first) << 1) | negative, minlength=2 * (int(magnitude.max()) - first + 1))
-        self._pos.add(first + offset, both[0::2])
-        self._neg.add(first + offset, both[1::2])
+        self._add_interleaved(((magnitude - first) << 1) | negative, int(magnitude.max()) - first, first + offset)
+
+    def _add_interleaved(self, index, span: int, first: int) -> None:
+        """Count the finite keys ``+-(first + i)``, ``0 <= i <= span``, given as ``index = 2 i + negative``:
+        both signs in one bincount."""
+        both = np.bincount(index, minlength=2 * (span + 1))
+        self._pos.add(first, both[0::2])
+        self._neg.add(first, both[1::2])
 
     def _add_special(self, k, c) -> None:
         for key, count in zip(k.tolist(), c.tolist()):

@@ -166,10 +166,8 @@ def chunk_rows(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), comp
     with timings.stage("truth_auto"):
         out = refined(safe, out, keep, s, n_cases=n_cases, n_truth_before=done[1], sequence=plan.sequence)
     columns = {"case_id": ids, **cols, **{name: out[name] for name in plan.outputs + VALIDITY + (METHOD_USED,)}}
-    if keep.all():  # every case accepted (the usual chunk): the columns as they are, no copy
-        rows = {k: np.asarray(v) for k, v in columns.items()}
-    else:
-        rows = {k: np.asarray(v)[keep] for k, v in columns.items()}
+    accepted = slice(None) if keep.all() else keep  # every case accepted (the usual chunk): views, no copy
+    rows = {k: np.asarray(v)[accepted] for k, v in columns.items()}
     positions = chunk * s.chunk_size + np.flatnonzero(keep)
     return rows, positions, counts, int(real.sum())
 

@@ -63,9 +63,9 @@ class Worst:
         old = self.entries.get((output, side))
         if old is not None and len(old[0]) == self.n:  # full: only what reaches the n-th can enter
             pick = _reaching(values, old[0][-1], side == "max")
-            if pick is not None and len(pick) == 0:
-                return
             if pick is not None:
+                if not len(pick):
+                    return
                 values, ids, chunks = values[pick], ids[pick], chunks[pick]
         new = _top(values, ids, chunks, self.n, side == "max", ascending_ids)
         if old is not None:
