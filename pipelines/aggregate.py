@@ -24,11 +24,13 @@ def main(cfg: DictConfig) -> None:
     from spinup_mc.montecarlo.aggregation import aggregate_sweep, finish_run
     from spinup_mc.montecarlo.shards import IncompleteRunError, record_timings
     from spinup_mc.propagation.compilation import use_compilation_cache
+    from spinup_mc.reporting import plotting
 
     use_compilation_cache(cfg.compilation_cache.enabled, cfg.compilation_cache.dir)
 
     target = Path(hydra.utils.to_absolute_path(cfg.dir))
     if (target / "stats").is_dir() or (target / "cases").is_dir():
+        plotting.start()  # the report's figures: Matplotlib loads while the run is read
         with timings.record() as recording:
             try:
                 finish_run(target)

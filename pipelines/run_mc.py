@@ -50,13 +50,8 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
 
 
 def _import_late_stages():
-    """The modules only the stages after the loop need (the report's Matplotlib, Sobol's scipy.stats),
-    imported while the run computes: XLA's compiles and loops release the GIL."""
+    """Sobol's scipy.stats, imported while the run computes: XLA's compiles and loops release the GIL."""
     from scipy.stats import qmc  # noqa: F401
-
-    from spinup_mc.reporting.plotting import pyplot
-
-    pyplot()
 
 
 def _run(cfg, run_dir, overrides, multirun):
@@ -64,6 +59,10 @@ def _run(cfg, run_dir, overrides, multirun):
     # Imported here: Hydra's launcher processes start before JAX does (JAX must not be forked).
     import threading
 
+    from spinup_mc.reporting import plotting
+
+    if not (multirun and cfg.shard.count > 1):  # this job writes the report: Matplotlib loads meanwhile
+        plotting.start()
     threading.Thread(target=_import_late_stages, daemon=True, name="spinup_mc-imports").start()
     import jax
 

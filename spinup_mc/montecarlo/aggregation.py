@@ -8,6 +8,7 @@ same files byte for byte.
 """
 
 import json
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ from ..analysis.requirements import Requirement, order_statistic_index, toleranc
 from ..model.sequence import SINGLE_BURN, outputs_among
 from ..propagation.chain import propagate_columns
 from ..reporting.dictionary import SUMMARY, unit, write_table
-from ..reporting.report import write_report
+from ..reporting.report import analysis_figures, case_figures, write_report
 from ..reporting.sweep import write_sweep_report
 from ..settings import Settings, load_settings
 from .analyse import analyse_run
@@ -169,15 +170,18 @@ def truth_check(rows: pd.DataFrame | None, rtol: float, checkpoints: int, sequen
     return pd.DataFrame(out)
 
 
-def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None, data: RunData | None = None) -> dict:
+def aggregate_run(run_dir: Path, truth=None, data: RunData | None = None) -> dict:
     """Write summary.parquet/.csv, covariance.parquet, sensitivity.parquet, report.md and the analysis
-    outputs of the run's stored config (``analyse``: requirements, linear covariance, budget, Sobol)."""
+    outputs of the run's stored config (``analyse``: requirements, linear covariance, budget, Sobol).
+    ``truth``: the truth check's table, or the function that computes it, called once the analysis'
+    figures are sent (the figure process draws them meanwhile); None keeps truth_check.parquet."""
     run_dir = Path(run_dir)
     require_complete(run_dir)  # a sharded run with parts missing gets no summary
     data = data or RunData(run_dir)  # every file verified before anything is written
     moments = data.stats.moments()
     counts = _counts(data)
     table = summary(moments, data.percentiles)
+    figures = case_figures(run_dir, data, moments)  # drawn in the figure process while the analysis runs
     outputs = outputs_among(moments.names)
     inputs = [name for name in moments.names if name not in outputs]
     analysis = _analysis(run_dir, table, data, moments.n)  # adds std_linear to the table
@@ -186,15 +190,20 @@ def aggregate_run(run_dir: Path, truth: pd.DataFrame | None = None, data: RunDat
     table.to_csv(run_dir / "summary.csv", index=False)
     covariance_table(moments, outputs).to_parquet(run_dir / "covariance.parquet", index=False)
     sensitivity_table(moments, inputs, outputs).to_parquet(run_dir / "sensitivity.parquet", index=False)
+    with stage("report"):
+        settings = run_settings(run_dir)
+        sky = run_sky(settings, data) if settings is not None else None
+        figures += analysis_figures(run_dir, data, moments, analysis, sky)
     truth_path = run_dir / "truth_check.parquet"
+    if callable(truth):
+        with stage("truth_check"):
+            truth = truth()
     if truth is not None:
         truth.to_parquet(truth_path, index=False)
     elif truth_path.exists():
         truth = pd.read_parquet(truth_path)
     with stage("report"):
-        settings = run_settings(run_dir)
-        sky = run_sky(settings, data) if settings is not None else None
-        write_report(run_dir, table, counts, truth, data, moments, analysis, sky)
+        write_report(run_dir, table, counts, truth, data, moments, analysis, sky, figures)
     return {"summary": table, "counts": counts, "analysis": analysis}
 
 
@@ -217,8 +226,7 @@ def finish_run(run_dir: Path) -> dict:
             s = settings_at_stop(run_dir, settings.run)  # a decided run: its stopping look's truth cases
             if s.method != "numerical" and data.kept is not None:
                 rows = data.kept[data.kept["position"].isin(truth_positions(s))]
-                with stage("truth_check"):
-                    truth = truth_check(rows, s.truth_rtol, s.checkpoints, settings.plan.sequence)
+                truth = partial(truth_check, rows, s.truth_rtol, s.checkpoints, settings.plan.sequence)
         return aggregate_run(run_dir, truth, data)
 
 

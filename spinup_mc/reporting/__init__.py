@@ -1,5 +1,5 @@
 """What a run shows: ``report.md`` and its figures (``report``, ``analysis_sections``, a turn's path of
-H on the sky ``sky``; Matplotlib loads with the first figure, ``plotting``), Markdown tables, and the data dictionary
+H on the sky ``sky``; Matplotlib, and the process of its own that draws a report's figures, ``plotting``), Markdown tables, and the data dictionary
 (``dictionary``: the unit and description of every column, written into the Parquet field
 metadata of every file a run writes).
 

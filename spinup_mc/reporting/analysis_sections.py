@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 
 from .markdown import markdown_table
-from .plotting import figure
+from .plotting import draw, figure
 
 BUDGET_PLOT_OUTPUTS = ("h_angle", "hx", "hy", "nutation")
 
@@ -128,10 +128,7 @@ def _linear_section(res, table) -> list[str]:
     ]
 
 
-def _budget_figure(path: Path, budget: pd.DataFrame) -> bool:
-    shown = [v for v in BUDGET_PLOT_OUTPUTS if v in set(budget["variable"])]
-    if not shown:
-        return False
+def _budget_figure(path: Path, budget: pd.DataFrame, shown: list[str]):
     longest = max(len(str(s)) for s in budget["source"])  # the labels' room: 7 pt, about 0.06 in a letter
     left = 0.2 + 0.06 * longest
     plt, fig, axes = figure((3.2 * len(shown) + left, 3.6), len(shown), margins=(left, 0.5, 0.15, 0.3))
@@ -143,10 +140,21 @@ def _budget_figure(path: Path, budget: pd.DataFrame) -> bool:
         ax.tick_params(axis="y", labelsize=7)
     fig.savefig(path, dpi=100)
     plt.close(fig)
-    return True
 
 
-def _budget_section(run_dir: Path, res) -> list[str]:
+def _plotted(budget: pd.DataFrame) -> list[str]:
+    """The outputs of ``budget.png``."""
+    return [v for v in BUDGET_PLOT_OUTPUTS if v in set(budget["variable"])]
+
+
+def analysis_figure(run_dir: Path, res) -> list:
+    """``budget.png`` sent to the figure process: its future, or none without a budget to plot."""
+    if res is None or res.budget is None or not _plotted(res.budget):
+        return []
+    return [draw(_budget_figure, Path(run_dir) / "budget.png", res.budget, _plotted(res.budget))]
+
+
+def _budget_section(res) -> list[str]:
     budget = res.budget
     shown = budget[budget["variable"].isin(BUDGET_PLOT_OUTPUTS)]
     lines = [
@@ -165,7 +173,7 @@ def _budget_section(run_dir: Path, res) -> list[str]:
             "`analysis.sobol.n_base` (a power of 2) for a variance-based budget.",
         ]
     lines += ["", markdown_table(shown), ""]
-    if _budget_figure(run_dir / "budget.png", budget):
+    if _plotted(budget):
         lines += ["![budget](budget.png)", ""]
     return lines
 
@@ -186,14 +194,14 @@ def _sobol_section(res) -> list[str]:
     ]
 
 
-def analysis_sections(run_dir: Path, res, table: pd.DataFrame) -> list[str]:
+def analysis_sections(res, table: pd.DataFrame) -> list[str]:
     if res is None:
         return []
     lines = []
     if res.linear is not None:
         lines += _linear_section(res, table)
     if res.budget is not None:
-        lines += _budget_section(Path(run_dir), res)
+        lines += _budget_section(res)
     if res.sobol is not None:
         lines += _sobol_section(res)
     return lines

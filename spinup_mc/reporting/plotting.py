@@ -1,4 +1,25 @@
-"""Matplotlib on demand: a third of a second to import, so only a command that draws a figure pays."""
+"""Matplotlib on demand, and a process of its own for a report's figures.
+
+Matplotlib costs a third of a second to import and about 0.1 s a figure, all of it holding the GIL: in
+the run's process that was a second of a warm default run. ``draw`` sends a figure (a module-level
+function that saves one, and its arguments) to the figure process, a Python of its own that imports
+Matplotlib once and draws while the run goes on (its truth check, its Sobol cases); ``draw`` returns a
+future that is done when the file is written. The process starts on the first ``draw`` or at
+``start`` (an entry point calls it first thing, so Matplotlib loads while the run computes), lives
+as long as this one and ends when its pipe closes. The same functions make the same PNG bytes in
+either process.
+"""
+
+import importlib
+import os
+import pickle
+import subprocess
+import sys
+import threading
+import traceback
+from concurrent.futures import Future
+
+_SERVE = "from spinup_mc.reporting.plotting import serve; serve()"
 
 
 def pyplot():
@@ -28,3 +49,79 @@ def figure(size, ncols=1, margins=(0.75, 0.5, 0.15, 0.35), gap=None):
         wspace=gap * ncols / (width - left - right - (ncols - 1) * gap),  # the gap over a panel's width
     )
     return plt, fig, axes
+
+
+class _FigureProcess:
+    """The figure process, its pipes, and the futures of the figures sent and not yet drawn, in order."""
+
+    def __init__(self):
+        self.process = subprocess.Popen([sys.executable, "-c", _SERVE], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self.pending: list[Future] = []
+        self.lock = threading.Lock()
+        threading.Thread(target=self._results, daemon=True, name="spinup_mc-figures").start()
+
+    def send(self, fn, args) -> Future:
+        future = Future()
+        with self.lock:
+            self.pending.append(future)
+            pickle.dump((fn, args), self.process.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            self.process.stdin.flush()
+        return future
+
+    def _results(self):
+        """Each figure's outcome, in the order sent: None, or the traceback of its error."""
+        while True:
+            try:
+                error = pickle.load(self.process.stdout)
+            except EOFError:
+                break
+            with self.lock:
+                future = self.pending.pop(0)
+            if error is None:
+                future.set_result(None)
+            else:
+                future.set_exception(RuntimeError(f"a report figure failed in the figure process:\n{error}"))
+        with self.lock:
+            for future in self.pending:
+                future.set_exception(RuntimeError(f"the figure process ended (exit status {self.process.wait()})"))
+            self.pending.clear()
+
+
+_PROCESS: list[_FigureProcess] = []  # this process's figure process, once started
+_STARTING = threading.Lock()
+
+
+def start() -> None:
+    """Start the figure process now (it imports Matplotlib while this process computes)."""
+    with _STARTING:
+        if not _PROCESS or _PROCESS[0].process.poll() is not None:
+            _PROCESS[:] = [_FigureProcess()]
+
+
+def draw(fn, *args) -> Future:
+    """``fn(*args)`` in the figure process; the future's ``result()`` returns once the figure is saved and
+    raises what ``fn`` raised. ``fn``: a module-level function; ``args``: small and picklable (counts
+    and a sample, not every case)."""
+    start()
+    return _PROCESS[0].send(fn, args)
+
+
+def serve() -> None:
+    """The figure process: draws what comes in on stdin until it closes (stdout carries the outcomes
+    only; what a figure prints goes to stderr)."""
+    jobs, results = sys.stdin.buffer, sys.stdout.buffer
+    sys.stdout = sys.stderr
+    pyplot()
+    importlib.import_module("spinup_mc.reporting.report")  # the report's figures, before the first is sent
+    while True:
+        try:
+            fn, args = pickle.load(jobs)
+        except EOFError:  # every figure is saved: nothing of this process is left to finalise
+            os._exit(0)
+        try:
+            fn(*args)
+            error = None
+        except Exception:  # the parent raises it, with this traceback
+            error = traceback.format_exc()
+        pickle.dump(error, results)
+        results.flush()

@@ -5,9 +5,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .analysis_sections import analysis_sections, linear_h_direction, requirement_section
+from .analysis_sections import analysis_figure, analysis_sections, linear_h_direction, requirement_section
 from .markdown import markdown_table
-from .plotting import figure
+from .plotting import draw, figure
 from .sky import sky_figure, sky_section
 
 _SCATTER_POINTS = 5000
@@ -25,7 +25,7 @@ def _h_direction(path, hx, hy, mean, cov, linear=None):
     """The kept cases (none for retention.rows=none) and the ellipses of every case's moments."""
     plt, fig, ax = figure((5.5, 5))
     if hx is not None:
-        ax.plot(hx[:_SCATTER_POINTS] * 1e3, hy[:_SCATTER_POINTS] * 1e3, ".", ms=2, alpha=0.4, label="cases")
+        ax.plot(hx * 1e3, hy * 1e3, ".", ms=2, alpha=0.4, label="cases")
     for k, style in ((1, "-"), (3, "--")):
         e = _ellipse(mean, cov, k) * 1e3
         ax.plot(e[0], e[1], style, color="C3", label=f"{k}-sigma ellipse")
@@ -43,9 +43,9 @@ def _h_direction(path, hx, hy, mean, cov, linear=None):
     plt.close(fig)
 
 
-def _histogram(path, values, label, title, weights=None):
+def _histogram(path, counts, edges, label, title):
     plt, fig, ax = figure((5.5, 3.5))
-    ax.stairs(*np.histogram(values, bins=60, weights=weights), fill=True)  # one artist, not 60 bars
+    ax.stairs(counts, edges, fill=True)  # one artist, not 60 bars
     ax.set(xlabel=label, ylabel="cases", title=title)
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -58,10 +58,15 @@ def _running_std(values):
     return n[1:], np.sqrt(var[1:])
 
 
-def _convergence(path, n, std):
-    if len(n) > 2000:  # a log axis shows ~1000 points: the rest only cost drawing time
+def _shown(n, std):
+    """About 1000 points of a running std: what a log axis shows (the rest only cost drawing time)."""
+    if len(n) > 2000:
         at = np.unique(np.geomspace(1, len(n), 1000).astype(np.int64)) - 1
         n, std = n[at], std[at]
+    return n, std
+
+
+def _convergence(path, n, std):
     plt, fig, ax = figure((5.5, 3.5))
     ax.semilogx(n, std * 1e3, ".-" if len(n) < 50 else "-")
     ax.set(
@@ -141,32 +146,50 @@ def _worst_section(run_dir: Path, data, n=10, by="h_angle") -> list[str]:
     ]
 
 
-def _plots(run_dir: Path, data, moments, analysis):
-    """The figures, from the kept rows where there are any, else from the statistics of every case."""
+def case_figures(run_dir: Path, data, moments) -> list:
+    """The figures of the cases alone (histograms, convergence), sent to the figure process as soon as
+    the aggregation has the cases: it draws them while the analysis runs. From the kept rows where there
+    are any, else from the statistics of every case. Their futures, for ``write_report``."""
+    run_dir = Path(run_dir)
+    futures = []
+    for name, title in (("h_angle", "Angle between final and initial H"), ("nutation", "Final nutation angle")):
+        values, weights = data.column(name), None
+        if values is None:
+            values, weights = data.stats.sketches[name].histogram()
+        counts, edges = np.histogram(values * 1e3, bins=60, weights=weights)
+        futures.append(draw(_histogram, run_dir / f"{name}_hist.png", counts, edges, f"{name} (mrad)", title))
+    h_angle = data.column("h_angle")
+    running = _running_std(h_angle) if h_angle is not None else data.stats.cumulative("h_angle")
+    futures.append(draw(_convergence, run_dir / "convergence.png", *_shown(*running)))
+    return futures
+
+
+def analysis_figures(run_dir: Path, data, moments, analysis=None, sky=None) -> list:
+    """The figures that need the analysis (the H direction's linear ellipse, the budget) and the sky,
+    sent to the figure process; their futures, for ``write_report``."""
+    run_dir = Path(run_dir)
     i, j = moments.names.index("hx"), moments.names.index("hy")
     cov = moments.covariance()[np.ix_([i, j], [i, j])]
     hx, hy = data.column("hx"), data.column("hy")
-    _h_direction(run_dir / "h_direction.png", hx, hy, moments.mean[[i, j]], cov, linear_h_direction(analysis))
-    for name, title in (("h_angle", "Angle between final and initial H"), ("nutation", "Final nutation angle")):
-        values = data.column(name)
-        weights = None
-        if values is None:
-            values, weights = data.stats.sketches[name].histogram()
-        _histogram(run_dir / f"{name}_hist.png", values * 1e3, f"{name} (mrad)", title, weights)
-    h_angle = data.column("h_angle")
-    running = _running_std(h_angle) if h_angle is not None else data.stats.cumulative("h_angle")
-    _convergence(run_dir / "convergence.png", *running)
+    if hx is not None:
+        hx, hy = hx[:_SCATTER_POINTS], hy[:_SCATTER_POINTS]
+    mean, linear = moments.mean[[i, j]], linear_h_direction(analysis)
+    futures = [draw(_h_direction, run_dir / "h_direction.png", hx, hy, mean, cov, linear)]
+    if sky is not None:
+        futures.append(draw(sky_figure, run_dir / "sky.png", sky))
+    return futures + analysis_figure(run_dir, analysis)
 
 
 def write_report(
-    run_dir: Path, table: pd.DataFrame, counts: dict, truth, data, moments, analysis=None, sky=None
+    run_dir: Path, table: pd.DataFrame, counts: dict, truth, data, moments, analysis=None, sky=None, figures=None
 ) -> Path:
     """report.md: ``data`` is the aggregation's view of the run (``montecarlo.aggregation.RunData``);
-    ``sky``: the paths of H of a maneuver with a target (``sky.Sky``), or None."""
+    ``sky``: the paths of H of a maneuver with a target (``sky.Sky``), or None; ``figures``: the futures
+    of ``case_figures`` and ``analysis_figures`` when they were sent already (sent here if None).
+    Returns once every figure is saved."""
     run_dir = Path(run_dir)
-    _plots(run_dir, data, moments, analysis)
-    if sky is not None:
-        sky_figure(run_dir / "sky.png", sky)
+    if figures is None:
+        figures = case_figures(run_dir, data, moments) + analysis_figures(run_dir, data, moments, analysis, sky)
     rejected = "; ".join(f"{k}: {v}" for k, v in counts["rejected"].items()) or "none"
     lines = [
         "# spinup_mc Monte Carlo report",
@@ -197,9 +220,11 @@ def write_report(
         "",
         *sky_section(sky),
         *_truth_section(truth),
-        *analysis_sections(run_dir, analysis, table),
+        *analysis_sections(analysis, table),
         *_worst_section(run_dir, data),
     ]
+    for future in figures:
+        future.result()
     path = run_dir / "report.md"
     path.write_text("\n".join(lines))
     return path
