@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pyarrow as pa
-import pyarrow.dataset as ds
 import yaml
 
 from ..analysis.moments import PERCENTILES, covariance_table, exact_percentiles, sensitivity_table, summary
@@ -67,10 +66,9 @@ class RunData:
         self.stats, self.meta = loaded
         self.mode = self.stats.rows_mode
         self.files = parts(self.run_dir) if self.mode == "all" else []
-        for path in self.files:
-            read_parquet(path)
+        self._floats: list[str] = []  # the parts' float columns, in their order
+        self._columns = self._read_from(None, whole=True) if self.files else {}
         self.kept = self.stats.kept_rows()
-        self._columns = {}
 
     def column(self, name: str) -> np.ndarray | None:
         """Every value of ``name`` (rows=all), the sample's (rows=sample), or None (rows=none)."""
@@ -82,19 +80,26 @@ class RunData:
             return self.kept[name].to_numpy()
         return None
 
-    def _read_from(self, name: str) -> dict[str, np.ndarray]:
-        """``name`` and the columns after it in the parts, as many as ``_READ_BYTES`` hold: one scan
-        of the parts for a batch of columns (the summary asks for them in order), and memory bounded."""
-        fmt = ds.ParquetFileFormat(
-            default_fragment_scan_options=ds.ParquetFragmentScanOptions(page_checksum_verification=True)
-        )
-        dataset = ds.dataset([str(p) for p in self.files], format=fmt)
-        names = [n for n in dataset.schema.names if pa.types.is_floating(dataset.schema.field(n).type)]
+    def _read_from(self, name: str | None, whole: bool = False) -> dict[str, np.ndarray]:
+        """``name`` (None: the first) and the float columns after it in the parts, as many as
+        ``_READ_BYTES`` hold: one pass over the parts for a batch of columns (the summary asks for them
+        in order), and memory bounded. ``whole``: every column of every part read, so verified, on the
+        way (the first pass: each file is read once in all)."""
         width = max(1, _READ_BYTES // (8 * max(self.stats.counts()["accepted"], 1)))
-        start = names.index(name) if name in names else 0
-        batch = list(dict.fromkeys([name, *names[start : start + width]]))
-        table = dataset.to_table(columns=batch)
-        return {n: table.column(n).to_numpy() for n in batch}
+        pieces: dict[str, list[np.ndarray]] = {}
+        for path in self.files:
+            table = read_parquet(path, columns=None if whole else self._batch(name, width))
+            if not self._floats:
+                self._floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
+            for n in self._batch(name, width):
+                pieces.setdefault(n, []).append(table.column(n).to_numpy())
+        return {n: np.concatenate(p) for n, p in pieces.items()}
+
+    def _batch(self, name: str | None, width: int) -> list[str]:
+        """``name`` and the float columns after it, ``width`` in all (the first ``width`` for None)."""
+        start = self._floats.index(name) if name in self._floats else 0
+        batch = self._floats[start : start + width]
+        return batch if name is None or name in batch else [name, *batch[: width - 1]]
 
     def percentiles(self, name: str):
         if self.mode == "all":
