@@ -98,7 +98,7 @@ def _run(cfg, run_dir, overrides, multirun):
     if multirun and shard.count > 1:
         return None, name
     try:
-        result = finish_run(run_dir)
+        result = finish_run(run_dir, info.get("columns"))
     except IncompleteRunError as gaps:  # this shard is done, others are not (yet)
         print(f"spinup_mc: {gaps}")
         return None, name

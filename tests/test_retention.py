@@ -149,6 +149,26 @@ def test_block_files_of_aligned_chunks_equal_the_rows_of_small_chunks(tmp_path):
         assert _bytes(tmp_path / "blocks", name) == _bytes(tmp_path / "rows", name), name
 
 
+def test_the_columns_a_run_holds_are_its_parts_and_give_the_same_aggregates(tmp_path, runs):
+    """A rows=all run that writes every part holds their float columns for its own aggregation
+    (``retention.HeldColumns``): its parts' values in their order; the run's aggregate files (from them)
+    are those ``aggregate_run`` writes from the parts, byte for byte. A run that resumes holds none."""
+    run = runs["all"]
+    aggregates = sorted(p.name for p in run.iterdir() if p.suffix in (".parquet", ".csv"))
+    before = {name: _bytes(run, name) for name in aggregates}
+    aggregate_run(run)  # from the parts, which the run did not read back
+    assert "summary.parquet" in aggregates and {name: _bytes(run, name) for name in aggregates} == before
+    cfg = _plain(*BASE, "chunk_size=64", "truth_check.n_cases=0")
+    plan, s = plan_and_run(cfg)
+    text = OmegaConf.to_yaml(OmegaConf.create(cfg))
+    held = run_cases(plan, s, tmp_path / "run", text, progress=False)["columns"]
+    parts = pd.read_parquet(tmp_path / "run" / "cases")  # in part order, each part in its rows' order
+    floats = [c for c in parts.columns if parts[c].dtype.kind == "f"]
+    assert list(held) == floats and all(np.array_equal(held[c], parts[c].to_numpy()) for c in floats)
+    (tmp_path / "run" / "cases" / "part-00004.parquet").unlink()
+    assert run_cases(plan, s, tmp_path / "run", text, progress=False)["columns"] is None  # resumed: one part
+
+
 def test_a_chunk_whose_cases_are_all_rejected_is_counted():
     from spinup_mc.model.columns import OUTPUTS
     from spinup_mc.montecarlo.statistics import RunStatistics

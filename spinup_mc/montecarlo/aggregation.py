@@ -3,7 +3,8 @@
 Everything comes from the shards' merged statistics (``statistics``), in every retention mode; the
 rows are read only for the exact percentiles and tolerance bounds of ``retention.rows=all`` and for
 the plots. Every file is verified (page checksums) before anything is written, so a corrupt file
-is named and the run directory is left as it was. Re-aggregating a run, or a resumed one, gives the
+is named and the run directory is left as it was; a run that has just written every part passes its
+float columns in memory instead (``retention.HeldColumns``). Re-aggregating a run, or a resumed one, gives the
 same files byte for byte.
 """
 
@@ -27,13 +28,12 @@ from ..settings import Settings, load_settings
 from .analyse import analyse_run
 from .chunks import META_PREFIX, parts, run_config
 from .looks import settings_at_stop, stopped
-from .retention import truth_positions
+from .retention import COLUMNS_IN_MEMORY, truth_positions
 from .shards import manifest, require_complete
 from .sky import run_sky
 from .statfiles import load_run, read_parquet
 from .timings import stage
 
-_READ_BYTES = 256 * 2**20  # the rows=all columns in memory at once
 KEY_OUTPUTS = ("h_angle", "nutation", "hx", "hy", "wx", "wy", "wz")
 
 
@@ -55,7 +55,7 @@ class RunData:
     """A complete run as the aggregation reads it: the merged statistics and the rows its retention
     policy kept, every file verified on opening (``statfiles.CorruptFileError`` names a bad one)."""
 
-    def __init__(self, run_dir: Path):
+    def __init__(self, run_dir: Path, columns: dict[str, np.ndarray] | None = None):
         self.run_dir = Path(run_dir)
         loaded = load_run(self.run_dir)
         if loaded is None:
@@ -66,8 +66,11 @@ class RunData:
         self.stats, self.meta = loaded
         self.mode = self.stats.rows_mode
         self.files = parts(self.run_dir) if self.mode == "all" else []
-        self._floats: list[str] = []  # the parts' float columns, in their order
-        self._columns = self._read_from(None, whole=True) if self.files else {}
+        self._floats: list[str] = list(columns or ())  # the parts' float columns, in their order
+        if columns is not None:  # the run's own, in memory (chunks.run_cases): its parts are not read back
+            self._columns = columns
+        else:
+            self._columns = self._read_from(None, whole=True) if self.files else {}
         self.kept = self.stats.kept_rows()
 
     def column(self, name: str) -> np.ndarray | None:
@@ -82,10 +85,10 @@ class RunData:
 
     def _read_from(self, name: str | None, whole: bool = False) -> dict[str, np.ndarray]:
         """``name`` (None: the first) and the float columns after it in the parts, as many as
-        ``_READ_BYTES`` hold: one pass over the parts for a batch of columns (the summary asks for them
+        ``COLUMNS_IN_MEMORY`` hold: one pass over the parts for a batch of columns (the summary asks for them
         in order), and memory bounded. ``whole``: every column of every part read, so verified, on the
         way (the first pass: each file is read once in all)."""
-        width = max(1, _READ_BYTES // (8 * max(self.stats.counts()["accepted"], 1)))
+        width = max(1, COLUMNS_IN_MEMORY // (8 * max(self.stats.counts()["accepted"], 1)))
         pieces: dict[str, list[np.ndarray]] = {}
         for path in self.files:
             table = read_parquet(path, columns=None if whole else self._batch(name, width))
@@ -219,12 +222,13 @@ def _analysis(run_dir: Path, table: pd.DataFrame, data: RunData, n: int):
     return analyse_run(run_dir, settings, table, lambda req: data.requirement(req, n))
 
 
-def finish_run(run_dir: Path) -> dict:
-    """Check completeness, run the truth check if the run has none yet, write the aggregate files."""
+def finish_run(run_dir: Path, columns: dict[str, np.ndarray] | None = None) -> dict:
+    """Check completeness, run the truth check if the run has none yet, write the aggregate files.
+    ``columns``: the float columns of every row, when the caller holds them (``chunks.run_cases``)."""
     run_dir = Path(run_dir)
     with stage("aggregate"):
         require_complete(run_dir)
-        data = RunData(run_dir)
+        data = RunData(run_dir, columns)
         truth = None  # aggregate_run keeps an existing truth_check.parquet
         if manifest(run_dir) is not None and not (run_dir / "truth_check.parquet").exists():
             settings = run_settings(run_dir)

@@ -36,7 +36,7 @@ from ..reporting.dictionary import write_table
 from ..settings import RunSettings
 from . import timings
 from .ahead import compile_ahead
-from .retention import kept_positions
+from .retention import HeldColumns, kept_positions
 from .statfiles import CorruptFileError, generations, load, metadata, read_parquet, save, shard_name
 from .statistics import RunStatistics
 
@@ -337,6 +337,8 @@ def run_cases(
     stays bounded by a few chunks (and the statistics) whatever ``n_samples``.
 
     ``chunks``: the chunk indices this job computes (a shard's, ``shards.Shard.chunks``); default all.
+    The result's ``columns``: the rows' float columns when this call wrote every part of the run and they
+    fit in memory (``retention.HeldColumns``), for ``aggregation.finish_run``; else None.
     ``requirements``: counted exactly chunk by chunk (default: the config's). ``shard``: ``(index,
     count)``, whose statistics it keeps.
     """
@@ -360,6 +362,7 @@ def run_cases(
     # drawing and the closed form each run a chunk ahead in a thread of their own (so sampling does not
     # stall the kernel); method=auto's truth pass stays here, in order (its stop rule counts the truth
     # cases of the chunks before)
+    held = HeldColumns() if all_rows and len(todo) == s.n_chunks else None  # every part written now
     draws = _prefetched(lambda c: _drawn(source, c), todo)
     ahead = _prefetched(lambda d: _propagated(plan, s, d), draws)
     drawn = rejected = computed = truth = 0
@@ -377,6 +380,8 @@ def run_cases(
                     )
                     n_truth = int(np.sum(rows[METHOD_USED] == "numerical")) if s.method == "auto" else 0
                     counts = {"drawn": n_real, "rejected": rules, "truth": n_truth}
+                    if held is not None:
+                        held.add(rows)
                     if all_rows and not part_done[chunk]:
                         writer.submit(
                             _write_part, paths[chunk], rows, {**meta, f"{META_PREFIX}chunk": json.dumps(counts)}
@@ -415,4 +420,5 @@ def run_cases(
         "truth": truth,
         "seconds": elapsed,
         "compile_seconds": compiling.seconds,
+        "columns": None if held is None else held.columns(),  # for finish_run (rows=all, every part written now)
     }

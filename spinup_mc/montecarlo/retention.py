@@ -3,13 +3,15 @@
 The sample and the truth check's cases are chosen from the seed alone, as positions (case ids, or
 rows of a cases file) in ``[0, n_samples)``, before the run: the same cases whatever the chunk
 size, the shards or a resume. The truth check's cases are drawn from the sample, so a ``sample``
-run keeps them in its rows; a case rejected by the model's rules keeps no row.
+run keeps them in its rows; a case rejected by the model's rules keeps no row. ``HeldColumns``: a
+``rows=all`` run's float columns kept in memory for its own aggregation, as many as it would read back.
 """
 
 import numpy as np
 
 from ..settings import RunSettings
 
+COLUMNS_IN_MEMORY = 256 * 2**20  # bytes: the float columns of rows=all that the aggregation holds at once
 _SAMPLE_STREAM = 0x73616D70  # "samp": its own stream, independent of the case draws
 _TRUTH_STREAM = 0x7275
 
@@ -41,3 +43,28 @@ def kept_positions(s: RunSettings) -> np.ndarray:
     if s.retention.rows == "sample":
         return np.union1d(sample_positions(s), truth_positions(s))
     return truth_positions(s)
+
+
+class HeldColumns:
+    """The float columns of the rows of every chunk of a run, in chunk order, while they fit in
+    ``COLUMNS_IN_MEMORY``: the run's own aggregation takes them instead of reading back the parts it
+    has just written (the same values in the same order; ``aggregate.py`` and a resumed run read them)."""
+
+    def __init__(self):
+        self.pieces: dict[str, list[np.ndarray]] | None = {}
+        self.bytes = 0
+
+    def add(self, rows: dict[str, np.ndarray]) -> None:
+        if self.pieces is None:
+            return
+        floats = {k: v for k, v in rows.items() if v.dtype.kind == "f"}
+        self.bytes += sum(v.nbytes for v in floats.values())
+        if self.bytes > COLUMNS_IN_MEMORY:
+            self.pieces = None  # the aggregation reads the parts in batches instead
+            return
+        for k, v in floats.items():
+            self.pieces.setdefault(k, []).append(v)
+
+    def columns(self) -> dict[str, np.ndarray] | None:
+        """``{name: every row's value}``, or None when they did not fit."""
+        return None if self.pieces is None else {k: np.concatenate(v) for k, v in self.pieces.items()}
