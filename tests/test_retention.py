@@ -1,6 +1,8 @@
 """The retention policy: rows all, sample or none give the same exact statistics and verdicts, the
 percentiles within the stated accuracy, byte-identical aggregates for any chunk size; corrupt files."""
 
+import shutil
+
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
@@ -177,3 +179,53 @@ def test_a_chunk_whose_cases_are_all_rejected_is_counted():
     empty = pd.DataFrame({"case_id": np.zeros(0, np.int64), "Mx": [], **{k: [] for k in OUTPUTS}, "valid": []})
     stats.update(0, 0, 64, empty.astype({"valid": bool}), np.zeros(0, np.int64), {"drawn": 64, "rejected": {"r": 64}})
     assert stats.counts()["rejected"] == {"r": 64} and stats.counts()["accepted"] == 0 and not stats.blocks
+
+
+def _chunk_adder(stats, size, rng):
+    """``add(c)``: chunk ``c`` of ``size`` random rows of x and y into ``stats``; returns them."""
+
+    def add(c):
+        ids = np.arange(c * size, (c + 1) * size, dtype=np.int64)
+        rows = {"case_id": ids, "x": rng.normal(size=size), "y": rng.normal(size=size), "valid": np.ones(size, bool)}
+        stats.update(c, c * size, (c + 1) * size, rows, ids, {"drawn": size, "rejected": {}})
+        return rows
+
+    return add
+
+
+def test_a_shard_holds_only_the_blocks_since_its_last_save_and_recovers_them_from_a_duplicate(tmp_path):
+    """After a save a shard's statistics drop the moments of the blocks it filed (memory flat in n): the
+    next save links their files, and the generation's moments are those of every row, bit for bit. When
+    a duplicate job of the shard removed the generation it saved last, the blocks come back from the
+    duplicate's; when no generation holds them the save is refused by name, writing nothing wrong."""
+    from spinup_mc.montecarlo.statfiles import load, save
+    from spinup_mc.montecarlo.statistics import BLOCK, RunStatistics
+
+    name, size, n = "shard-00000-of-00001", 2 * BLOCK, 12 * BLOCK
+    stats, reference = RunStatistics(("x", "y"), [], 1e-3, 0, n), RunStatistics(("x", "y"), [], 1e-3, 0, n)
+    add, rng = _chunk_adder(stats, size, np.random.default_rng(5)), np.random.default_rng(5)
+    copy = _chunk_adder(reference, size, rng)
+
+    def saved_moments():
+        (gen,) = generations(tmp_path)[name]
+        return load(gen).moments().pack()
+
+    for c in range(3):
+        add(c), copy(c)
+        save(tmp_path, name, stats, {})
+        assert not stats.blocks and stats.filed == set(range(2 * (c + 1)))
+    with pytest.raises(RuntimeError, match="dropped the blocks"):
+        stats.moments()
+    assert np.array_equal(saved_moments(), reference.moments().pack())
+    ours = stats.saved_in
+    duplicate = ours.with_name(f"{name}.g{999:06d}")  # a duplicate job's newer generation, which removed ours
+    shutil.copytree(ours, duplicate)
+    shutil.rmtree(ours)
+    add(3), copy(3)
+    save(tmp_path, name, stats, {})
+    assert not stats.blocks and np.array_equal(saved_moments(), reference.moments().pack())
+    shutil.rmtree(stats.saved_in)  # gone, and no other generation holds the blocks
+    add(4)
+    with pytest.raises(RuntimeError, match="removed by another job of this shard, with the moments of 8 blocks"):
+        save(tmp_path, name, stats, {})
+    assert not generations(tmp_path).get(name)

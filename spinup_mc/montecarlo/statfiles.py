@@ -87,7 +87,8 @@ def _blocks(table: pa.Table, names) -> dict[int, tuple[int, np.ndarray]]:
 
 def _link_blocks(stats: RunStatistics, tmp: Path) -> set[int]:
     """Hard-link the block files of the generation this shard saved last into ``tmp``; the blocks
-    they hold (none when that generation is gone, e.g. removed by a duplicate job of this shard)."""
+    they hold (none when that generation is gone, e.g. removed by a duplicate job of this shard: then
+    the blocks dropped from memory are read back from a generation that holds them)."""
     source = stats.saved_in
     files = sorted(Path(source).glob("blocks-*.parquet")) if source is not None and Path(source).is_dir() else []
     try:
@@ -96,8 +97,34 @@ def _link_blocks(stats: RunStatistics, tmp: Path) -> set[int]:
     except OSError:
         for f in tmp.glob("blocks-*.parquet"):
             f.unlink()
-        return set()
-    return set(stats.blocks) - stats.unsaved if files else set()
+        files = []
+    if files:
+        return (set(stats.blocks) | stats.filed) - stats.unsaved
+    _recover_filed(stats, tmp.parent)
+    return set()
+
+
+def _recover_filed(stats: RunStatistics, root: Path) -> None:
+    """The moments of the blocks ``stats`` dropped, back into memory from the shard's generations on disk
+    (a duplicate job's hold the same bits: the same cases); an error if one is nowhere, so that no
+    generation claims chunks without their moments."""
+    if not stats.filed:
+        return
+    name = _GENERATION.match(Path(stats.saved_in).name).group(1)
+    for gen in generations(root.parent).get(name, []):
+        for f in sorted(gen.glob("blocks-*.parquet")):
+            try:
+                found = _blocks(read_parquet(f), stats.names)
+            except (CorruptFileError, OSError):  # removed meanwhile, or damaged: another may hold them
+                continue
+            stats.blocks.update({b: v for b, v in found.items() if b in stats.filed})
+            stats.filed -= set(found)
+    if stats.filed:
+        raise RuntimeError(
+            f"{stats.saved_in}: removed by another job of this shard, with the moments of {len(stats.filed)} blocks "
+            "no other generation holds; run the job again to resume from the newest generation"
+        )
+    stats.unsaved |= set(stats.blocks)  # all written again, into the new generation
 
 
 def _sketch_frame(stats: RunStatistics) -> pd.DataFrame:
@@ -164,7 +191,8 @@ def save(run_dir: Path, name: str, stats: RunStatistics, meta: dict[str, str]) -
     try:
         for file, table in _tables(stats, meta).items():
             write_parquet(table, tmp / file)
-        new = set(stats.blocks) - _link_blocks(stats, tmp)  # a block file is written once, then linked
+        linked = _link_blocks(stats, tmp)  # a block file is written once, then linked (first: it may read some back)
+        new = set(stats.blocks) - linked
         if new:
             write_parquet(_blocks_table(stats, new), tmp / f"blocks-{min(new):09d}.parquet")
         held = generations(run_dir).get(name, [])
@@ -183,6 +211,7 @@ def save(run_dir: Path, name: str, stats: RunStatistics, meta: dict[str, str]) -
             shutil.rmtree(old, ignore_errors=True)
     stats.unsaved.clear()
     stats.saved_in = target
+    stats.drop_saved()
     return target
 
 

@@ -124,6 +124,7 @@ class RunStatistics:
         self.chunks: dict[int, dict] = {}
         self.blocks: dict[int, tuple[int, np.ndarray]] = {}  # block -> (n, Moments.pack()): compact
         self.unsaved: set[int] = set()  # blocks not in a file yet (statfiles writes only those)
+        self.filed: set[int] = set()  # blocks held by saved_in's files only, not in memory (``drop_saved``)
         self.saved_in = None  # the generation this shard last saved or resumed from
         self._fold = None  # (moments, n and variances after each block): computed once, for a complete run
         self.edges: list[pd.DataFrame] = []
@@ -167,6 +168,13 @@ class RunStatistics:
             else:  # completed by the aggregation from the rows of every chunk it straddles
                 self.edges.append(pd.DataFrame(x[lo:hi], columns=list(self.names)).assign(position=positions[lo:hi]))
 
+    def drop_saved(self) -> None:
+        """Forget the moments of the blocks a file holds (after a save): a shard's memory then holds the
+        blocks since its last save, not 2.4 kB for every 4096 cases of the run (0.6 GB at 10^9). Only a
+        save needs them again, and it links their files (``statfiles``); the aggregation reads the files."""
+        self.filed |= set(self.blocks) - self.unsaved
+        self.blocks = {b: v for b, v in self.blocks.items() if b in self.unsaved}
+
     def merge(self, other: "RunStatistics") -> None:
         """Add the chunks of ``other`` (another shard's, or the same shard's from before a resume)."""
         self.chunks.update(other.chunks)
@@ -196,6 +204,8 @@ class RunStatistics:
 
     def moments(self) -> Moments:
         """The run's moments: every block's, folded in block order (once; ``cumulative`` reads the same fold)."""
+        if self.filed:
+            raise RuntimeError("these statistics dropped the blocks they saved: load their generation instead")
         if self._fold is None:
             total, ns, variances = Moments(self.names), [], []
             for m in self._all_blocks():
