@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pyarrow as pa
+import pyarrow.dataset as ds
 import yaml
 
 from ..analysis.moments import PERCENTILES, covariance_table, exact_percentiles, sensitivity_table, summary
@@ -86,12 +87,20 @@ class RunData:
     def _read_from(self, name: str | None, whole: bool = False) -> dict[str, np.ndarray]:
         """``name`` (None: the first) and the float columns after it in the parts, as many as
         ``COLUMNS_IN_MEMORY`` hold: one pass over the parts for a batch of columns (the summary asks for them
-        in order), and memory bounded. ``whole``: every column of every part read, so verified, on the
-        way (the first pass: each file is read once in all)."""
+        in order), and memory bounded. ``whole``: every column of every part read, so verified, part by part
+        (``CorruptFileError`` names a bad one), keeping the first batch: the first pass, which the other
+        batches' scans (every part at once, in threads) need not repeat."""
         width = max(1, COLUMNS_IN_MEMORY // (8 * max(self.stats.counts()["accepted"], 1)))
+        if not whole:
+            fmt = ds.ParquetFileFormat(
+                default_fragment_scan_options=ds.ParquetFragmentScanOptions(page_checksum_verification=True)
+            )
+            batch = self._batch(name, width)
+            table = ds.dataset([str(p) for p in self.files], format=fmt).to_table(columns=batch)
+            return {n: table.column(n).to_numpy() for n in batch}
         pieces: dict[str, list[np.ndarray]] = {}
         for path in self.files:
-            table = read_parquet(path, columns=None if whole else self._batch(name, width))
+            table = read_parquet(path)
             if not self._floats:
                 self._floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
             for n in self._batch(name, width):

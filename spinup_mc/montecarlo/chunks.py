@@ -362,7 +362,7 @@ def run_cases(
     # drawing and the closed form each run a chunk ahead in a thread of their own (so sampling does not
     # stall the kernel); method=auto's truth pass stays here, in order (its stop rule counts the truth
     # cases of the chunks before)
-    held = HeldColumns() if all_rows and len(todo) == s.n_chunks else None  # every part written now
+    held = HeldColumns(s.n_samples) if all_rows and len(todo) == s.n_chunks else None  # every part written now
     draws = _prefetched(lambda c: _drawn(source, c), todo)
     ahead = _prefetched(lambda d: _propagated(plan, s, d), draws)
     drawn = rejected = computed = truth = 0

@@ -46,25 +46,34 @@ def kept_positions(s: RunSettings) -> np.ndarray:
 
 
 class HeldColumns:
-    """The float columns of the rows of every chunk of a run, in chunk order, while they fit in
+    """The float columns of the rows of every chunk of a run, in chunk order, when they fit in
     ``COLUMNS_IN_MEMORY``: the run's own aggregation takes them instead of reading back the parts it
-    has just written (the same values in the same order; ``aggregate.py`` and a resumed run read them)."""
+    has just written (the same values in the same order; ``aggregate.py`` and a resumed run read them).
+    Copied into one array of ``n_rows`` (at most: the run's cases) per column: one allocation (on huge
+    pages), so that each chunk's buffers are freed and reused as before."""
 
-    def __init__(self):
-        self.pieces: dict[str, list[np.ndarray]] | None = {}
-        self.bytes = 0
+    def __init__(self, n_rows: int):
+        self.n_rows, self.filled = n_rows, 0
+        self.names: list[str] | None = None
+        self.values: np.ndarray | None = None  # (columns, n_rows)
+        self.fits = True
 
     def add(self, rows: dict[str, np.ndarray]) -> None:
-        if self.pieces is None:
+        if not self.fits:
             return
-        floats = {k: v for k, v in rows.items() if v.dtype.kind == "f"}
-        self.bytes += sum(v.nbytes for v in floats.values())
-        if self.bytes > COLUMNS_IN_MEMORY:
-            self.pieces = None  # the aggregation reads the parts in batches instead
-            return
-        for k, v in floats.items():
-            self.pieces.setdefault(k, []).append(v)
+        if self.names is None:
+            self.names = [k for k, v in rows.items() if v.dtype.kind == "f"]
+            if 8 * len(self.names) * self.n_rows > COLUMNS_IN_MEMORY:
+                self.fits = False  # the aggregation reads the parts in batches instead
+                return
+            self.values = np.empty((len(self.names), self.n_rows))
+        n = len(rows["case_id"])
+        for row, name in zip(self.values, self.names):
+            row[self.filled : self.filled + n] = rows[name]
+        self.filled += n
 
     def columns(self) -> dict[str, np.ndarray] | None:
         """``{name: every row's value}``, or None when they did not fit."""
-        return None if self.pieces is None else {k: np.concatenate(v) for k, v in self.pieces.items()}
+        if not self.fits or self.names is None:
+            return None
+        return {name: row[: self.filled] for row, name in zip(self.values, self.names)}
