@@ -4,8 +4,8 @@ Everything comes from the shards' merged statistics (``statistics``), in every r
 rows are read only for the exact percentiles and tolerance bounds of ``retention.rows=all`` and for
 the plots. Every file is verified (page checksums) before anything is written, so a corrupt file
 is named and the run directory is left as it was; a run that has just written every part passes its
-float columns in memory instead (``retention.HeldColumns``). Re-aggregating a run, or a resumed one, gives the
-same files byte for byte.
+float columns in memory instead (``retention.HeldColumns``). Re-aggregating a run, or a resumed one,
+gives the same files byte for byte.
 """
 
 import json
@@ -198,7 +198,7 @@ def aggregate_run(run_dir: Path, truth=None, data: RunData | None = None) -> dic
     moments = data.stats.moments()
     counts = _counts(data)
     table = summary(moments, data.percentiles)
-    figures = case_figures(run_dir, data, moments)  # drawn in the figure process while the analysis runs
+    figures = case_figures(run_dir, data)  # drawn in the figure process while the analysis runs
     outputs = outputs_among(moments.names)
     inputs = [name for name in moments.names if name not in outputs]
     analysis = _analysis(run_dir, table, data, moments.n)  # adds std_linear to the table

@@ -147,7 +147,7 @@ def _plotted(budget: pd.DataFrame) -> list[str]:
     return [v for v in BUDGET_PLOT_OUTPUTS if v in set(budget["variable"])]
 
 
-def analysis_figure(run_dir: Path, res) -> list:
+def budget_figures(run_dir: Path, res) -> list:
     """``budget.png`` sent to the figure process: its future, or none without a budget to plot."""
     if res is None or res.budget is None or not _plotted(res.budget):
         return []

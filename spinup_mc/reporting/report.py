@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .analysis_sections import analysis_figure, analysis_sections, linear_h_direction, requirement_section
+from .analysis_sections import analysis_sections, budget_figures, linear_h_direction, requirement_section
 from .markdown import markdown_table
 from .plotting import draw, figure
 from .sky import sky_figure, sky_section
@@ -58,7 +58,7 @@ def _running_std(values):
     return n[1:], np.sqrt(var[1:])
 
 
-def _shown(n, std):
+def _thinned(n, std):
     """About 1000 points of a running std: what a log axis shows (the rest only cost drawing time)."""
     if len(n) > 2000:
         at = np.unique(np.geomspace(1, len(n), 1000).astype(np.int64)) - 1
@@ -146,7 +146,7 @@ def _worst_section(run_dir: Path, data, n=10, by="h_angle") -> list[str]:
     ]
 
 
-def case_figures(run_dir: Path, data, moments) -> list:
+def case_figures(run_dir: Path, data) -> list:
     """The figures of the cases alone (histograms, convergence), sent to the figure process as soon as
     the aggregation has the cases: it draws them while the analysis runs. From the kept rows where there
     are any, else from the statistics of every case. Their futures, for ``write_report``."""
@@ -160,7 +160,7 @@ def case_figures(run_dir: Path, data, moments) -> list:
         futures.append(draw(_histogram, run_dir / f"{name}_hist.png", counts, edges, f"{name} (mrad)", title))
     h_angle = data.column("h_angle")
     running = _running_std(h_angle) if h_angle is not None else data.stats.cumulative("h_angle")
-    futures.append(draw(_convergence, run_dir / "convergence.png", *_shown(*running)))
+    futures.append(draw(_convergence, run_dir / "convergence.png", *_thinned(*running)))
     return futures
 
 
@@ -177,7 +177,7 @@ def analysis_figures(run_dir: Path, data, moments, analysis=None, sky=None) -> l
     futures = [draw(_h_direction, run_dir / "h_direction.png", hx, hy, mean, cov, linear)]
     if sky is not None:
         futures.append(draw(sky_figure, run_dir / "sky.png", sky))
-    return futures + analysis_figure(run_dir, analysis)
+    return futures + budget_figures(run_dir, analysis)
 
 
 def write_report(
@@ -189,7 +189,7 @@ def write_report(
     Returns once every figure is saved."""
     run_dir = Path(run_dir)
     if figures is None:
-        figures = case_figures(run_dir, data, moments) + analysis_figures(run_dir, data, moments, analysis, sky)
+        figures = case_figures(run_dir, data) + analysis_figures(run_dir, data, moments, analysis, sky)
     rejected = "; ".join(f"{k}: {v}" for k, v in counts["rejected"].items()) or "none"
     lines = [
         "# spinup_mc Monte Carlo report",
