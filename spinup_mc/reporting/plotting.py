@@ -99,9 +99,10 @@ def start() -> None:
 
 
 def draw(fn, *args) -> Future:
-    """``fn(*args)`` in the figure process; the future's ``result()`` returns once the figure is saved and
-    raises what ``fn`` raised. ``fn``: a module-level function; ``args``: small and picklable (counts
-    and a sample, not every case)."""
+    """``fn(*args)`` in the figure process; the future's ``result()`` returns once the figure is saved, or
+    raises a ``RuntimeError`` that carries ``fn``'s traceback. ``fn``: a module-level function; ``args``:
+    picklable, and they cross a pipe, so what the figure shows (counts, a sample of the cases) rather than
+    the columns it comes from."""
     start()
     return _PROCESS[0].send(fn, args)
 
