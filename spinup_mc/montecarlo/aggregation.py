@@ -9,6 +9,7 @@ gives the same files byte for byte.
 """
 
 import json
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
@@ -54,7 +55,9 @@ def run_settings(run_dir: Path) -> Settings | None:
 
 class RunData:
     """A complete run as the aggregation reads it: the merged statistics and the rows its retention
-    policy kept, every file verified on opening (``statfiles.CorruptFileError`` names a bad one)."""
+    policy kept, every file verified on opening (``statfiles.CorruptFileError`` names a bad one).
+    ``columns``: the float columns of every row when the caller holds them (``retention.HeldColumns``);
+    the parts are then not read for them."""
 
     def __init__(self, run_dir: Path, columns: dict[str, np.ndarray] | None = None):
         self.run_dir = Path(run_dir)
@@ -187,7 +190,9 @@ def truth_check(rows: pd.DataFrame | None, rtol: float, checkpoints: int, sequen
     return pd.DataFrame(out)
 
 
-def aggregate_run(run_dir: Path, truth=None, data: RunData | None = None) -> dict:
+def aggregate_run(
+    run_dir: Path, truth: pd.DataFrame | Callable[[], pd.DataFrame] | None = None, data: RunData | None = None
+) -> dict:
     """Write summary.parquet/.csv, covariance.parquet, sensitivity.parquet, report.md and the analysis
     outputs of the run's stored config (``analyse``: requirements, linear covariance, budget, Sobol).
     ``truth``: the truth check's table, or the function that computes it, called once the analysis'
