@@ -45,6 +45,12 @@ def _frexp_keys(x: np.ndarray, n: int) -> np.ndarray:
     return k
 
 
+def _top_shift(n: int) -> np.uint64:
+    """How far the magnitude's bits shift right to leave ``top`` (``_normal_parts``): ``j`` keeps the
+    ``log2 n`` mantissa bits below them."""
+    return np.uint64(53 - n.bit_length())
+
+
 def _normal_parts(x: np.ndarray, n: int):
     """``(top, negative, odd)``: for a normal number (biased exponent ``E``, mantissa bits ``f``),
     ``frexp`` gives ``e = E - 1022`` and ``j = f >> (52 - log2 n)``, so its key's magnitude ``e n + j +
@@ -52,7 +58,7 @@ def _normal_parts(x: np.ndarray, n: int):
     operations a value. ``odd``: the values that are not normal numbers (zeros, subnormals, inf, NaN)."""
     bits = np.ascontiguousarray(x, dtype=np.float64).view(np.uint64)
     magnitude = bits & _MAGNITUDE
-    top = (magnitude >> np.uint64(53 - n.bit_length())).view(np.int64)
+    top = (magnitude >> _top_shift(n)).view(np.int64)
     odd = (magnitude < _SMALLEST_NORMAL) | (magnitude >= _INF_BITS)
     return top, (bits >> np.uint64(63)).view(np.int64), odd
 
@@ -161,7 +167,7 @@ class QuantileSketch:
         lo, hi = index.min(), index.max()  # the magnitudes are monotonic in |x|: one check for every value
         if lo < _SMALLEST_NORMAL or hi >= _INF_BITS:  # zeros, subnormals, inf or NaN (rare): the general path
             return self._add_keys(keys(values, self.n_per_octave))
-        shift = np.uint64(53 - self.n_per_octave.bit_length())
+        shift = _top_shift(self.n_per_octave)
         first, last = int(lo >> shift), int(hi >> shift)
         index >>= shift
         index -= np.uint64(first)

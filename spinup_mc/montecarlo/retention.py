@@ -49,8 +49,9 @@ class HeldColumns:
     """The float columns of the rows of every chunk of a run, in chunk order, when they fit in
     ``COLUMNS_IN_MEMORY``: the run's own aggregation takes them instead of reading back the parts it
     has just written (the same values in the same order; ``aggregate.py`` and a resumed run read them).
-    Copied into one array of ``n_rows`` (at most: the run's cases) per column: one allocation (on huge
-    pages), so that each chunk's buffers are freed and reused as before."""
+    Copied into one array of ``n_rows`` (at most: the run's cases) per column: one allocation (which
+    NumPy asks the kernel to back with huge pages), so that each chunk's buffers are freed and reused
+    as before."""
 
     def __init__(self, n_rows: int):
         self.n_rows, self.filled = n_rows, 0

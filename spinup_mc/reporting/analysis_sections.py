@@ -149,9 +149,8 @@ def _plotted(budget: pd.DataFrame) -> list[str]:
 
 def budget_figures(run_dir: Path, res) -> list:
     """``budget.png`` sent to the figure process: its future, or none without a budget to plot."""
-    if res is None or res.budget is None or not _plotted(res.budget):
-        return []
-    return [draw(_budget_figure, Path(run_dir) / "budget.png", res.budget, _plotted(res.budget))]
+    shown = [] if res is None or res.budget is None else _plotted(res.budget)
+    return [draw(_budget_figure, Path(run_dir) / "budget.png", res.budget, shown)] if shown else []
 
 
 def _budget_section(res) -> list[str]:
