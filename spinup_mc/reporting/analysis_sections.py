@@ -5,8 +5,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from . import figures
 from .markdown import markdown_table
-from .plotting import draw, figure
+from .plotting import draw
 
 BUDGET_PLOT_OUTPUTS = ("h_angle", "hx", "hy", "nutation")
 
@@ -128,20 +129,6 @@ def _linear_section(res, table) -> list[str]:
     ]
 
 
-def _budget_figure(path: Path, budget: pd.DataFrame, shown: list[str]):
-    longest = max(len(str(s)) for s in budget["source"])  # the labels' room: 7 pt, about 0.06 in a letter
-    left = 0.2 + 0.06 * longest
-    plt, fig, axes = figure((3.2 * len(shown) + left, 3.6), len(shown), margins=(left, 0.5, 0.15, 0.3))
-    for ax, name in zip(np.atleast_1d(axes), shown):
-        rows = budget[budget["variable"] == name]
-        ax.barh(rows["source"], rows["variance_fraction"], color="C0" if rows["method"].iloc[0] == "linear" else "C1")
-        ax.set(title=f"{name} ({rows['method'].iloc[0]})", xlabel="variance fraction")
-        ax.invert_yaxis()
-        ax.tick_params(axis="y", labelsize=7)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
 def _plotted(budget: pd.DataFrame) -> list[str]:
     """The outputs of ``budget.png``."""
     return [v for v in BUDGET_PLOT_OUTPUTS if v in set(budget["variable"])]
@@ -150,7 +137,15 @@ def _plotted(budget: pd.DataFrame) -> list[str]:
 def budget_figures(run_dir: Path, res) -> list:
     """``budget.png`` sent to the figure process: its future, or none without a budget to plot."""
     shown = [] if res is None or res.budget is None else _plotted(res.budget)
-    return [draw(_budget_figure, Path(run_dir) / "budget.png", res.budget, shown)] if shown else []
+    if not shown:
+        return []
+    budget = res.budget
+    panels = []
+    for name in shown:
+        rows = budget[budget["variable"] == name]
+        panels.append((name, rows["method"].iloc[0], list(rows["source"]), rows["variance_fraction"].to_numpy()))
+    longest = max(len(str(s)) for s in budget["source"])
+    return [draw(figures.budget, Path(run_dir) / "budget.png", panels, longest)]
 
 
 def _budget_section(res) -> list[str]:

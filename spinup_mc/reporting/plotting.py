@@ -2,12 +2,12 @@
 
 Matplotlib costs a third of a second to import and about 0.1 s a figure, all of it holding the GIL: in
 the run's process that was a second of a warm default run. ``draw`` sends a figure (a module-level
-function that saves one, and its arguments) to the figure process, a Python of its own that imports
-Matplotlib once and draws while the run goes on (its truth check, its Sobol cases); ``draw`` returns a
-future that is done when the file is written. The process starts on the first ``draw`` or at
-``start`` (an entry point calls it first thing, so Matplotlib loads while the run computes), lives
-as long as this one and ends when its pipe closes. The same functions make the same PNG bytes in
-either process.
+function of ``figures`` that saves one, and its arguments) to the figure process, a Python of its own
+that imports Matplotlib and ``figures`` once (not JAX: the package's ``__init__`` does not run there)
+and draws while the run goes on (its truth check, its Sobol cases); ``draw`` returns a future that is
+done when the file is written. The process starts on the first ``draw`` or at ``start`` (an entry
+point calls it first thing, so Matplotlib loads while the run computes), lives as long as this one
+and ends when its pipe closes. The same functions make the same PNG bytes in either process.
 """
 
 import importlib
@@ -18,8 +18,21 @@ import sys
 import threading
 import traceback
 from concurrent.futures import Future
+from pathlib import Path
 
-_SERVE = "from spinup_mc.reporting.plotting import serve; serve()"
+# The figure process imports this module and ``figures`` alone: the packages above them stand as empty
+# modules on their directories, so their ``__init__``s (JAX's import, 0.85 s of a core) do not run there,
+# and the functions pickled here by their names (``spinup_mc.reporting.figures.histogram``) resolve.
+_HERE = Path(__file__).resolve().parent
+_PACKAGES = [(__package__.rpartition(".")[0], str(_HERE.parent)), (__package__, str(_HERE))]  # outermost first
+_SERVE = f"""
+import sys, types
+for name, path in {_PACKAGES!r}:
+    sys.modules[name] = package = types.ModuleType(name)
+    package.__path__ = [path]
+from {__name__} import serve
+serve()
+"""
 
 
 def pyplot():
@@ -30,25 +43,6 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def figure(size, ncols=1, margins=(0.75, 0.5, 0.15, 0.35), gap=None):
-    """``(plt, fig, axes)``: ``ncols`` panels on a figure of ``size`` (in), its ``margins`` (left, bottom,
-    right, top) and the ``gap`` between panels (default: the left margin) set in inches. Fixed margins,
-    not ``tight_layout``: that draws the figure once more to measure its labels, and was half of a
-    report's time in figures."""
-    plt = pyplot()
-    (width, height), (left, bottom, right, top) = size, margins
-    gap = left if gap is None else gap
-    fig, axes = plt.subplots(1, ncols, figsize=size)
-    fig.subplots_adjust(
-        left=left / width,
-        bottom=bottom / height,
-        right=1 - right / width,
-        top=1 - top / height,
-        wspace=gap * ncols / (width - left - right - (ncols - 1) * gap),  # the gap over a panel's width
-    )
-    return plt, fig, axes
 
 
 class _FigureProcess:
@@ -113,7 +107,7 @@ def serve() -> None:
     jobs, results = sys.stdin.buffer, sys.stdout.buffer
     sys.stdout = sys.stderr
     pyplot()
-    importlib.import_module("spinup_mc.reporting.report")  # the report's figures, before the first is sent
+    importlib.import_module(f"{__package__}.figures")  # the report's figures, before the first is sent
     while True:
         try:
             fn, args = pickle.load(jobs)

@@ -5,50 +5,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from . import figures
 from .analysis_sections import analysis_sections, budget_figures, linear_h_direction, requirement_section
 from .markdown import markdown_table
-from .plotting import draw, figure
+from .plotting import draw
 from .sky import sky_figure, sky_section
 
 _SCATTER_POINTS = 5000
-
-
-def _ellipse(mean, cov, k):
-    """Points of the ellipse at Mahalanobis distance k (k = 1: "1-sigma")."""
-    vals, vecs = np.linalg.eigh(cov)
-    a = np.linspace(0, 2 * np.pi, 200)
-    circle = np.stack([np.cos(a), np.sin(a)])
-    return mean[:, None] + k * vecs @ (np.sqrt(np.clip(vals, 0, None))[:, None] * circle)
-
-
-def _h_direction(path, hx, hy, mean, cov, linear=None):
-    """The kept cases (none for retention.rows=none) and the ellipses of every case's moments."""
-    plt, fig, ax = figure((5.5, 5))
-    if hx is not None:
-        ax.plot(hx * 1e3, hy * 1e3, ".", ms=2, alpha=0.4, label="cases")
-    for k, style in ((1, "-"), (3, "--")):
-        e = _ellipse(mean, cov, k) * 1e3
-        ax.plot(e[0], e[1], style, color="C3", label=f"{k}-sigma ellipse")
-    if linear is not None:  # (mean, cov) of the linear covariance analysis
-        e = _ellipse(*linear, 3) * 1e3
-        ax.plot(e[0], e[1], ":", color="k", label="3-sigma ellipse, linear covariance")
-    ax.set(
-        xlabel="hx (mrad, inertial)",
-        ylabel="hy (mrad, inertial)",
-        title="Final H direction (inertial transverse components)",
-    )
-    ax.axis("equal")
-    ax.legend(fontsize=8, loc="upper right")  # (not "best": it tests every place against every point)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
-def _histogram(path, counts, edges, label, title):
-    plt, fig, ax = figure((5.5, 3.5))
-    ax.stairs(counts, edges, fill=True)  # one artist, not 60 bars
-    ax.set(xlabel=label, ylabel="cases", title=title)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def _running_std(values):
@@ -64,18 +27,6 @@ def _thinned(n, std):
         at = np.unique(np.geomspace(1, len(n), 1000).astype(np.int64)) - 1
         n, std = n[at], std[at]
     return n, std
-
-
-def _convergence(path, n, std):
-    plt, fig, ax = figure((5.5, 3.5))
-    ax.semilogx(n, std * 1e3, ".-" if len(n) < 50 else "-")
-    ax.set(
-        xlabel="number of cases n (in case-id order)",
-        ylabel="std of h_angle (mrad)",
-        title="Convergence: running std of h_angle",
-    )
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def _truth_section(truth: pd.DataFrame | None) -> list[str]:
@@ -157,10 +108,10 @@ def case_figures(run_dir: Path, data) -> list:
         if values is None:
             values, weights = data.stats.sketches[name].histogram()
         counts, edges = np.histogram(values * 1e3, bins=60, weights=weights)
-        futures.append(draw(_histogram, run_dir / f"{name}_hist.png", counts, edges, f"{name} (mrad)", title))
+        futures.append(draw(figures.histogram, run_dir / f"{name}_hist.png", counts, edges, f"{name} (mrad)", title))
     h_angle = data.column("h_angle")
     running = _running_std(h_angle) if h_angle is not None else data.stats.cumulative("h_angle")
-    futures.append(draw(_convergence, run_dir / "convergence.png", *_thinned(*running)))
+    futures.append(draw(figures.convergence, run_dir / "convergence.png", *_thinned(*running)))
     return futures
 
 
@@ -174,9 +125,9 @@ def analysis_figures(run_dir: Path, data, moments, analysis=None, sky=None) -> l
     if hx is not None:
         hx, hy = hx[:_SCATTER_POINTS], hy[:_SCATTER_POINTS]
     mean, linear = moments.mean[[i, j]], linear_h_direction(analysis)
-    futures = [draw(_h_direction, run_dir / "h_direction.png", hx, hy, mean, cov, linear)]
+    futures = [draw(figures.h_direction, run_dir / "h_direction.png", hx, hy, mean, cov, linear)]
     if sky is not None:
-        futures.append(draw(sky_figure, run_dir / "sky.png", sky))
+        futures.append(sky_figure(run_dir / "sky.png", sky))
     return futures + budget_figures(run_dir, analysis)
 
 

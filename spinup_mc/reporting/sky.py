@@ -13,7 +13,8 @@ import numpy as np
 
 from ..model.attitude import angle_between
 from ..model.pointing import Pointing, tangent_basis
-from .plotting import figure
+from . import figures
+from .plotting import draw
 
 
 class Sky(NamedTuple):
@@ -34,41 +35,11 @@ def _projected(u, pointing, reference):
 
 
 def sky_figure(path, sky: Sky):
-    """``sky.png``: the whole turn, and the end about the target with the requirements' circles."""
-    plt, fig, axes = figure((10, 4.8), 2)
-    ring = np.linspace(0, 2 * np.pi, 200)
-    for ax, zoom in zip(axes, (False, True)):
-        for i, p in enumerate(sky.paths):
-            x, y = _projected(p, sky.pointing, sky.reference)
-            if i == 0:
-                ax.plot(x, y, "-", color="k", lw=1.2, zorder=3, label="nominal")
-            else:
-                ax.plot(x, y, "-", color="C0", lw=0.5, alpha=0.5, label="kept cases" if i == 1 else None)
-        if sky.ends is not None and zoom:
-            x, y = _projected(sky.ends, sky.pointing, sky.reference)
-            ax.plot(x, y, ".", ms=2, color="C1", alpha=0.4, label="end H, kept cases")
-        for k, (name, radius) in enumerate(sky.circles):
-            r = np.rad2deg(radius)
-            ax.plot(
-                r * np.cos(ring), r * np.sin(ring), "--", color=f"C{3 + k}", label=f"{name}: h_error <= {r:.3g} deg"
-            )
-        ax.plot(0, 0, "x", color="C3", ms=9, mew=2, label="target")
-        x0, y0 = _projected(np.asarray(sky.pointing.start), sky.pointing, sky.reference)
-        ax.plot(x0, y0, "o", color="k", ms=5, label="start H (nominal)")
-        if zoom:
-            r = np.rad2deg(max([radius for _, radius in sky.circles], default=0.0))
-            if sky.ends is not None:
-                x, y = _projected(sky.ends, sky.pointing, sky.reference)
-                r = max(r, float(np.max(np.hypot(x, y))))
-            title = "About the target"
-        else:
-            r, title = float(np.hypot(x0, y0)), "The turn of H"
-        ax.set(xlim=(-1.15 * r, 1.15 * r), ylim=(-1.15 * r, 1.15 * r), title=title)
-        ax.set(xlabel="deg, in the plane of the target and the reference", ylabel="deg, normal to it")
-        ax.set_aspect("equal")
-        ax.legend(fontsize=7, loc="upper right")
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    """``sky.png`` (``figures.sky``) sent to the figure process, projected here: its future."""
+    ends = None if sky.ends is None else _projected(sky.ends, sky.pointing, sky.reference)
+    paths = [_projected(p, sky.pointing, sky.reference) for p in sky.paths]
+    start = _projected(np.asarray(sky.pointing.start), sky.pointing, sky.reference)
+    return draw(figures.sky, path, paths, ends, start, sky.circles)
 
 
 def sky_section(sky: Sky | None) -> list[str]:
