@@ -14,7 +14,9 @@ from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, ValidationError
 
 from spinup_mc.analysis import budget, requirements, sobol
+from spinup_mc.analysis.linear import LinearCovariance
 from spinup_mc.dispersions import sampling
+from spinup_mc.montecarlo import aggregation
 from spinup_mc.montecarlo.aggregation import aggregate_run
 from spinup_mc.montecarlo.chunks import run_cases
 from spinup_mc.propagation import segments
@@ -144,3 +146,30 @@ def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):
     aggregate_run(out)
     assert (out / "sobol.parquet").read_bytes() == sobol_bytes
     assert segments.built() == before  # the same kernels, as the run's
+    _the_nominal_and_the_linear_covariance_are_recalled_as_sobol_is(out, plan)
+
+
+def _the_nominal_and_the_linear_covariance_are_recalled_as_sobol_is(out, plan):
+    """``nominal.json`` and ``linear_covariance.json`` (``montecarlo.memo``): a record of this config and
+    code is taken as it stands (a changed value shows), one of another key is computed again."""
+    held = json.loads((out / "nominal.json").read_text())
+    assert held["nominal"] == plan.nominal_dict  # the run's own solve (its timed t_f), bit for bit
+    for key, t_f in ((held["key"], 100.0), ("another config or code", plan.nominal_dict["t_f"])):
+        (out / "nominal.json").write_text(
+            json.dumps({**held, "key": key, "nominal": {**held["nominal"], "t_f": 100.0}})
+        )
+        aggregation._SETTINGS.clear()
+        assert aggregation.run_settings(out).plan.nominal_dict["t_f"] == t_f
+    assert json.loads((out / "nominal.json").read_text()) == held  # solved again, and kept
+
+    std = pd.read_parquet(out / "summary.parquet").set_index("variable")["std_linear"]
+    record = json.loads((out / "linear_covariance.json").read_text())
+    body = {k: v for k, v in record.items() if k != "key"}
+    assert json.dumps(LinearCovariance.from_record(body).record()) == json.dumps(body)  # exact round trip
+    for key, factor in ((record["key"], 4.0), ("another config or code", 1.0)):
+        quadrupled = (4 * np.array(record["covariance"])).tolist()
+        (out / "linear_covariance.json").write_text(json.dumps({**record, "key": key, "covariance": quadrupled}))
+        aggregate_run(out)
+        again = pd.read_parquet(out / "summary.parquet").set_index("variable")["std_linear"]
+        np.testing.assert_array_equal(again.to_numpy(), std.to_numpy() * np.sqrt(factor))
+    assert json.loads((out / "linear_covariance.json").read_text()) == record

@@ -45,6 +45,25 @@ class LinearCovariance(NamedTuple):
     def std(self) -> pd.Series:
         return pd.Series(np.sqrt(np.diag(self.covariance.to_numpy())), index=self.covariance.index)
 
+    def record(self) -> dict:
+        """As JSON (``from_record`` gives it back, bit for bit)."""
+        return {
+            "outputs": list(self.mean.index),
+            "inputs": list(self.jacobian.columns),
+            "mean": self.mean.tolist(),
+            "jacobian": self.jacobian.to_numpy().tolist(),
+            "covariance": self.covariance.to_numpy().tolist(),
+        }
+
+    @classmethod
+    def from_record(cls, record: dict) -> "LinearCovariance":
+        outputs, inputs = record["outputs"], record["inputs"]
+        return cls(
+            pd.Series(np.array(record["mean"], dtype=np.float64), index=outputs),
+            pd.DataFrame(np.array(record["jacobian"], dtype=np.float64), index=outputs, columns=inputs),
+            pd.DataFrame(np.array(record["covariance"], dtype=np.float64), index=outputs, columns=outputs),
+        )
+
 
 def sources(plan: Plan) -> list[Source]:
     """The plan's independent sources with their exact covariances (truncated normal, uniform and

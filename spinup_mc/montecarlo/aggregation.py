@@ -26,9 +26,10 @@ from ..propagation.chain import propagate_columns
 from ..reporting.dictionary import SUMMARY, unit, write_table
 from ..reporting.report import analysis_figures, case_figures, write_report
 from ..reporting.sweep import write_sweep_report
-from ..settings import Settings, load_settings
+from ..settings import Settings, load_settings, solved_nominal
+from . import memo
 from .analyse import analyse_run
-from .chunks import META_PREFIX, parts, run_config
+from .chunks import META_PREFIX, parts, run_metadata_of
 from .looks import settings_at_stop, stopped
 from .retention import COLUMNS_IN_MEMORY, truth_positions
 from .shards import manifest, require_complete
@@ -43,13 +44,21 @@ _SETTINGS: dict[str, Settings] = {}  # a stored config's settings, loaded once p
 
 
 def run_settings(run_dir: Path) -> Settings | None:
-    """The settings of the run's stored config; None when it is not a Monte Carlo config."""
-    cfg = run_config(run_dir)
+    """The settings of the run's stored config; None when it is not a Monte Carlo config. Its nominal as
+    the closed form solved it comes from ``nominal.json`` when the same config and code wrote it
+    (``memo``), and goes there otherwise."""
+    text = run_metadata_of(run_dir)[f"{META_PREFIX}config"]
+    cfg = yaml.safe_load(text)
     if not (isinstance(cfg, dict) and "spacecraft" in cfg):
         return None
     key = json.dumps(cfg, sort_keys=True, default=str)
     if key not in _SETTINGS:
-        _SETTINGS[key] = load_settings(cfg)
+        path = Path(run_dir) / "nominal.json"
+        from_file = bool((cfg.get("uncertainty") or {}).get("path"))  # its columns shape the plan: solved each time
+        held = None if from_file else memo.recall(path, text)
+        _SETTINGS[key] = load_settings(cfg, solved=held)
+        if held is None and not from_file:
+            memo.keep(path, text, solved_nominal(_SETTINGS[key]))
     return _SETTINGS[key]
 
 

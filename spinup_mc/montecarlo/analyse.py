@@ -2,11 +2,9 @@
 
 ``analyse_run`` writes ``requirements.parquet``, ``linear_covariance.parquet``, ``budget.parquet``
 and ``sobol.parquet`` from the settings of a run's stored config, so re-aggregating a run
-re-creates them.
+re-creates them (the linear covariance and Sobol's indices from their records, ``memo``).
 """
 
-import hashlib
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,12 +12,12 @@ import numpy as np
 import pandas as pd
 
 from ..analysis.budget import combined_budget, linear_budget, linear_holds, sobol_budget
-from ..analysis.linear import covariance_long, plan_linear_covariance, sources
+from ..analysis.linear import LinearCovariance, covariance_long, plan_linear_covariance, sources
 from ..analysis.requirements import COLUMNS, STOPPING_COLUMNS, requirements_table
 from ..analysis.sobol import kernel_model, sobol_indices
 from ..analysis.stopping import judged_at_look
-from ..propagation.programs import code_digest
 from ..settings import AnalysisSettings, Settings
+from . import memo
 from .looks import read_stopping
 from .timings import stage
 
@@ -39,14 +37,10 @@ class AnalysisResult:
 
 def _sobol(path: Path, settings: Settings):
     """``sobol.parquet`` and its info: computed, or read back when ``sobol.json`` says the same config
-    and code computed it (re-aggregating a run does not propagate its Sobol cases again). The key
-    stays out of the Parquet file, which a sharded run must write byte for byte as one job does."""
-    key = hashlib.sha256((settings.config_yaml + code_digest()).encode()).hexdigest()
-    record = path.with_suffix(".json")
-    if path.exists() and record.exists():
-        held = json.loads(record.read_text())
-        if held.get("key") == key:
-            return pd.read_parquet(path), {**held["info"], "reused": True}
+    and code computed it (``memo``: re-aggregating a run does not propagate its Sobol cases again)."""
+    held = memo.recall(path.with_suffix(".json"), settings.config_yaml)
+    if held is not None and path.exists():
+        return pd.read_parquet(path), {**held["info"], "reused": True}
     s, plan, run = settings.analysis, settings.plan, settings.run
     method = "analytic" if run.method == "auto" else run.method  # Sobol samples stay near the nominal
     options = dict(method=method, checkpoints=run.checkpoints, chunk_size=run.chunk_size, rtol=run.truth_rtol)
@@ -55,8 +49,20 @@ def _sobol(path: Path, settings: Settings):
         plan, model, s.sobol_n_base, run.seed, num_resamples=s.sobol_resamples, conf_level=s.sobol_conf_level
     )
     sobol.to_parquet(path, index=False)
-    record.write_text(json.dumps({"key": key, "info": info}))
+    memo.keep(path.with_suffix(".json"), settings.config_yaml, {"info": info})
     return sobol, info
+
+
+def _linear(path: Path, settings: Settings) -> LinearCovariance:
+    """The linear covariance at the plan's nominal: computed, or read back from ``path`` when the same
+    config and code computed it (``memo``)."""
+    held = memo.recall(path, settings.config_yaml)
+    if held is not None:
+        return LinearCovariance.from_record(held)
+    plan, run = settings.plan, settings.run
+    linear = plan_linear_covariance(plan, plan.outputs, run.checkpoints, run.chunk_size)
+    memo.keep(path, settings.config_yaml, linear.record())
+    return linear
 
 
 def _requirements(requirements, verify, stopping: dict | None) -> pd.DataFrame:
@@ -81,8 +87,7 @@ def analyse_run(run_dir: Path, settings: Settings, table: pd.DataFrame, verify) 
     linear_rows = None
     if s.linear and plan.dispersed:
         with stage("linear"):
-            run = settings.run
-            res.linear = plan_linear_covariance(plan, plan.outputs, run.checkpoints, run.chunk_size)
+            res.linear = _linear(run_dir / "linear_covariance.json", settings)
         cov = res.linear.covariance
         covariance_long(cov).to_parquet(run_dir / "linear_covariance.parquet", index=False)
         std_linear = res.linear.std

@@ -18,6 +18,7 @@ from .config import (
     analysis_settings,
     cache_settings,
     load_settings,
+    solved_nominal,
 )
 
 __all__ = [
@@ -30,6 +31,7 @@ __all__ = [
     "Shard",
     "StoppingSettings",
     "load_settings",
+    "solved_nominal",
     "cache_settings",
     "analysis_settings",
 ]

@@ -17,6 +17,7 @@ from ..dispersions.sampling import Plan, make_plan
 from ..dispersions.targets import aimed
 from ..dispersions.timers import timed
 from ..model.columns import METHODS, OUTPUTS, PRODUCTS, TILTS
+from ..model.pointing import Pointing
 
 REQUIREMENT_VARIABLES = OUTPUTS + ("phi_xy_max",)
 # keys that do not change a run's numbers: left out of the configuration stored in its parts
@@ -288,15 +289,31 @@ def cache_settings(cfg: dict | DictConfig) -> CacheSettings:
     return CacheSettings(bool(cache.get("enabled", True)), cache.get("dir"))
 
 
-def _timed(plan: Plan, run: RunSettings) -> tuple[Plan, RunSettings]:
+def _timed(plan: Plan, run: RunSettings, solved: dict | None = None) -> tuple[Plan, RunSettings]:
     """The plan with its timed burns' nominal durations and its train aimed at its target, from the
-    closed form (``timers``, ``targets``; the cases file's filled columns with them)."""
-    timed_plan = aimed(timed(plan, run.chunk_size, run.checkpoints), run.checkpoints)
+    closed form (``timers``, ``targets``), or from ``solved`` (``solved_nominal``: what that gave for
+    the same config and code); the cases file's filled columns with them."""
+    timed_plan = _recalled(plan, solved) or aimed(timed(plan, run.chunk_size, run.checkpoints), run.checkpoints)
     if run.cases is not None and timed_plan is not plan:
         nominal = timed_plan.nominal_dict
         filled = tuple((name, nominal[name]) for name, _ in run.cases.filled)
         run = replace(run, cases=replace(run.cases, filled=filled, plan=timed_plan))
     return timed_plan, run
+
+
+def solved_nominal(settings: "Settings") -> dict:
+    """What ``load_settings`` took from the closed form, as JSON: the plan's nominal (its timed burns, its
+    aimed train) and pointing. ``load_settings(cfg, solved=...)`` takes it instead of solving again."""
+    pointing = settings.plan.pointing
+    return {"nominal": dict(settings.plan.nominal), "pointing": None if pointing is None else list(pointing)}
+
+
+def _recalled(plan: Plan, solved: dict | None) -> Plan | None:
+    """``plan`` with ``solved``'s nominal and pointing; None without one, or with one of other inputs."""
+    if solved is None or list(solved["nominal"]) != [name for name, _ in plan.nominal]:
+        return None
+    pointing = solved["pointing"] and Pointing(*(tuple(float(c) for c in v) for v in solved["pointing"]))
+    return replace(plan, nominal=tuple((k, float(v)) for k, v in solved["nominal"].items()), pointing=pointing)
 
 
 _TRAIN_KEYS = ("reference", "target", "count", "width", "fire_at", "every")
@@ -310,11 +327,12 @@ def _without_unset_trains(maneuver: dict) -> dict:
     return out
 
 
-def load_settings(cfg: dict | DictConfig) -> Settings:
+def load_settings(cfg: dict | DictConfig, solved: dict | None = None) -> Settings:
     """Validated settings from a Monte Carlo config (a ``DictConfig`` is resolved first). Every input
     error is raised here, before any case is drawn or any kernel compiled; a cases file is validated
     in one streaming pass. Then the timed burns' durations come from the closed form's nominal
-    (``dispersions.timers``: the run's first programs, so turn the compilation cache on before)."""
+    (``dispersions.timers``: the run's first programs, so turn the compilation cache on before), or
+    from ``solved`` (``solved_nominal`` of the same config, by the same code)."""
     plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
     shard = Shard(**(plain.get("shard") or {})).check()
     run = _run_settings(plain)
@@ -334,7 +352,7 @@ def load_settings(cfg: dict | DictConfig) -> Settings:
         identity["shard"] = {"count": shard.count}  # every shard of a run has the same identity
     identity["n_samples"] = run.n_samples  # the number of rows, for cases from a file
     allocate = allocate_settings(plain, plan, analysis)
-    plan, run = _timed(plan, run)  # last: every input error is raised before it
+    plan, run = _timed(plan, run, solved)  # last: every input error is raised before it
     return Settings(
         plan=plan,
         run=run,
