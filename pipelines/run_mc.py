@@ -66,7 +66,7 @@ def _run(cfg, run_dir, overrides, multirun):
     threading.Thread(target=_import_late_stages, daemon=True, name="spinup_mc-imports").start()
     import jax
 
-    from spinup_mc.montecarlo.aggregation import finish_run
+    from spinup_mc.montecarlo.aggregation import finish_run, keep_nominal
     from spinup_mc.montecarlo.chunks import run_cases
     from spinup_mc.montecarlo.looks import run_decided
     from spinup_mc.montecarlo.shards import IncompleteRunError, claim, shard_label
@@ -78,6 +78,7 @@ def _run(cfg, run_dir, overrides, multirun):
     settings = load_settings(cfg)  # every input error is raised here, before any case is drawn
     s, shard = settings.run, settings.shard
     claim(run_dir, settings.config_yaml, s.n_chunks, shard.count, list(overrides))
+    keep_nominal(run_dir, settings)  # the aggregation's settings need not solve it again
     name = shard_label(shard.index, shard.count)
     chunks = shard.chunks(s.n_chunks)
     args = (settings.plan, s, run_dir, settings.config_yaml, settings.progress)

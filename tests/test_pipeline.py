@@ -192,6 +192,9 @@ def test_cli_smoke_run(tmp_path):
         "h_angle_hist.png",
         "nutation_hist.png",
         "convergence.png",
+        "nominal.json",  # what a re-aggregation recalls instead of loading the closed form (montecarlo.memo)
+        "linear_covariance.json",
+        "sobol.json",
     ):
         assert (out / name).exists(), name
     cases = pd.read_parquet(out / "cases")

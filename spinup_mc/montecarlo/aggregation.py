@@ -38,6 +38,7 @@ from .statfiles import load_run, read_parquet
 from .timings import stage
 
 KEY_OUTPUTS = ("h_angle", "nutation", "hx", "hy", "wx", "wy", "wz")
+NOMINAL = "nominal.json"  # the run's solved nominal (``memo``)
 
 
 _SETTINGS: dict[str, Settings] = {}  # a stored config's settings, loaded once per process (its timers, its target)
@@ -46,20 +47,25 @@ _SETTINGS: dict[str, Settings] = {}  # a stored config's settings, loaded once p
 def run_settings(run_dir: Path) -> Settings | None:
     """The settings of the run's stored config; None when it is not a Monte Carlo config. Its nominal as
     the closed form solved it comes from ``nominal.json`` when the same config and code wrote it
-    (``memo``), and goes there otherwise."""
+    (``memo``, ``keep_nominal``), and goes there otherwise."""
     text = run_metadata_of(run_dir)[f"{META_PREFIX}config"]
     cfg = yaml.safe_load(text)
     if not (isinstance(cfg, dict) and "spacecraft" in cfg):
         return None
     key = json.dumps(cfg, sort_keys=True, default=str)
     if key not in _SETTINGS:
-        path = Path(run_dir) / "nominal.json"
-        from_file = bool((cfg.get("uncertainty") or {}).get("path"))  # its columns shape the plan: solved each time
-        held = None if from_file else memo.recall(path, text)
+        held = memo.recall(Path(run_dir) / NOMINAL, text)
         _SETTINGS[key] = load_settings(cfg, solved=held)
-        if held is None and not from_file:
-            memo.keep(path, text, solved_nominal(_SETTINGS[key]))
+        if held is None:
+            keep_nominal(run_dir, _SETTINGS[key])
     return _SETTINGS[key]
+
+
+def keep_nominal(run_dir: Path, settings: Settings) -> None:
+    """``nominal.json``: the run's nominal as ``settings`` solved it (``run_settings`` recalls it), unless
+    its cases come from a file, whose columns shape the plan."""
+    if settings.run.cases is None:
+        memo.keep(Path(run_dir) / NOMINAL, settings.config_yaml, solved_nominal(settings))
 
 
 class RunData:
