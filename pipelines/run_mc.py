@@ -78,7 +78,7 @@ def _run(cfg, run_dir, overrides, multirun):
     settings = load_settings(cfg)  # every input error is raised here, before any case is drawn
     s, shard = settings.run, settings.shard
     claim(run_dir, settings.config_yaml, s.n_chunks, shard.count, list(overrides))
-    keep_nominal(run_dir, settings)  # the aggregation's settings need not solve it again
+    keep_nominal(run_dir, settings.config_yaml, settings)  # the aggregation's settings need not solve it again
     name = shard_label(shard.index, shard.count)
     chunks = shard.chunks(s.n_chunks)
     args = (settings.plan, s, run_dir, settings.config_yaml, settings.progress)

@@ -57,15 +57,16 @@ def run_settings(run_dir: Path) -> Settings | None:
         held = memo.recall(Path(run_dir) / NOMINAL, text)
         _SETTINGS[key] = load_settings(cfg, solved=held)
         if held is None:
-            keep_nominal(run_dir, _SETTINGS[key])
+            keep_nominal(run_dir, text, _SETTINGS[key])
     return _SETTINGS[key]
 
 
-def keep_nominal(run_dir: Path, settings: Settings) -> None:
-    """``nominal.json``: the run's nominal as ``settings`` solved it (``run_settings`` recalls it), unless
-    its cases come from a file, whose columns shape the plan."""
+def keep_nominal(run_dir: Path, config_yaml: str, settings: Settings) -> None:
+    """``nominal.json``: the run's nominal as ``settings`` solved it, keyed by the config its parts store
+    (``config_yaml``: ``run_settings`` recalls it by that), unless its cases come from a file, whose
+    columns shape the plan."""
     if settings.run.cases is None:
-        memo.keep(Path(run_dir) / NOMINAL, settings.config_yaml, solved_nominal(settings))
+        memo.keep(Path(run_dir) / NOMINAL, config_yaml, solved_nominal(settings))
 
 
 class RunData:
