@@ -9,7 +9,9 @@ gives the same files byte for byte.
 """
 
 import json
+import os
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from functools import partial
 from pathlib import Path
 
@@ -138,6 +140,20 @@ class RunData:
         sketch = self.stats.sketches[name]
         return sketch.percentiles(PERCENTILES), "sketch", sketch.accuracy
 
+    def all_percentiles(self, names) -> dict:
+        """``percentiles`` of each of ``names``: of the rows, those of the columns in memory at once, one
+        column a core (NumPy's partition releases the GIL: 0.6 s of a 10^6 run's 30 columns take 0.3)."""
+        if self.mode != "all":
+            return {name: self.percentiles(name) for name in names}
+        out = {}
+        with ThreadPoolExecutor(len(os.sched_getaffinity(0)) or 1) as pool:
+            for name in names:
+                if name not in out:
+                    self.column(name)  # its batch read, here: the columns in memory stay within bounds
+                    batch = [n for n in names if n not in out and n in self._columns]
+                    out.update(zip(batch, pool.map(exact_percentiles, [self._columns[n] for n in batch])))
+        return out
+
     def requirement(self, req: Requirement, n: int) -> dict:
         """The row of ``requirements.parquet``: exact counts; the tolerance bound from the rows, or the
         conservative end of its sketch bin."""
@@ -218,7 +234,7 @@ def aggregate_run(
     data = data or RunData(run_dir)  # every file verified before anything is written
     moments = data.stats.moments()
     counts = _counts(data)
-    table = summary(moments, data.percentiles)
+    table = summary(moments, data.all_percentiles(moments.names).__getitem__)
     figures = case_figures(run_dir, data)  # drawn in the figure process while the analysis runs
     outputs = outputs_among(moments.names)
     inputs = [name for name in moments.names if name not in outputs]
