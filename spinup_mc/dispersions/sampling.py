@@ -584,9 +584,25 @@ def physical_inputs(plan: Plan) -> tuple[str, ...]:
     return ()
 
 
+PIECE = 16384  # the sampler's largest shape (a run's default chunk): larger batches go in pieces of it
+SMALLEST = 1024  # and its smallest: pieces in between are padded to a power of two
+
+
+def _piece_size(n: int) -> int:
+    """The shape a piece of ``n`` cases is drawn at: the sampler's programs compile for five shapes, not
+    for every chunk size and batch (a draw depends on its case id alone, never on the shape)."""
+    return min(PIECE, max(SMALLEST, 1 << max(n - 1, 0).bit_length()))
+
+
 def sample(plan: Plan, seed: int, case_ids) -> dict[str, np.ndarray]:
     """Inputs (``plan.inputs`` and the ``physical_inputs``) for the given case ids, as NumPy columns."""
     ids = np.asarray(case_ids, dtype=np.uint32)  # NumPy in: no op-by-op dispatch
-    out = _draw(_bits(_case_keys(np.uint32(seed), ids), draws=_draws(plan)), plan=plan)
     names = plan.inputs + physical_inputs(plan)
-    return {k: np.asarray(out[k]) for k in names}
+    pieces = []
+    for start in range(0, max(len(ids), 1), PIECE):
+        piece = ids[start : start + PIECE]
+        padded = np.zeros(_piece_size(len(piece)), np.uint32)
+        padded[: len(piece)] = piece  # (the padding's draws are dropped)
+        out = _draw(_bits(_case_keys(np.uint32(seed), padded), draws=_draws(plan)), plan=plan)
+        pieces.append({k: np.asarray(out[k])[: len(piece)] for k in names})
+    return pieces[0] if len(pieces) == 1 else {k: np.concatenate([p[k] for p in pieces]) for k in names}
