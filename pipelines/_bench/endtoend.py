@@ -5,7 +5,8 @@ covariance, Sobol) with the cache empty (which warms it), then warm; ``run_mc.py
 ``aggregate.py`` on a ``retention.rows=none`` run of ``e2e_none_samples`` cases, whose peak RSS is
 held against a ``rows=none`` run of ``e2e_samples``; ``import
 spinup_mc`` against ``import jax``. The seconds per stage come from each run's ``run.json``; the
-chunk loops' rates are held against ``sm.final_state``'s, measured beside in this process."""
+chunk loops' rates are held against ``sm.final_state``'s, measured in this process just before and just
+after each of those runs (``_bracketed``)."""
 
 import json
 import shutil
@@ -120,6 +121,17 @@ def _rss_vs_smaller(large: dict, small: dict) -> dict:
     }
 
 
+def _bracketed(m: _Measures, s, name, measure, n, overrides) -> tuple[dict, float]:
+    """``m.run(...)`` and ``sm.final_state``'s rate on ``e2e_samples`` cases measured just before and just
+    after it (their mean): this machine's load moves over minutes, and a reference measured once put the
+    same loops at 0.62x and at 0.87x."""
+    before = kernel_rate(s["e2e_samples"], s)
+    row = m.run(name, measure, n, overrides)
+    after = kernel_rate(s["e2e_samples"], s)
+    print(f"bench: final_state {before:,.0f} cases/s before {measure}, {after:,.0f} after", flush=True)
+    return row, (before + after) / 2
+
+
 def _measured(m: _Measures, s) -> list[dict]:
     """The rows in order: each timed process finds the kernels it needs in the cache already."""
     defaults = OmegaConf.load(m.repo / "conf" / "config.yaml").n_samples
@@ -128,14 +140,17 @@ def _measured(m: _Measures, s) -> list[dict]:
     rows.append(_judged(m.run("defaults", "run_mc.py (defaults)", defaults), TARGET_S["defaults"]))
     m.run("warmup", "warm-up", n, [f"n_samples={n}"])
     shutil.rmtree(m.work / "warmup")
-    big = _judged(m.run("big", "run_mc.py n_samples=N", n, [f"n_samples={n}"]), TARGET_S["run"])
+    big, kernel_big = _bracketed(m, s, "big", "run_mc.py n_samples=N", n, [f"n_samples={n}"])
+    big = _judged(big, TARGET_S["run"])
     rows += [big, _judged(m.aggregate("big", "aggregate.py on the n_samples=N run", n), TARGET_S["aggregate"])]
     small = m.run("small", "run_mc.py retention.rows=none, n_samples=N", n, [f"n_samples={n}", "retention.rows=none"])
-    none = m.run("none", "run_mc.py retention.rows=none", n_none, [f"n_samples={n_none}", "retention.rows=none"])
+    none, kernel_none = _bracketed(
+        m, s, "none", "run_mc.py retention.rows=none", n_none, [f"n_samples={n_none}", "retention.rows=none"]
+    )
     rows += [none, _judged(m.aggregate("none", "aggregate.py on the rows=none run", n_none), TARGET_S["aggregate"])]
     rows += [small, _rss_vs_smaller(none, small)]
-    kernel = kernel_rate(n, s)
-    return [*rows, _loop_vs_kernel(big, kernel, "all"), _loop_vs_kernel(none, kernel, "none"), *m.imports()]
+    loops = [_loop_vs_kernel(big, kernel_big, "all"), _loop_vs_kernel(none, kernel_none, "none")]
+    return [*rows, *loops, *m.imports()]
 
 
 def end_to_end(repo: Path, s) -> pd.DataFrame:

@@ -218,8 +218,8 @@ TITLES = {
     "`retention.rows=none` run (its peak RSS against a `rows=none` run of N: `rss_vs_smaller`), and "
     "`import spinup_mc` against `import jax` (new processes on a warm persistent "
     f"cache of their own but the first; imports: median of {endtoend.IMPORT_REPEATS}; kernel: `final_state` in "
-    "this process; `<stage>_s`: `run.json`'s timings, recorded_wall_s: the recording's own wall time, without the "
-    "process's start-up)",
+    "this process, the mean of its rates just before and just after the run; `<stage>_s`: `run.json`'s timings, "
+    "recorded_wall_s: the recording's own wall time, without the process's start-up)",
     "retention_extrapolation": "9b. Extrapolated from section 9: 1e9 cases on 100 workers (the slope between "
     "the two largest runs of each mode)",
     "sequences": "11. Maneuver sequences through `propagate_columns` (Galileo-like cases; coast at 1.047 rad/s; "
