@@ -1,7 +1,7 @@
 """What a run's config and the code alone determine, kept beside the run's outputs so that reading the
 run again (``aggregate.py``, a re-aggregation, the end of a multirun) computes it once: Sobol's indices
 (``sobol.json`` beside ``sobol.parquet``), the plan's nominal as the closed form solved it
-(``nominal.json``: its timed burns and aimed train, ``settings.solved``) and the linear covariance at it
+(``nominal.json``: its timed burns and aimed train, ``settings.solved_nominal``) and the linear covariance at it
 (``linear_covariance.json``). Without them a later process loads the closed form's program for them
 alone (0.5-0.8 s, warm).
 

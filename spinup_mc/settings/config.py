@@ -301,7 +301,7 @@ def _timed(plan: Plan, run: RunSettings, solved: dict | None = None) -> tuple[Pl
     return timed_plan, run
 
 
-def solved_nominal(settings: "Settings") -> dict:
+def solved_nominal(settings: Settings) -> dict:
     """What ``load_settings`` took from the closed form, as JSON: the plan's nominal (its timed burns, its
     aimed train) and pointing. ``load_settings(cfg, solved=...)`` takes it instead of solving again."""
     pointing = settings.plan.pointing
