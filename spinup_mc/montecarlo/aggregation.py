@@ -31,7 +31,7 @@ from ..reporting.sweep import write_sweep_report
 from ..settings import Settings, load_settings, solved_nominal
 from . import memo
 from .analyse import analyse_run
-from .chunks import META_PREFIX, parts, run_metadata_of
+from .chunks import META_PREFIX, parts, run_config_yaml
 from .looks import settings_at_stop, stopped
 from .retention import COLUMNS_IN_MEMORY, truth_positions
 from .shards import manifest, require_complete
@@ -43,24 +43,23 @@ KEY_OUTPUTS = ("h_angle", "nutation", "hx", "hy", "wx", "wy", "wz")
 NOMINAL = "nominal.json"  # the run's solved nominal (``memo``)
 
 
-_SETTINGS: dict[str, Settings] = {}  # a stored config's settings, loaded once per process (its timers, its target)
+_SETTINGS: dict[str, Settings] = {}  # a stored config (its text) -> its settings, loaded once per process
 
 
 def run_settings(run_dir: Path) -> Settings | None:
     """The settings of the run's stored config; None when it is not a Monte Carlo config. Its nominal as
     the closed form solved it comes from ``nominal.json`` when the same config and code wrote it
     (``memo``, ``keep_nominal``), and goes there otherwise."""
-    text = run_metadata_of(run_dir)[f"{META_PREFIX}config"]
+    text = run_config_yaml(run_dir)
     cfg = yaml.safe_load(text)
     if not (isinstance(cfg, dict) and "spacecraft" in cfg):
         return None
-    key = json.dumps(cfg, sort_keys=True, default=str)
-    if key not in _SETTINGS:
+    if text not in _SETTINGS:
         held = memo.recall(Path(run_dir) / NOMINAL, text)
-        _SETTINGS[key] = load_settings(cfg, solved=held)
+        _SETTINGS[text] = load_settings(cfg, solved=held)
         if held is None:
-            keep_nominal(run_dir, text, _SETTINGS[key])
-    return _SETTINGS[key]
+            keep_nominal(run_dir, text, _SETTINGS[text])
+    return _SETTINGS[text]
 
 
 def keep_nominal(run_dir: Path, config_yaml: str, settings: Settings) -> None:
@@ -134,17 +133,13 @@ class RunData:
         batch = self._floats[start : start + width]
         return batch if name is None or name in batch else [name, *batch[: width - 1]]
 
-    def percentiles(self, name: str):
-        if self.mode == "all":
-            return exact_percentiles(self.column(name))
-        sketch = self.stats.sketches[name]
-        return sketch.percentiles(PERCENTILES), "sketch", sketch.accuracy
-
-    def all_percentiles(self, names) -> dict:
-        """``percentiles`` of each of ``names``: of the rows, those of the columns in memory at once, one
-        column a core (NumPy's partition releases the GIL: 0.6 s of a 10^6 run's 30 columns take 0.3)."""
+    def percentiles(self, names) -> dict:
+        """``{name: (values at PERCENTILES, "exact" or "sketch", relative accuracy)}`` of each of ``names``:
+        of a quantile sketch, or of the rows, those of the columns in memory at once one column a core
+        (NumPy's partition releases the GIL: 0.6 s of a 10^6 run's 30 columns take 0.3)."""
         if self.mode != "all":
-            return {name: self.percentiles(name) for name in names}
+            sketches = self.stats.sketches
+            return {n: (sketches[n].percentiles(PERCENTILES), "sketch", sketches[n].accuracy) for n in names}
         out = {}
         with ThreadPoolExecutor(len(os.sched_getaffinity(0)) or 1) as pool:
             for name in names:
@@ -234,7 +229,7 @@ def aggregate_run(
     data = data or RunData(run_dir)  # every file verified before anything is written
     moments = data.stats.moments()
     counts = _counts(data)
-    table = summary(moments, data.all_percentiles(moments.names).__getitem__)
+    table = summary(moments, data.percentiles(moments.names).__getitem__)
     figures = case_figures(run_dir, data)  # drawn in the figure process while the analysis runs
     outputs = outputs_among(moments.names)
     inputs = [name for name in moments.names if name not in outputs]

@@ -206,9 +206,14 @@ def run_metadata_of(run_dir: Path) -> dict[str, str]:
     return part_info(parts(run_dir)[0])
 
 
+def run_config_yaml(run_dir: Path) -> str:
+    """The resolved config the run stored, as its parts store it (its identity: ``Settings.config_yaml``)."""
+    return run_metadata_of(run_dir)[f"{META_PREFIX}config"]
+
+
 def run_config(run_dir: Path) -> dict:
     """The resolved config the run stored."""
-    return yaml.safe_load(run_metadata_of(run_dir)[f"{META_PREFIX}config"])
+    return yaml.safe_load(run_config_yaml(run_dir))
 
 
 def _check_same_run(info: dict, meta: dict, path: Path):
