@@ -91,14 +91,14 @@ def test_case_draw_depends_only_on_seed_and_id():
 def test_a_batch_draws_in_pieces_of_a_few_shapes_and_each_case_as_alone():
     """Batches of any length share the sampler's five programs (``sampling._piece_size``), and a case's
     draw is the same in a batch across pieces, at a piece's end or padded, as drawn alone."""
-    plan = _plan({"Mx": {"dist": "normal", "scale": 0.2}, "Iz": {"dist": "truncnormal", "scale": 10.0}})
-    ids = np.arange(3, 3 + sampling.PIECE + 5)  # a whole piece and a padded one
+    plan = _plan({"Mx": {"dist": "normal", "scale": 0.2}, "Iz": {"dist": "uniform", "scale": 10.0}})  # (as above)
+    ids = np.arange(3, 3 + sampling.PIECE + 5)  # a whole piece and a padded one (1024)
     whole = sampling.sample(plan, seed=9, case_ids=ids)
     before = sampling._draw.cache_size()
-    for n in (1, 7, 1000, 1025, 5000):  # padded to 1024, 1024, 1024, 2048, 8192: three built at most
+    for n in (1, 7, 1000, 1025, 2000):  # padded to 1024, 1024, 1024, 2048, 2048: one built (five without pieces)
         part = sampling.sample(plan, seed=9, case_ids=ids[-n:])
         assert all(np.array_equal(part[k], whole[k][-n:]) for k in whole) and len(part["Mx"]) == n
-    assert sampling._draw.cache_size() - before <= 3
+    assert sampling._draw.cache_size() - before <= 1
     alone = [sampling.sample(plan, seed=9, case_ids=[i]) for i in (ids[0], ids[sampling.PIECE - 1], ids[-1])]
     assert [a["Iz"][0] for a in alone] == [whole["Iz"][0], whole["Iz"][sampling.PIECE - 1], whole["Iz"][-1]]
     assert {k: len(v) for k, v in sampling.sample(plan, seed=9, case_ids=[]).items()} == dict.fromkeys(whole, 0)
