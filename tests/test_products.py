@@ -63,7 +63,9 @@ def _invariant_errors(got, ref, c=np.eye(3)):
     w = c @ np.array([got[k] for k in ("wx", "wy", "wz")])
     a = dcm_312(*(got[k] for k in ("phi_x", "phi_y", "phi_z")))
     b = dcm_312(*(ref[k] for k in ("phi_x", "phi_y", "phi_z")))
-    rotation = math.acos(np.clip((np.trace(a @ b.T) - 1) / 2, -1, 1))
+    r = a @ b.T  # its angle from the skew part and the trace: acos of the trace alone steps by 1.5e-8 near 0
+    skew = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    rotation = math.atan2(np.linalg.norm(skew) / 2, (np.trace(r) - 1) / 2)
     h = [got[k] for k in ("hx", "hy", "hz")]
     return {
         "rates": np.linalg.norm(w - [ref[k] for k in ("wx", "wy", "wz")]),
