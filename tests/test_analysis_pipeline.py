@@ -150,7 +150,7 @@ def test_smoke_run_writes_verdicts_budget_linear_covariance_and_sobol(tmp_path):
 
 
 def _the_nominal_and_the_linear_covariance_are_recalled_as_sobol_is(out, plan):
-    """``nominal.json`` and ``linear_covariance.json`` (``montecarlo.memo``): a record of this config and
+    """``nominal.json`` and ``linear_covariance.json`` (``settings.memo``): a record of this config and
     code is taken as it stands (a changed value shows), one of another key is computed again."""
     held = json.loads((out / "nominal.json").read_text())
     assert held["nominal"] == plan.nominal_dict  # the run's own solve (its timed t_f), bit for bit

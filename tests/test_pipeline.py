@@ -192,7 +192,7 @@ def test_cli_smoke_run(tmp_path):
         "h_angle_hist.png",
         "nutation_hist.png",
         "convergence.png",
-        "nominal.json",  # what a re-aggregation recalls instead of loading the closed form (montecarlo.memo)
+        "nominal.json",  # what a re-aggregation recalls instead of loading the closed form (settings.memo)
         "linear_covariance.json",
         "sobol.json",
     ):

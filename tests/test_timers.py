@@ -1,13 +1,14 @@
 """Timers on the model's own spin (``dispersions.timers``): every ``final_spin`` burn with ``cutoff: timer``
 of the examples ends its nominal at ``wz_final``, by the closed form and by an independent DOP853."""
 
+import json
 import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import plan_and_run
+from conftest import plan_and_run, use_shared_cache
 from dop853 import phase_ends
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
@@ -15,6 +16,7 @@ from omegaconf import OmegaConf
 from spinup_mc.dispersions.sampling import make_plan, nominal_columns
 from spinup_mc.dispersions.timers import end_spins
 from spinup_mc.model.sequence import BURN
+from spinup_mc.propagation.compilation import disable_compilation_cache, enable_compilation_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "pipelines"))
@@ -78,11 +80,40 @@ def test_eq_4_alone_falls_short_of_the_target():
     assert replace(timed, nominal=first_guess.nominal) == first_guess  # only the durations (and t_f) moved
 
 
-def test_a_timer_that_does_not_reach_its_target_is_refused_by_name(monkeypatch):
+def test_a_timer_that_does_not_reach_its_target_is_refused_by_name(monkeypatch, tmp_path):
     """The Newton steps' residual is checked, not assumed: with none taken, eq. (4)'s guess misses the
     blowdown's last target by 4.1e-5 rad/s, and the plan is refused naming the burn."""
     from spinup_mc.dispersions import timers
 
     monkeypatch.setattr(timers, "STEPS", 0)
-    with pytest.raises(ValueError, match="duration_burn_4: the timer's burn does not reach its target spin"):
-        plan_and_run(_plain(*EXAMPLES["blowdown"]))
+    enable_compilation_cache(tmp_path)  # no record of the plan on this "machine": it is solved
+    try:
+        with pytest.raises(ValueError, match="duration_burn_4: the timer's burn does not reach its target spin"):
+            plan_and_run(_plain(*EXAMPLES["blowdown"]))
+    finally:
+        use_shared_cache()
+    assert not list(tmp_path.glob("records/*"))  # and a refused plan leaves none
+
+
+def test_the_solved_nominal_is_kept_on_the_machine_and_recalled(tmp_path):
+    """``settings.memo.on_machine``: a plan solved once on this machine starts from its record there (taken
+    as it stands: a changed value shows), the solve bit for bit; a record of another key is solved again and
+    rewritten, another plan has a record of its own, and with the cache off none is kept or read."""
+    cfg = _plain(*EXAMPLES["blowdown"])
+    enable_compilation_cache(tmp_path)
+    try:
+        solved, _ = plan_and_run(cfg)
+        (path,) = tmp_path.glob("records/nominal-*.json")
+        held = json.loads(path.read_text())
+        assert held["nominal"] == solved.nominal_dict and held["pointing"] is None
+        for key, duration in ((held["key"], 500.0), ("another config or code", solved.nominal_dict["duration_burn_4"])):
+            path.write_text(json.dumps({**held, "key": key, "nominal": {**held["nominal"], "duration_burn_4": 500.0}}))
+            assert plan_and_run(cfg)[0].nominal_dict["duration_burn_4"] == duration
+        assert json.loads(path.read_text()) == held
+        path.write_text(json.dumps({**held, "nominal": {**held["nominal"], "duration_burn_4": 500.0}}))
+        other, _ = plan_and_run({**cfg, "checkpoints": 4})  # another plan's text: solved, and kept beside
+        assert other.nominal_dict["duration_burn_4"] != 500.0 and len(list(tmp_path.glob("records/*"))) == 2
+        disable_compilation_cache()
+        assert plan_and_run(cfg)[0].nominal == solved.nominal  # the cache off: solved, not read
+    finally:
+        use_shared_cache()

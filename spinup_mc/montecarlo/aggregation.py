@@ -28,8 +28,7 @@ from ..propagation.chain import propagate_columns
 from ..reporting.dictionary import SUMMARY, unit, write_table
 from ..reporting.report import analysis_figures, case_figures, write_report
 from ..reporting.sweep import write_sweep_report
-from ..settings import Settings, load_settings, solved_nominal
-from . import memo
+from ..settings import Settings, load_settings, memo, solved_nominal
 from .analyse import analyse_run
 from .chunks import META_PREFIX, parts, run_config_yaml
 from .looks import settings_at_stop, stopped

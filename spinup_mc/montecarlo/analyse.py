@@ -16,8 +16,7 @@ from ..analysis.linear import LinearCovariance, covariance_long, plan_linear_cov
 from ..analysis.requirements import COLUMNS, STOPPING_COLUMNS, requirements_table
 from ..analysis.sobol import kernel_model, sobol_indices
 from ..analysis.stopping import judged_at_look
-from ..settings import AnalysisSettings, Settings
-from . import memo
+from ..settings import AnalysisSettings, Settings, memo
 from .looks import read_stopping
 from .timings import stage
 

@@ -48,10 +48,10 @@ def code_digest() -> str:
     return hashlib.sha256(repr(_VERSIONS).encode()).hexdigest()
 
 
-def program_dir() -> Path | None:
-    """``exported/`` inside JAX's compilation cache directory; None while that cache is off."""
+def cache_path(name: str) -> Path | None:
+    """``name`` inside JAX's compilation cache directory; None while that cache is off."""
     cache = jax.config.jax_compilation_cache_dir
-    return Path(cache) / "exported" if cache else None
+    return Path(cache) / name if cache else None
 
 
 def _case_sharding(args):
@@ -94,7 +94,7 @@ class Program:
 
     def _program(self, key, args, static, sharding):
         jitted = jax.jit(partial(self.fn, **static), in_shardings=sharding, out_shardings=sharding)
-        folder = program_dir()
+        folder = cache_path("exported")
         if folder is None:
             return jitted
         path = folder / f"{self.fn.__qualname__}-{key}.jaxexport"

@@ -2,8 +2,9 @@
 Hydra's structured-config schema (``pipelines/_run_mc/schema.py``) checks keys and types before it.
 
 Owns: ``Settings`` (plan, run and its stopping rule, analysis, shard, compilation cache, allocation), their
-validation and the run's identity (the config its parts store). May import ``analysis``, ``dispersions`` and ``model``;
-nothing above it.
+validation, the run's identity (the config its parts store) and the records of what a config and the code
+alone determine (``memo``). May import ``analysis``, ``dispersions``, ``propagation`` and ``model``; nothing
+above it.
 """
 
 from .config import (

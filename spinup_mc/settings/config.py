@@ -3,6 +3,7 @@ typed, validated settings: the one place where config keys are read. Every entry
 ``load_settings``; the Monte Carlo job and its analysis receive ``Settings``, never the raw dict.
 A bad value raises ``ValueError`` naming the field and the rule, before anything is compiled."""
 
+import json
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
@@ -18,6 +19,7 @@ from ..dispersions.targets import aimed
 from ..dispersions.timers import timed
 from ..model.columns import METHODS, OUTPUTS, PRODUCTS, TILTS
 from ..model.pointing import Pointing
+from . import memo
 
 REQUIREMENT_VARIABLES = OUTPUTS + ("phi_xy_max",)
 # keys that do not change a run's numbers: left out of the configuration stored in its parts
@@ -289,11 +291,24 @@ def cache_settings(cfg: dict | DictConfig) -> CacheSettings:
     return CacheSettings(bool(cache.get("enabled", True)), cache.get("dir"))
 
 
-def _timed(plan: Plan, run: RunSettings, solved: dict | None = None) -> tuple[Plan, RunSettings]:
+def _plan_text(plain: dict, run: RunSettings) -> str:
+    """What a plan's solved nominal depends on (with the code): its sections, and the chunks' shape and
+    checkpoints at which the closed form solves it."""
+    parts = {k: plain[k] for k in ("spacecraft", "maneuver", "uncertainty")}
+    return json.dumps({**parts, "chunk_size": run.chunk_size, "checkpoints": run.checkpoints}, sort_keys=True)
+
+
+def _timed(plan: Plan, run: RunSettings, solved: dict | None, plan_text: str) -> tuple[Plan, RunSettings]:
     """The plan with its timed burns' nominal durations and its train aimed at its target, from the
     closed form (``timers``, ``targets``), or from ``solved`` (``solved_nominal``: what that gave for
-    the same config and code); the cases file's filled columns with them."""
-    timed_plan = _recalled(plan, solved) or aimed(timed(plan, run.chunk_size, run.checkpoints), run.checkpoints)
+    the same config and code), or from this machine's record of the same plan (``memo.on_machine``: not
+    for cases from a file, whose columns shape the plan); the cases file's filled columns with them."""
+    record = memo.on_machine("nominal", plan_text) if solved is None and run.cases is None else None
+    timed_plan = _recalled(plan, solved or memo.recall(record, plan_text))
+    if timed_plan is None:
+        timed_plan = aimed(timed(plan, run.chunk_size, run.checkpoints), run.checkpoints)
+        if record is not None and timed_plan is not plan:  # (a plan with nothing to solve keeps no record)
+            memo.keep(record, plan_text, _solved(timed_plan))
     if run.cases is not None and timed_plan is not plan:
         nominal = timed_plan.nominal_dict
         filled = tuple((name, nominal[name]) for name, _ in run.cases.filled)
@@ -304,8 +319,12 @@ def _timed(plan: Plan, run: RunSettings, solved: dict | None = None) -> tuple[Pl
 def solved_nominal(settings: Settings) -> dict:
     """What ``load_settings`` took from the closed form, as JSON: the plan's nominal (its timed burns, its
     aimed train) and pointing. ``load_settings(cfg, solved=...)`` takes it instead of solving again."""
-    pointing = settings.plan.pointing
-    return {"nominal": dict(settings.plan.nominal), "pointing": None if pointing is None else list(pointing)}
+    return _solved(settings.plan)
+
+
+def _solved(plan: Plan) -> dict:
+    pointing = plan.pointing
+    return {"nominal": dict(plan.nominal), "pointing": None if pointing is None else list(pointing)}
 
 
 def _recalled(plan: Plan, solved: dict | None) -> Plan | None:
@@ -352,7 +371,7 @@ def load_settings(cfg: dict | DictConfig, solved: dict | None = None) -> Setting
         identity["shard"] = {"count": shard.count}  # every shard of a run has the same identity
     identity["n_samples"] = run.n_samples  # the number of rows, for cases from a file
     allocate = allocate_settings(plain, plan, analysis)
-    plan, run = _timed(plan, run, solved)  # last: every input error is raised before it
+    plan, run = _timed(plan, run, solved, _plan_text(plain, run))  # last: every input error is raised before it
     return Settings(
         plan=plan,
         run=run,
