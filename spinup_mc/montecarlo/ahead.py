@@ -2,18 +2,21 @@
 sampler compile in background threads from its first moment, the closed form at the shape of the
 run's chunks and the truth at the shape of its truth check (and of ``method=auto``'s truth pass),
 so that their compiles overlap the sampler's and each other's on the cores instead of queueing.
-Each is an ordinary call on copies of the nominal case: it builds exactly the programs the run then
-calls (``propagation.programs``: each is built once, whichever thread asks first), and its numbers
-go nowhere."""
+Each is an ordinary call on copies of the nominal case (the truth's with its phases cut short): it
+builds exactly the programs the run then calls (``propagation.programs``: each is built once, whichever
+thread asks first; ``tests/test_ahead.py``), and its numbers go nowhere."""
 
 import logging
 import threading
 
 from ..dispersions.sampling import Plan, nominal_columns
+from ..model.sequence import PULSES
+from ..model.validation import as_columns
 from ..propagation.chain import propagate_columns
 from ..settings import RunSettings
 
 log = logging.getLogger(__name__)
+CUT = 1e-6  # of each phase's duration, for the truth's programs (see ``_truth``)
 
 
 def _closed_form(plan: Plan, s: RunSettings):
@@ -25,9 +28,14 @@ def _closed_form(plan: Plan, s: RunSettings):
 
 
 def _truth(plan: Plan, s: RunSettings):
-    """The nominal by the truth, as ``aggregation.truth_check`` and ``auto.truth_rows`` call it."""
+    """The nominal by the truth, as ``aggregation.truth_check`` and ``auto.truth_rows`` call it, each burn
+    and coast cut to ``CUT`` of its duration: the same programs (shapes and static arguments), a few steps
+    of the integrator each instead of the whole phase (on the defaults, 0.4 s of both cores, as long as
+    the truth check itself, spent on numbers that go nowhere)."""
     options = dict(checkpoints=s.checkpoints, rtol=s.truth_rtol, sequence=plan.sequence)
-    propagate_columns(nominal_columns(plan), method="numerical", **options)
+    cut = {p.duration for p in plan.sequence.phases if p.kind != PULSES}  # (a train's gates follow its state)
+    cols = {k: CUT * v if k in cut else v for k, v in nominal_columns(plan).items() if k in cut or k != "t_f"}
+    propagate_columns(as_columns(cols, plan.sequence), method="numerical", **options)  # (t_f: their total)
 
 
 def _quietly(call, plan, s):
