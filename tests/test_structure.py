@@ -40,8 +40,14 @@ def test_the_import_contract_names_an_upward_import_and_a_cycle(tmp_path):
 
 
 def test_the_wheel_holds_every_module(tmp_path):
+    """Built from a copy of the sources: a checkout's ``build/`` (setuptools' staging, which keeps a module
+    that was moved or deleted) does not count."""
+    source = tmp_path / "source"
+    shutil.copytree(ROOT / "spinup_mc", source / "spinup_mc", ignore=shutil.ignore_patterns("__pycache__"))
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, source)
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(tmp_path)],
+        [sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "-q", "-w", str(tmp_path)],
         check=True,
         capture_output=True,
         timeout=300,
