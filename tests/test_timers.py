@@ -111,8 +111,10 @@ def test_the_solved_nominal_is_kept_on_the_machine_and_recalled(tmp_path):
             assert plan_and_run(cfg)[0].nominal_dict["duration_burn_4"] == duration
         assert json.loads(path.read_text()) == held
         path.write_text(json.dumps({**held, "nominal": {**held["nominal"], "duration_burn_4": 500.0}}))
-        other, _ = plan_and_run({**cfg, "checkpoints": 4})  # another plan's text: solved, and kept beside
+        other, _ = plan_and_run({**cfg, "spacecraft": {**cfg["spacecraft"], "wz0": 0.34}})  # solved, kept beside
         assert other.nominal_dict["duration_burn_4"] != 500.0 and len(list(tmp_path.glob("records/*"))) == 2
+        plan_and_run(_plain("maneuver=fixed_burn"))  # nothing to solve: no record
+        assert len(list(tmp_path.glob("records/*"))) == 2
         disable_compilation_cache()
         assert plan_and_run(cfg)[0].nominal == solved.nominal  # the cache off: solved, not read
     finally:

@@ -295,7 +295,8 @@ def _plan_text(plain: dict, run: RunSettings) -> str:
     """What a plan's solved nominal depends on (with the code): its sections, and the chunks' shape and
     checkpoints at which the closed form solves it."""
     parts = {k: plain[k] for k in ("spacecraft", "maneuver", "uncertainty")}
-    return json.dumps({**parts, "chunk_size": run.chunk_size, "checkpoints": run.checkpoints}, sort_keys=True)
+    text = {**parts, "chunk_size": run.chunk_size, "checkpoints": run.checkpoints}
+    return json.dumps(text, sort_keys=True, default=repr)  # (repr: a library user's NumPy scalar)
 
 
 def _timed(plan: Plan, run: RunSettings, solved: dict | None, plan_text: str) -> tuple[Plan, RunSettings]:
