@@ -20,6 +20,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..analysis.quantiles import QuantileSketch
+from ..reporting.dictionary import CODEC
 from .statistics import BLOCK, RunStatistics, Worst
 
 STATS = "stats"
@@ -32,7 +33,7 @@ class CorruptFileError(ValueError):
 
 
 def write_parquet(table: pa.Table, path: Path) -> None:
-    pq.write_table(table, path, write_page_checksum=True)
+    pq.write_table(table, path, write_page_checksum=True, compression=CODEC)
 
 
 def read_parquet(path: Path, columns=None) -> pa.Table:

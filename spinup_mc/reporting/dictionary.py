@@ -11,6 +11,10 @@ import pyarrow.parquet as pq
 
 from ..analysis.moments import PERCENTILES
 
+# The run's own Parquet (parts, statistics, summaries): LZ4_RAW, which writes a 16,384-case part 16 % and
+# reads it 17 % faster than snappy, at the same size (float mantissas do not compress; docs/monte-carlo.md)
+CODEC = "lz4"
+
 # name: (unit, description); "-" is dimensionless
 COLUMNS = {
     "case_id": ("-", "case number: the draw of case i depends only on (seed, i); or the file's case_id / row"),
@@ -179,7 +183,7 @@ def write_table(data, path: Path, meta: dict | None = None, entries: dict = COLU
     try:
         # dictionary-encode the text columns only: for float columns it is most of the write time, for nothing
         text = [f.name for f in table.schema if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)]
-        pq.write_table(describe(table, entries), tmp, use_dictionary=text, write_page_checksum=True)
+        pq.write_table(describe(table, entries), tmp, use_dictionary=text, write_page_checksum=True, compression=CODEC)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
