@@ -11,8 +11,8 @@ import pyarrow.parquet as pq
 
 from ..analysis.moments import PERCENTILES
 
-# The run's own Parquet (parts, statistics, summaries): LZ4_RAW, which writes a 16,384-case part 16 % and
-# reads it 17 % faster than snappy, at the same size (float mantissas do not compress; docs/monte-carlo.md)
+# The codec of the parts, the statistics and ``write_table``'s tables: LZ4_RAW, which writes a 16,384-case part
+# 16 % and reads it 17 % faster than snappy at the same size (float mantissas do not compress; docs/monte-carlo.md)
 CODEC = "lz4"
 
 # name: (unit, description); "-" is dimensionless
