@@ -117,5 +117,8 @@ def test_the_solved_nominal_is_kept_on_the_machine_and_recalled(tmp_path):
         assert len(list(tmp_path.glob("records/*"))) == 2
         disable_compilation_cache()
         assert plan_and_run(cfg)[0].nominal == solved.nominal  # the cache off: solved, not read
+        enable_compilation_cache(tmp_path / "unwritable")
+        (tmp_path / "unwritable" / "records").write_text("")  # a file where the records would go
+        assert plan_and_run(cfg)[0].nominal == solved.nominal  # a record it cannot keep: solved all the same
     finally:
         use_shared_cache()
