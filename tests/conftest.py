@@ -31,6 +31,15 @@ def use_shared_cache():
 use_shared_cache()
 
 
+# The up-coast-down example's config groups (docs/monte-carlo.md, "A sequence")
+UPDOWN = (
+    "spacecraft=galileo_thrusters_updown",
+    "uncertainty=galileo_thrusters_updown",
+    "maneuver=galileo_up_coast_down",
+    "requirements=galileo_up_coast_down",
+)
+
+
 @pytest.fixture
 def galileo():
     return dict(GALILEO)

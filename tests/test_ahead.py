@@ -10,6 +10,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from conftest import PIPELINE_CACHE, UPDOWN
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,20 +41,11 @@ _CHILD = textwrap.dedent(
     """
 )
 
-SEQUENCE = [
-    "spacecraft=galileo_thrusters_updown",
-    "uncertainty=galileo_thrusters_updown",
-    "maneuver=galileo_up_coast_down",
-    "requirements=galileo_up_coast_down",
-]
 
-
-@pytest.mark.parametrize("overrides", [[], SEQUENCE], ids=["single burn", "up-coast-down"])
+@pytest.mark.parametrize("overrides", [(), UPDOWN], ids=["single burn", "up-coast-down"])
 def test_the_truths_head_start_builds_the_programs_the_truth_then_calls(overrides):
-    from conftest import PIPELINE_CACHE
-
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
-    args = [sys.executable, "-c", _CHILD, str(ROOT), str(PIPELINE_CACHE), json.dumps(overrides)]
+    args = [sys.executable, "-c", _CHILD, str(ROOT), str(PIPELINE_CACHE), json.dumps(list(overrides))]
     done = subprocess.run(args, capture_output=True, text=True, env=env, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "Warning" not in done.stderr, done.stderr[-3000:]

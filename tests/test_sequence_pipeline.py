@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import scipy.stats
-from conftest import plan_and_run
+from conftest import UPDOWN, plan_and_run
 from omegaconf import OmegaConf
 from test_pipeline import _plain
 
@@ -19,12 +19,6 @@ from spinup_mc.montecarlo.aggregation import aggregate_run, truth_check
 from spinup_mc.montecarlo.chunks import run_cases
 from spinup_mc.settings import RunSettings
 
-UPDOWN = (
-    "spacecraft=galileo_thrusters_updown",
-    "uncertainty=galileo_thrusters_updown",
-    "maneuver=galileo_up_coast_down",
-    "requirements=galileo_up_coast_down",
-)
 # n = 300 cases decide a 90 % / 90 % requirement (the examples' 99.73 % needs 1109)
 LOOSE = [
     "requirements.entries.1.probability=0.9",

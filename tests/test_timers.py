@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import plan_and_run, use_shared_cache
+from conftest import UPDOWN, plan_and_run, use_shared_cache
 from dop853 import phase_ends
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
@@ -30,12 +30,7 @@ EXAMPLES = {
     "spin-down": ("maneuver=galileo_spin_down", "spacecraft.wz0=1.047", "spacecraft.Mz=-13.5"),
     "blowdown": ("maneuver=blowdown_spin_up", "uncertainty=galileo_blowdown"),
     "blowdown on thrusters": ("maneuver=blowdown_spin_up", "uncertainty=none", "spacecraft=galileo_thrusters"),
-    "up-coast-down": (
-        "spacecraft=galileo_thrusters_updown",
-        "uncertainty=galileo_thrusters_updown",
-        "maneuver=galileo_up_coast_down",
-        "requirements=galileo_up_coast_down",
-    ),
+    "up-coast-down": UPDOWN,
     "imbalanced spin-up": ("spacecraft=galileo_imbalanced",),
 }
 
