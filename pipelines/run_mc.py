@@ -49,11 +49,6 @@ def run(cfg: DictConfig, run_dir: Path, overrides=(), multirun=False, launcher_c
     return result
 
 
-def _import_late_stages():
-    """Sobol's scipy.stats, imported while the run computes: XLA's compiles and loops release the GIL."""
-    from scipy.stats import qmc  # noqa: F401
-
-
 def _run(cfg, run_dir, overrides, multirun):
     """``(result or None, the name of this job's timings)``."""
     # Imported here: Hydra's launcher processes start before JAX does (JAX must not be forked).
@@ -61,12 +56,13 @@ def _run(cfg, run_dir, overrides, multirun):
 
     from spinup_mc.reporting import plotting
 
-    if not (multirun and cfg.shard.count > 1):  # this job writes the report: Matplotlib loads meanwhile
+    reports = not (multirun and cfg.shard.count > 1)
+    if reports:  # this job writes the report: Matplotlib loads meanwhile
         plotting.start()
-    threading.Thread(target=_import_late_stages, daemon=True, name="spinup_mc-imports").start()
     import jax
 
     from spinup_mc.montecarlo.aggregation import finish_run, keep_nominal
+    from spinup_mc.montecarlo.analyse import prepare_sobol
     from spinup_mc.montecarlo.chunks import run_cases
     from spinup_mc.montecarlo.looks import run_decided
     from spinup_mc.montecarlo.shards import IncompleteRunError, claim, shard_label
@@ -76,6 +72,8 @@ def _run(cfg, run_dir, overrides, multirun):
     cache = cache_settings(cfg)
     use_compilation_cache(cache.enabled, cache.dir)  # before load_settings, which times the burns
     settings = load_settings(cfg)  # every input error is raised here, before any case is drawn
+    if reports:
+        threading.Thread(target=prepare_sobol, args=(settings,), daemon=True, name="spinup_mc-sobol").start()
     s, shard = settings.run, settings.shard
     claim(run_dir, settings.config_yaml, s.n_chunks, shard.count, list(overrides))
     keep_nominal(run_dir, settings.config_yaml, settings)  # the aggregation's settings need not solve it again

@@ -78,3 +78,29 @@ def test_the_binomial_and_tolerance_quantiles_are_scipy_stats():
     for s, n, c in [(7.0, 10, 0.95), (9993.0, 10000, 0.95), (3.5, 7, 0.9)]:
         expected = (scipy.stats.beta.ppf(1 - c, s, n - s + 1), scipy.stats.beta.ppf(c, s + 1, n - s))
         assert requirements.clopper_pearson(s, n, c) == pytest.approx(expected, rel=1e-14)
+
+
+def test_the_sobol_base_is_kept_on_the_machine_and_recalled_without_scipy_stats(tmp_path):
+    """``analyse.sobol_points``: drawn once (``scipy.stats``' scrambled Sobol, as ``sobol_estimators.base``),
+    kept in the cache's ``records/``, and recalled bit for bit by a later process that never imports
+    ``scipy.stats``; a damaged record is drawn again, and with the cache off nothing is kept."""
+    from spinup_mc.analysis.sobol_estimators import base
+
+    def points(cache: str) -> dict:
+        return _run(
+            "import json, sys\n"
+            "from spinup_mc.propagation.compilation import disable_compilation_cache, enable_compilation_cache\n"
+            f"enable_compilation_cache({cache!r}) if {cache!r} else disable_compilation_cache()\n"
+            "from spinup_mc.montecarlo.analyse import sobol_points\n"
+            "u = sobol_points(6, 256, 17)\n"
+            "print(json.dumps({'u': u.tobytes().hex(), 'stats': 'scipy.stats' in sys.modules}))"
+        )
+
+    expected = base(6, 256, 17).tobytes().hex()
+    first = points(str(tmp_path))
+    (record,) = tmp_path.glob("records/sobol-base-*.npy")
+    again = points(str(tmp_path))
+    assert first == {"u": expected, "stats": True} and again == {"u": expected, "stats": False}
+    record.write_bytes(record.read_bytes()[:100])  # damaged: drawn again, and kept whole
+    assert points(str(tmp_path)) == {"u": expected, "stats": True} and points(str(tmp_path))["stats"] is False
+    assert points("") == {"u": expected, "stats": True} and list(tmp_path.glob("records/*")) == [record]

@@ -117,14 +117,17 @@ def _rows(name, srcs, est=None, col=None) -> list[dict]:
     ]
 
 
-def sobol_indices(plan: Plan, model, n_base: int, seed: int, *, num_resamples=100, conf_level=0.95):
+def sobol_indices(
+    plan: Plan, model, n_base: int, seed: int, *, num_resamples=100, conf_level=0.95, points=sobol_estimators.base
+):
     """``(table, info)``: ``sobol.parquet``'s rows (``COLUMNS``, one per output and source) and
     ``{"cases", "seconds"}`` of the propagation. ``model(values)`` maps the variables' columns to a
-    dict of output columns. Deterministic for a given ``seed``."""
+    dict of output columns; ``points(n_columns, n_base, seed)`` gives the base (``sobol_estimators.base``,
+    or a record of it). Deterministic for a given ``seed``."""
     prob = problem(plan)
     if prob["num_vars"] == 0:
         return pd.DataFrame(columns=list(COLUMNS)), {"cases": 0, "seconds": 0.0}
-    u = sobol_estimators.sample(prob["groups"], n_base, seed)
+    u = sobol_estimators.sample(prob["groups"], n_base, seed, points)
     start = time.perf_counter()
     raw = model(unit_to_values(plan, u))
     info = {"cases": len(u), "seconds": time.perf_counter() - start}

@@ -36,12 +36,17 @@ def cross_sample(base: np.ndarray, groups) -> np.ndarray:
     return np.concatenate([a[:, None], ab, b[:, None]], axis=1).reshape(-1, d)
 
 
-def sample(groups, n_base: int, seed) -> np.ndarray:
-    """SALib's Saltelli matrix in the unit cube for columns of sources ``groups``."""
+def base(n_columns: int, n_base: int, seed) -> np.ndarray:
+    """The ``n_base x n_columns`` scrambled Sobol points ``[A | B]`` SALib draws for ``n_columns / 2`` columns."""
     from scipy.stats import qmc  # scipy.stats is slow to import; only the Sobol stage needs it
 
-    base = qmc.Sobol(d=2 * len(groups), scramble=True, seed=seed).random(n_base)  # seed= as SALib passes it
-    return cross_sample(base, groups)
+    return qmc.Sobol(d=n_columns, scramble=True, seed=seed).random(n_base)  # seed= as SALib passes it
+
+
+def sample(groups, n_base: int, seed, points=base) -> np.ndarray:
+    """SALib's Saltelli matrix in the unit cube for columns of sources ``groups``; ``points`` draws the
+    base as ``base`` does (or recalls what it drew)."""
+    return cross_sample(points(2 * len(groups), n_base, seed), groups)
 
 
 def _blocks(y: np.ndarray, n_sources: int):

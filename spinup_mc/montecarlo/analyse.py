@@ -5,16 +5,20 @@ and ``sobol.parquet`` from the settings of a run's stored config, so re-aggregat
 re-creates them (the linear covariance and Sobol's indices from their records, ``memo``).
 """
 
+import contextlib
+import importlib.metadata
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from ..analysis import sobol_estimators
 from ..analysis.budget import combined_budget, linear_budget, linear_holds, sobol_budget
 from ..analysis.linear import LinearCovariance, covariance_long, plan_linear_covariance, sources
 from ..analysis.requirements import COLUMNS, STOPPING_COLUMNS, requirements_table
-from ..analysis.sobol import kernel_model, sobol_indices
+from ..analysis.sobol import kernel_model, problem, sobol_indices
 from ..analysis.stopping import judged_at_look
 from ..settings import AnalysisSettings, Settings, memo
 from .looks import read_stopping
@@ -34,6 +38,28 @@ class AnalysisResult:
     stopping: dict | None = None  # stopping.json of a decided run: its looks and where it stopped
 
 
+def sobol_points(n_columns: int, n_base: int, seed) -> np.ndarray:
+    """``sobol_estimators.base``, kept on this machine (``memo.on_machine``): a later run of the same
+    sample recalls its points bit for bit instead of importing ``scipy.stats`` (1.1-1.5 s of CPU)."""
+    text = json.dumps(["sobol base", n_columns, n_base, seed, importlib.metadata.version("scipy")])
+    path = memo.on_machine("sobol-base", text, ".npy")
+    points = memo.recall_array(path)
+    if points is None or points.shape != (n_base, n_columns):
+        points = sobol_estimators.base(n_columns, n_base, seed)
+        if path is not None:
+            with contextlib.suppress(OSError):  # a cache this process may not write: the next run draws again
+                memo.keep_array(path, points)
+    return points
+
+
+def prepare_sobol(settings: Settings) -> None:
+    """Have the Sobol stage's base points ready (recalled, or drawn and kept: ``scipy.stats`` imported
+    while the run computes, whose XLA programs release the GIL); nothing for a run without the stage."""
+    s, plan = settings.analysis, settings.plan
+    if s.sobol_n_base > 0 and plan.dispersed:
+        sobol_points(2 * problem(plan)["num_vars"], s.sobol_n_base, settings.run.seed)
+
+
 def _sobol(path: Path, settings: Settings):
     """``sobol.parquet`` and its info: computed, or read back when ``sobol.json`` says the same config
     and code computed it (``memo``: re-aggregating a run does not propagate its Sobol cases again)."""
@@ -45,7 +71,13 @@ def _sobol(path: Path, settings: Settings):
     options = dict(method=method, checkpoints=run.checkpoints, chunk_size=run.chunk_size, rtol=run.truth_rtol)
     model = kernel_model(plan, **options)
     sobol, info = sobol_indices(
-        plan, model, s.sobol_n_base, run.seed, num_resamples=s.sobol_resamples, conf_level=s.sobol_conf_level
+        plan,
+        model,
+        s.sobol_n_base,
+        run.seed,
+        num_resamples=s.sobol_resamples,
+        conf_level=s.sobol_conf_level,
+        points=sobol_points,
     )
     sobol.to_parquet(path, index=False)
     memo.keep(path.with_suffix(".json"), settings.config_yaml, {"info": info})
