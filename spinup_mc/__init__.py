@@ -10,11 +10,27 @@ Subpackages, each importing only those below it (the import contract in ``pyproj
 """
 
 import os
+import sys
 
 # One OpenBLAS thread (unless the user says otherwise; in effect only before NumPy's first import):
 # the statistics' small products (a block's comoments) run 10x faster on one thread than on threads
 # that contend with XLA's, and the bits do not depend on the machine's core count.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def _system_memory_pool():
+    """Arrow's buffers from the C library's ``malloc``, unless ``ARROW_DEFAULT_MEMORY_POOL`` names a pool:
+    pyarrow's default (mimalloc) returns freed memory to the system and faults it in again at every part
+    read or written, which cost a 10^6 run's ``aggregate.py`` 1.2-1.4 s of system time (0.5 s on ``malloc``)
+    and the loop 16 % of its rate. Set in the environment (child processes too), and on pyarrow itself
+    when it is already loaded (by pandas, before this package)."""
+    if os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system") == "system" and "pyarrow" in sys.modules:
+        import pyarrow
+
+        pyarrow.set_memory_pool(pyarrow.system_memory_pool())
+
+
+_system_memory_pool()
 
 import jax  # noqa: E402
 

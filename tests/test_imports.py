@@ -3,6 +3,7 @@ its stages use, and the lazy public names resolve. Each check runs in a fresh in
 
 import json
 import math
+import os
 import subprocess
 import sys
 
@@ -104,3 +105,23 @@ def test_the_sobol_base_is_kept_on_the_machine_and_recalled_without_scipy_stats(
     record.write_bytes(record.read_bytes()[:100])  # damaged: drawn again, and kept whole
     assert points(str(tmp_path)) == {"u": expected, "stats": True} and points(str(tmp_path))["stats"] is False
     assert points("") == {"u": expected, "stats": True} and list(tmp_path.glob("records/*")) == [record]
+
+
+@pytest.mark.parametrize("first", ["", "import pandas\n"])
+def test_arrow_allocates_from_malloc_unless_the_user_names_a_pool(first):
+    """``spinup_mc``'s ``__init__`` gives pyarrow the system pool, whether pyarrow loaded before it (by
+    pandas) or after; a pool named in ``ARROW_DEFAULT_MEMORY_POOL`` is kept, and child processes inherit it."""
+    code = (
+        f"import json, os, subprocess, sys\n{first}import spinup_mc, pyarrow\n"
+        "child = 'import pyarrow; print(pyarrow.default_memory_pool().backend_name)'\n"
+        "inherited = subprocess.run([sys.executable, '-c', child], capture_output=True, text=True).stdout.strip()\n"
+        "print(json.dumps([pyarrow.default_memory_pool().backend_name, inherited]))"
+    )
+    assert _run(code) == ["system", "system"]
+    named = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "ARROW_DEFAULT_MEMORY_POOL": "jemalloc"},
+    )
+    assert json.loads(named.stdout.splitlines()[-1]) == ["jemalloc", "jemalloc"]
