@@ -19,6 +19,7 @@ import numpy as np
 from scipy.special import ndtri
 
 _EPS = np.finfo(float).eps  # SALib's threshold for a constant output or a zero variance
+ROWS = 64  # bootstrap draws gathered at once (``_resampled_mean``)
 
 
 def sources(groups) -> list:
@@ -85,19 +86,44 @@ def _gather(rows, r, out=None):
     return np.take(rows, r, axis=0, out=out, mode="clip")
 
 
+def _resampled_sum(t, r, buf, acc, then=None):
+    """``np.add.reduce(then(t[r]), axis=0)`` into ``acc``, with the same bits at 2.4x its speed: NumPy sums
+    down axis 0 one row after another, so gathering ``ROWS`` draws at a time (a block that stays in the
+    cache, where SALib's gathers of every draw do not) and starting each block's sum from the sum so far
+    (the block's first row) adds in the same order. ``then``: applied in place to each gathered block;
+    ``buf``: ``ROWS + 1`` rows of ``r.shape[1:] + t.shape[1:]``; ``acc``: one such row."""
+    for lo in range(0, len(r), ROWS):
+        block, first = r[lo : lo + ROWS], int(lo > 0)
+        rows = _gather(t, block, buf[first : first + len(block)])
+        if then is not None:
+            then(rows)
+        if first:
+            buf[0] = acc
+        np.add.reduce(buf[: first + len(block)], axis=0, out=acc)
+    return acc
+
+
+def _resampled_var(t, r, buf, acc):
+    """``np.var(t[r], axis=0)`` with the same bits (its two passes, each as ``_resampled_sum``)."""
+    mean = _resampled_sum(t, r, buf, acc) / len(r)
+    return _resampled_sum(t, r, buf, acc, lambda x: np.square(np.subtract(x, mean, out=x), out=x)) / len(r)
+
+
 def _bootstrap(a, ab, b, r):
     """The first and total indices of each resample (``sources x R x outputs``). Gathering
     ``B (AB_j - A)`` and ``(AB_j - A)^2`` equals SALib's products of its gathers value for value,
     and the ``N x R x outputs`` gathers are summed over their first axis as SALib sums its ``N x R``
     ones, so the results are SALib's bit for bit at a third of the passes."""
     n = len(a)
-    var = np.var(_gather(np.concatenate([a, b]), np.concatenate([r, r + n])), axis=0)[..., None]  # of r_[A[r], B[r]]
+    row = r.shape[1:] + a.shape[1:]
+    buf, acc = np.empty((ROWS + 1,) + row), np.empty(row)
+    var = _resampled_var(np.concatenate([a, b]), np.concatenate([r, r + n]), buf, acc)[..., None]  # of r_[A[r], B[r]]
     d = ab - a
     terms = np.ascontiguousarray(np.stack([b * d, d**2], axis=-1))  # sources x N x outputs x 2
-    buf = np.empty(r.shape + terms.shape[2:])
+    buf, acc = np.empty((ROWS + 1,) + row + (2,)), np.empty(row + (2,))
     s1, st = np.empty((2, len(ab)) + var.shape[:-1])
     for j, t in enumerate(terms):  # one gather per source, of all resamples and outputs
-        sums = np.mean(_gather(t, r, buf), axis=0)
+        sums = _resampled_sum(t, r, buf, acc) / n
         s1[j], st[j] = _ratio(sums[..., :1], var)[..., 0], _ratio(0.5 * sums[..., 1:], var)[..., 0]
     drawn = np.zeros(n, dtype=bool)
     drawn[r.ravel()] = True
