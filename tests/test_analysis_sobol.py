@@ -198,3 +198,16 @@ def test_a_lone_correlated_group_is_one_source():
     table, info = sobol.sobol_indices(plan, lambda v: {"y": v["p"] + 2 * v["q"] - v["r"] + v["s"]}, 1024, seed=1)
     assert info["cases"] == 1024 * 3 and list(table.source) == ["p,q,r,s"]
     np.testing.assert_allclose(table[["S1", "ST"]].to_numpy(), 1.0, atol=0.05)
+
+
+@pytest.mark.parametrize("n", [1, 64, 65, 200])
+def test_the_bootstrap_sums_in_blocks_give_numpys_bits(n):
+    """``_resampled_sum`` and ``_resampled_var`` gather ``ROWS`` draws at a time: the same bits as NumPy's
+    mean and variance of every draw gathered at once, whole blocks or a part of one last."""
+    rng = np.random.default_rng(n)
+    t = rng.normal(size=(n, 7, 2)) * np.exp(rng.normal(size=(1, 7, 2)) * 5)
+    r = rng.integers(n, size=(n, 9))
+    buf, acc = np.empty((sobol_estimators.ROWS + 1, 9, 7, 2)), np.empty((9, 7, 2))
+    assert sobol_estimators._resampled_sum(t, r, buf, acc).tobytes() == np.add.reduce(t[r], axis=0).tobytes()
+    assert (sobol_estimators._resampled_sum(t, r, buf, acc) / n).tobytes() == np.mean(t[r], axis=0).tobytes()
+    assert sobol_estimators._resampled_var(t, r, buf, acc).tobytes() == np.var(t[r], axis=0).tobytes()
