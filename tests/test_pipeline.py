@@ -180,7 +180,10 @@ def test_cli_smoke_run(tmp_path):
     assert any(PIPELINE_CACHE.iterdir())  # the persistent compilation cache is on by default (the tests share it)
     timings = json.loads((out / "run.json").read_text())["timings"]["run"]
     assert {"compile", "sample", "propagate", "aggregate", "truth_check", "linear", "sobol", "report"} <= set(timings)
-    assert sum(v for k, v in timings.items() if k != "wall") <= 1.5 * timings["wall"]  # threads overlap a little
+    # the stages add up to the work done: the job's threads overlap a little, the program loads a lot (the
+    # compile-ahead threads' beside the sampler's, ``montecarlo.ahead``: 1.5-1.6x the wall of a warm smoke run)
+    work = sum(v for k, v in timings.items() if k not in ("wall", "compile"))
+    assert work <= 1.5 * timings["wall"] and timings["compile"] <= 3 * timings["wall"]
     for name in (
         "summary.parquet",
         "summary.csv",
