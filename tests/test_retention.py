@@ -17,7 +17,7 @@ from spinup_mc.analysis.requirements import tolerance_bound
 from spinup_mc.montecarlo.aggregation import aggregate_run
 from spinup_mc.montecarlo.chunks import run_cases
 from spinup_mc.montecarlo.rundir import recreate_cases, worst_cases
-from spinup_mc.montecarlo.statfiles import CorruptFileError, generations, load_run
+from spinup_mc.montecarlo.statfiles import CorruptFileError, generations, load, load_run, save
 
 REQUIREMENTS = (
     "requirements.entries=[{name:h,variable:h_angle,max:4.0e-3,probability:0.9,confidence:0.9},"
@@ -133,22 +133,50 @@ def test_corrupt_statistics_are_named(tmp_path):
         aggregate_run(run)
 
 
+BLOCK_RUN = ("experiment=ci_smoke", f"n_samples={3 * 4096 + 100}", "retention.rows=none", "truth_check.n_cases=0")
+BLOCK_RUN += ("analysis.linear=false", "analysis.sobol.n_base=0", REQUIREMENTS)
+
+
+def _block_run(run, chunk_size=4096, first=(0, 2)):
+    """Whole blocks (``chunk_size`` a multiple of 4096) in two sessions, the chunks ``first`` and then the
+    rest: block files saved once, linked into the resumed generation."""
+    cfg = _plain(*BLOCK_RUN, f"chunk_size={chunk_size}")
+    plan, s = plan_and_run(cfg)
+    text = OmegaConf.to_yaml(OmegaConf.create(cfg))
+    run_cases(plan, s, run, text, progress=False, chunks=list(first))
+    run_cases(plan, s, run, text, progress=False)  # resumes: chunks 1 and 3
+    (gen,) = generations(run)["shard-00000-of-00001"]
+    return gen
+
+
 def test_block_files_of_aligned_chunks_equal_the_rows_of_small_chunks(tmp_path):
     """chunk_size=4096 keeps whole blocks, saved once and linked into later generations (here across a
     resume); chunk_size=64 keeps rows for the aggregation to complete them. Same bytes."""
-    common = ("experiment=ci_smoke", f"n_samples={3 * 4096 + 100}", "retention.rows=none", "truth_check.n_cases=0")
-    common += ("analysis.linear=false", "analysis.sobol.n_base=0", REQUIREMENTS)
-    cfg = _plain(*common, "chunk_size=4096")
-    plan, s = plan_and_run(cfg)
-    text = OmegaConf.to_yaml(OmegaConf.create(cfg))
-    run_cases(plan, s, tmp_path / "blocks", text, progress=False, chunks=[0, 2])
-    run_cases(plan, s, tmp_path / "blocks", text, progress=False)  # resumes: chunks 1 and 3
-    (gen,) = generations(tmp_path / "blocks")["shard-00000-of-00001"]
+    gen = _block_run(tmp_path / "blocks")
     assert len(list(gen.glob("blocks-*.parquet"))) >= 2 and not len(load_run(tmp_path / "blocks")[0].edges)
     aggregate_run(tmp_path / "blocks")
+    common = BLOCK_RUN
     _run(tmp_path / "rows", *common, "chunk_size=64")
     for name in ("summary.parquet", "covariance.parquet", "sensitivity.parquet", "requirements.parquet"):
         assert _bytes(tmp_path / "blocks", name) == _bytes(tmp_path / "rows", name), name
+
+
+def test_a_stored_runs_fold_reads_its_block_files_one_at_a_time(tmp_path):
+    """``load_run`` leaves the blocks' moments in their files (``statfiles.BlockFile``): the fold reads each
+    as it reaches it and lets it go after its last block (memory flat in n), to the bits of every block
+    loaded at once; such statistics are not saved, and a damaged moments file is named when folded."""
+    gen = _block_run(tmp_path / "run", chunk_size=8192, first=(0,))  # two files of two blocks each
+    stored = load_run(tmp_path / "run")[0]
+    assert not stored.blocks and [f.blocks for f in stored.on_disk] == [[0, 1], [2, 3]]
+    held = [[f._held is not None for f in stored.on_disk] for _ in stored._all_blocks()]
+    assert held == [[True, False], [False, False], [False, True], [False, False]]
+    stored, eager = load_run(tmp_path / "run")[0], load(gen)
+    assert stored.moments().pack().tobytes() == eager.moments().pack().tobytes() and len(eager.blocks) == 4
+    with pytest.raises(RuntimeError, match="not saved"):
+        save(tmp_path / "run", "shard-00000-of-00001", stored, {})
+    _flip_middle_byte(sorted(gen.glob("blocks-*.parquet"))[-1])  # its "n" column: the blocks are read whole
+    with pytest.raises(CorruptFileError, match="blocks-.*parquet: corrupt"):
+        aggregate_run(tmp_path / "run")
 
 
 def test_the_columns_a_run_holds_are_its_parts_and_give_the_same_aggregates(tmp_path, runs):

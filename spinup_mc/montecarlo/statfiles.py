@@ -86,6 +86,26 @@ def _blocks(table: pa.Table, names) -> dict[int, tuple[int, np.ndarray]]:
     }
 
 
+class BlockFile:
+    """The blocks of one block file, their moments read at the first ``take`` and released at the last
+    (``RunStatistics.on_disk``: a stored run's fold, in block order, holds a file's moments at a time)."""
+
+    def __init__(self, path: Path, names):
+        self.path, self.names = Path(path), names
+        self.blocks = read_parquet(self.path, columns=["block"]).column("block").to_pylist()
+        self._held, self._left = None, len(self.blocks)
+
+    def take(self, block: int) -> tuple[int, np.ndarray]:
+        """``(n, Moments.pack())`` of ``block``; each block once."""
+        if self._held is None:
+            self._held = _blocks(read_parquet(self.path), self.names)
+        held = self._held[block]
+        self._left -= 1
+        if not self._left:
+            self._held = None
+        return held
+
+
 def _link_blocks(stats: RunStatistics, tmp: Path) -> set[int]:
     """Hard-link the block files of the generation this shard saved last into ``tmp``; the blocks
     they hold (none when that generation is gone, e.g. removed by a duplicate job of this shard: then
@@ -185,6 +205,8 @@ def _tables(stats: RunStatistics, meta: dict[str, str]) -> dict[str, pa.Table]:
 
 def save(run_dir: Path, name: str, stats: RunStatistics, meta: dict[str, str]) -> Path:
     """Write a new generation of shard ``name``'s statistics; remove the older ones."""
+    if stats.on_disk:
+        raise RuntimeError("statistics loaded for reading (load(stored=True)) are not saved: load them to resume")
     root = Path(run_dir) / STATS
     root.mkdir(parents=True, exist_ok=True)
     tmp = root / f".{name}.{uuid.uuid4().hex}.tmp"
@@ -225,8 +247,10 @@ def metadata(path: Path) -> dict[str, str]:
     return {k.decode(): v.decode() for k, v in meta.items()}
 
 
-def load(path: Path) -> RunStatistics:
-    """A generation's statistics, every file verified (``CorruptFileError`` names the one that fails)."""
+def load(path: Path, stored: bool = False) -> RunStatistics:
+    """A generation's statistics, every file verified (``CorruptFileError`` names the one that fails).
+    ``stored``: for reading only (not resuming, not saving): the blocks' moments stay in their files
+    (``BlockFile``) until the fold reads them."""
     path = Path(path)
     chunks = read_parquet(path / "chunks.parquet")
     info = json.loads(chunks.schema.metadata[_INFO])
@@ -238,7 +262,10 @@ def load(path: Path) -> RunStatistics:
         row["rejected"] = json.loads(row["rejected"])
         stats.chunks[row.pop("chunk")] = row
     for f in sorted(path.glob("blocks-*.parquet")):
-        stats.blocks.update(_blocks(read_parquet(f), stats.names))
+        if stored:
+            stats.on_disk.append(BlockFile(f, stats.names))
+        else:
+            stats.blocks.update(_blocks(read_parquet(f), stats.names))
     stats.saved_in = path
     edges = read_parquet(path / "edges.parquet").to_pandas()
     stats.edges = [edges] if len(edges) else []
@@ -266,7 +293,7 @@ def load_run(run_dir: Path) -> tuple[RunStatistics, dict[str, str]] | None:
         return None
     total, meta = None, None
     for name in sorted(gens):
-        stats = load(gens[name][0])
+        stats = load(gens[name][0], stored=True)
         meta = meta or metadata(gens[name][0])
         if total is None:
             total = stats

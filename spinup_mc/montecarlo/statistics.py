@@ -126,6 +126,7 @@ class RunStatistics:
         self.unsaved: set[int] = set()  # blocks not in a file yet (statfiles writes only those)
         self.filed: set[int] = set()  # blocks held by saved_in's files only, not in memory (``drop_saved``)
         self.saved_in = None  # the generation this shard last saved or resumed from
+        self.on_disk: list = []  # block files of a stored run, read as the fold reaches them (``statfiles.BlockFile``)
         self._fold = None  # (moments, n and variances after each block): computed once, for a complete run
         self.edges: list[pd.DataFrame] = []
         self.rows: list[dict] = []  # the kept rows of some chunks, each a mapping of columns
@@ -179,6 +180,7 @@ class RunStatistics:
         """Add the chunks of ``other`` (another shard's, or the same shard's from before a resume)."""
         self.chunks.update(other.chunks)
         self.blocks.update(other.blocks)
+        self.on_disk += other.on_disk
         self.edges += other.edges
         self.rows += other.rows
         for name, sketch in self.sketches.items():
@@ -189,18 +191,23 @@ class RunStatistics:
             self.worst.update(output, side, *entries)
 
     def _all_blocks(self):
-        """Every block's moments in block order, one at a time; the straddling blocks completed from their rows."""
+        """Every block's moments in block order, one at a time; the straddling blocks completed from their
+        rows, and those of ``on_disk`` read file by file as the fold reaches them (each file's moments in
+        memory from its first block to its last: a stored run of 10^8 cases holds 84 MB of them)."""
         completed = {}
         edges = self.edge_rows()
         if len(edges):
             x = edges[list(self.names)].to_numpy(np.float64)
             for block, lo, hi in _block_runs(edges["position"].to_numpy()):
                 completed[block] = Moments.of(self.names, x[lo:hi])
-        for block in sorted(set(self.blocks) | set(completed)):
+        stored = {block: held for held in self.on_disk for block in held.blocks}
+        for block in sorted(set(self.blocks) | set(completed) | set(stored)):
             if block in completed:
                 yield completed[block]
-            else:
+            elif block in self.blocks:
                 yield Moments.unpack(self.names, *self.blocks[block])
+            else:
+                yield Moments.unpack(self.names, *stored[block].take(block))
 
     def moments(self) -> Moments:
         """The run's moments: every block's, folded in block order (once; ``cumulative`` reads the same fold)."""
