@@ -193,7 +193,7 @@ class RunStatistics:
     def _all_blocks(self):
         """Every block's moments in block order, one at a time; the straddling blocks completed from their
         rows, and those of ``on_disk`` read file by file as the fold reaches them (each file's moments in
-        memory from its first block to its last: a stored run of 10^8 cases holds 84 MB of them)."""
+        memory from its first block to its last: a stored run of 10^8 Galileo cases holds 57 MB of them)."""
         completed = {}
         edges = self.edge_rows()
         if len(edges):
