@@ -21,9 +21,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 def _system_memory_pool():
     """Arrow's buffers from the C library's ``malloc``, unless ``ARROW_DEFAULT_MEMORY_POOL`` names a pool:
     pyarrow's default (mimalloc) returns freed memory to the system and faults it in again at every part
-    read or written, which cost a 10^6 run's ``aggregate.py`` 1.2-1.4 s of system time (0.5 s on ``malloc``)
-    and the loop 16 % of its rate. Set in the environment (child processes too), and on pyarrow itself
-    when it is already loaded (by pandas, before this package)."""
+    read or written, which cost ``aggregate.py`` on a 10^6 run 1.0-1.9 s of system time (0.5-0.65 s on
+    ``malloc``). Set in the environment (child processes too), and on pyarrow itself when it is already
+    loaded (by pandas, before this package)."""
     if os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system") == "system" and "pyarrow" in sys.modules:
         import pyarrow
 

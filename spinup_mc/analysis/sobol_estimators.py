@@ -19,7 +19,7 @@ import numpy as np
 from scipy.special import ndtri
 
 _EPS = np.finfo(float).eps  # SALib's threshold for a constant output or a zero variance
-ROWS = 64  # bootstrap draws gathered at once (``_resampled_mean``)
+ROWS = 64  # bootstrap draws gathered at once (``_resampled_sum``)
 
 
 def sources(groups) -> list:

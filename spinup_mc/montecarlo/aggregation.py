@@ -71,8 +71,9 @@ def keep_nominal(run_dir: Path, config_yaml: str, settings: Settings) -> None:
 
 class RunData:
     """A complete run as the aggregation reads it: the merged statistics and the rows its retention
-    policy kept, every file verified on opening (``statfiles.CorruptFileError`` names a bad one).
-    ``columns``: the float columns of every row when the caller holds them (``retention.HeldColumns``);
+    policy kept, every file verified on opening (``statfiles.CorruptFileError`` names a bad one), but
+    the blocks' moments, verified by the fold that reads them (``moments()``, ``aggregate_run``'s first
+    step). ``columns``: the float columns of every row when the caller holds them (``retention.HeldColumns``);
     the parts are then not read for them."""
 
     def __init__(self, run_dir: Path, columns: dict[str, np.ndarray] | None = None):
