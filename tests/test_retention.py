@@ -144,7 +144,7 @@ def _block_run(run, chunk_size=4096, first=(0, 2)):
     plan, s = plan_and_run(cfg)
     text = OmegaConf.to_yaml(OmegaConf.create(cfg))
     run_cases(plan, s, run, text, progress=False, chunks=list(first))
-    run_cases(plan, s, run, text, progress=False)  # resumes: chunks 1 and 3
+    run_cases(plan, s, run, text, progress=False)  # resumes: the chunks after ``first``
     (gen,) = generations(run)["shard-00000-of-00001"]
     return gen
 
@@ -155,8 +155,7 @@ def test_block_files_of_aligned_chunks_equal_the_rows_of_small_chunks(tmp_path):
     gen = _block_run(tmp_path / "blocks")
     assert len(list(gen.glob("blocks-*.parquet"))) >= 2 and not len(load_run(tmp_path / "blocks")[0].edges)
     aggregate_run(tmp_path / "blocks")
-    common = BLOCK_RUN
-    _run(tmp_path / "rows", *common, "chunk_size=64")
+    _run(tmp_path / "rows", *BLOCK_RUN, "chunk_size=64")
     for name in ("summary.parquet", "covariance.parquet", "sensitivity.parquet", "requirements.parquet"):
         assert _bytes(tmp_path / "blocks", name) == _bytes(tmp_path / "rows", name), name
 
