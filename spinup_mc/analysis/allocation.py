@@ -110,11 +110,11 @@ def screened_model(plan: Plan, run, variables):
             keep, safe, out, counts = closed_form(chunk, real, plan.nominal_dict, run, plan.sequence)
             try:
                 n_cases, sequence = cases + int(keep.sum()), plan.sequence
-                out = refined(safe, out, keep, run, n_cases=n_cases, n_truth_before=truth, sequence=sequence)
+                out, n_truth = refined(safe, out, keep, run, n_cases=n_cases, n_truth_before=truth, sequence=sequence)
             except RuntimeError as err:
                 raise OutsideModel("max_truth_fraction") from err
             drawn, rejected = drawn + int(real.sum()), rejected + sum(counts.values())
-            cases, truth = cases + int(keep.sum()), truth + int((out["method_used"][keep] == "numerical").sum())
+            cases, truth = cases + int(keep.sum()), truth + n_truth
             if rejected > run.max_rejected_fraction * drawn:
                 raise OutsideModel("max_rejected_fraction")
             for v in variables:

@@ -158,18 +158,18 @@ def _closed_form_chunk(source, plan: Plan, s: RunSettings, chunk: int):
 
 def chunk_rows(source, plan: Plan, s: RunSettings, chunk: int, done=(0, 0), computed=None):
     """One chunk's accepted rows (column arrays, straight from the kernel: no DataFrame), their
-    positions in the run, its counts and its number of real cases: ``computed``
+    positions in the run, its counts (drawn, rejected per rule, truth): ``computed``
     (``_closed_form_chunk``'s result, or computed here), refined by the truth for ``method=auto``.
     ``done``: (cases, truth cases) of the chunks before, for the ``max_truth_fraction`` stop."""
-    ids, cols, real, keep, safe, out, counts = computed or _closed_form_chunk(source, plan, s, chunk)
+    ids, cols, real, keep, safe, out, rules = computed or _closed_form_chunk(source, plan, s, chunk)
     n_cases = done[0] + int(keep.sum())
     with timings.stage("truth_auto"):
-        out = refined(safe, out, keep, s, n_cases=n_cases, n_truth_before=done[1], sequence=plan.sequence)
+        out, n_truth = refined(safe, out, keep, s, n_cases=n_cases, n_truth_before=done[1], sequence=plan.sequence)
     columns = {"case_id": ids, **cols, **{name: out[name] for name in plan.outputs + VALIDITY + (METHOD_USED,)}}
     accepted = slice(None) if keep.all() else keep  # every case accepted (the usual chunk): views, no copy
     rows = {k: np.asarray(v)[accepted] for k, v in columns.items()}
     positions = chunk * s.chunk_size + np.flatnonzero(keep)
-    return rows, positions, counts, int(real.sum())
+    return rows, positions, {"drawn": int(real.sum()), "rejected": rules, "truth": n_truth}
 
 
 def _write_part(path: Path, rows: dict, meta: dict[str, str]):
@@ -380,11 +380,7 @@ def run_cases(
                 if chunk not in pending:
                     counts = stats.chunks[chunk]
                 else:
-                    rows, positions, rules, n_real = chunk_rows(
-                        source, plan, s, chunk, (drawn - rejected, truth), next(ahead)
-                    )
-                    n_truth = int(np.sum(rows[METHOD_USED] == "numerical")) if s.method == "auto" else 0
-                    counts = {"drawn": n_real, "rejected": rules, "truth": n_truth}
+                    rows, positions, counts = chunk_rows(source, plan, s, chunk, (drawn - rejected, truth), next(ahead))
                     if held is not None:
                         held.add(rows)
                     if all_rows and not part_done[chunk]:
@@ -395,7 +391,7 @@ def run_cases(
                         first, end = chunk * s.chunk_size, min((chunk + 1) * s.chunk_size, s.n_samples)
                         writer.submit(_update, stats, chunk, first, end, rows, positions, dict(counts))
                         writer.submit(saver.maybe, stats)
-                    computed += n_real
+                    computed += counts["drawn"]
                 drawn += counts["drawn"]
                 rejected += sum(counts["rejected"].values())
                 truth += counts.get("truth", 0)

@@ -39,6 +39,13 @@ def truth_rows(cols: dict, rows: np.ndarray, *, checkpoints: int, rtol: float, l
     return {k: v[:n] for k, v in out.items()}
 
 
+def outside(out: dict, rows=None) -> np.ndarray:
+    """The cases of ``rows`` (a mask, default all) outside the validity limits in ``out`` (the closed
+    form's): those the truth propagates."""
+    consider = np.ones(len(out["valid"]), dtype=bool) if rows is None else np.asarray(rows)
+    return np.flatnonzero(consider & ~np.asarray(out["valid"], dtype=bool))
+
+
 def refine(
     cols: dict,
     out: dict,
@@ -60,17 +67,16 @@ def refine(
     Returns the new columns, with ``method_used`` ("analytic" or "numerical"). A case of a
     ``sequence`` outside the limits in any phase is propagated again whole.
     """
-    consider = np.ones(len(out["valid"]), dtype=bool) if rows is None else np.asarray(rows)
-    outside = np.flatnonzero(consider & ~np.asarray(out["valid"], dtype=bool))
-    n_cases = int(consider.sum()) if n_cases is None else n_cases
-    check_truth_fraction(n_truth_before + len(outside), n_cases, max_truth_fraction)
-    used = method_used(len(consider), "analytic")
-    if not len(outside):  # the closed form's columns as they are (a copy of each costs 2 ms a chunk)
+    truth = outside(out, rows)
+    if n_cases is None:
+        n_cases = len(out["valid"]) if rows is None else int(np.sum(rows))
+    check_truth_fraction(n_truth_before + len(truth), n_cases, max_truth_fraction)
+    used = method_used(len(out["valid"]), "analytic")
+    if not len(truth):  # the closed form's columns as they are (a copy of each costs 2 ms a chunk)
         return {**{k: np.asarray(v) for k, v in out.items()}, METHOD_USED: used}
     new = {k: np.array(v) for k, v in out.items()}
-    truth = truth_rows(cols, outside, checkpoints=checkpoints, rtol=rtol, limits=limits, sequence=sequence)
-    for k, v in truth.items():
-        new[k][outside] = v
-    used[outside] = "numerical"
+    for k, v in truth_rows(cols, truth, checkpoints=checkpoints, rtol=rtol, limits=limits, sequence=sequence).items():
+        new[k][truth] = v
+    used[truth] = "numerical"
     new[METHOD_USED] = used
     return new

@@ -39,11 +39,13 @@ def closed_form(cols, real, nominal, run, sequence=SINGLE_BURN):
 
 
 def refined(safe, out, keep, run, *, n_cases, n_truth_before, sequence=SINGLE_BURN):
-    """``out`` with ``method_used``; for ``auto`` the kept cases outside the validity limits replaced
-    by the truth. ``n_cases``, ``n_truth_before``: the stop rule's counts (this batch included, and
-    the truth cases of the batches before); raises ``RuntimeError`` past ``max_truth_fraction``."""
+    """``(out with method_used, its truth cases)``; for ``auto`` the kept cases outside the validity
+    limits replaced by the truth, and counted (``auto.outside``: no string compared). ``n_cases``,
+    ``n_truth_before``: the stop rule's counts (this batch included, and the truth cases of the
+    batches before); raises ``RuntimeError`` past ``max_truth_fraction``."""
     if run.method != "auto":
-        return {**out, METHOD_USED: method_used(len(keep), run.method)}
+        return {**out, METHOD_USED: method_used(len(keep), run.method)}, 0
+    n_truth = len(auto.outside(out, keep))
     return auto.refine(
         safe,
         out,
@@ -55,4 +57,4 @@ def refined(safe, out, keep, run, *, n_cases, n_truth_before, sequence=SINGLE_BU
         n_cases=n_cases,
         n_truth_before=n_truth_before,
         sequence=sequence,
-    )
+    ), n_truth
