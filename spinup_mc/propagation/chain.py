@@ -425,9 +425,12 @@ def propagate_columns(cols, *, sequence=SINGLE_BURN, limits=ValidityLimits(), **
     def one(start):
         return start, _batch({k: v[start : start + size] for k, v in cols.items()}, sequence, limits, o)
 
+    starts = range(0, n, size)
+    if len(starts) == 1:  # a Monte Carlo chunk: its columns as they come (no threads, no copies)
+        return one(0)[1]
     out = {}
     with ThreadPoolExecutor(CHUNKS_IN_FLIGHT) as pool:  # one batch's host work beside another's kernels
-        for start, result in pool.map(one, range(0, n, size)):
+        for start, result in pool.map(one, starts):
             for k, v in result.items():
                 out.setdefault(k, np.empty(n, dtype=v.dtype))[start : start + len(v)] = v
     return out
