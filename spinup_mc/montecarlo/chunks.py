@@ -30,6 +30,7 @@ from ..dispersions.casefile import CaseFile
 from ..dispersions.phases import noise_inputs
 from ..dispersions.sampling import Plan, sample
 from ..model.columns import METHOD_USED, VALIDITY
+from ..propagation.chain import CHUNKS_IN_FLIGHT
 from ..propagation.compilation import CompileTimer
 from ..propagation.screening import closed_form, refined
 from ..reporting.dictionary import write_table
@@ -230,10 +231,10 @@ def _check_same_run(info: dict, meta: dict, path: Path):
         )
 
 
-def _prefetched(fn, items, depth=1):
-    """``fn(item)`` for each item in order, computed up to ``depth`` items ahead in a thread."""
+def _prefetched(fn, items, depth=1, threads=1):
+    """``fn(item)`` for each item in order, computed up to ``depth`` items ahead in ``threads`` threads."""
     items = iter(items)
-    with ThreadPoolExecutor(1, thread_name_prefix="spinup_mc-compute") as pool:
+    with ThreadPoolExecutor(threads, thread_name_prefix="spinup_mc-compute") as pool:
         ahead = deque(pool.submit(fn, item) for item in itertools.islice(items, depth + 1))
         while ahead:
             result = ahead.popleft().result()
@@ -337,9 +338,9 @@ def run_cases(
 ) -> dict:
     """Compute every chunk of this shard not already done: its statistics into the shard's
     ``stats/`` (``statfiles``) and, for ``retention.rows=all``, its rows into
-    ``out_dir/cases/part-NNNNN.parquet``. Sampling and propagation each run a chunk ahead in a
-    thread of their own, statistics and parts are written in a third, so the stages overlap; memory
-    stays bounded by a few chunks (and the statistics) whatever ``n_samples``.
+    ``out_dir/cases/part-NNNNN.parquet``. Sampling runs ahead in a thread of its own, propagation
+    in two (two chunks at once), statistics and parts are written in another, so the stages overlap;
+    memory stays bounded by a few chunks (and the statistics) whatever ``n_samples``.
 
     ``chunks``: the chunk indices this job computes (a shard's, ``shards.Shard.chunks``); default all.
     The result's ``columns``: the rows' float columns when this call wrote every part of the run and they
@@ -364,12 +365,13 @@ def run_cases(
     part_done = {chunk: all_rows and _part_ok(paths[chunk], meta) for chunk in mine}
     todo = [chunk for chunk in mine if chunk not in stats.chunks or (all_rows and not part_done[chunk])]
     pending = set(todo)
-    # drawing and the closed form each run a chunk ahead in a thread of their own (so sampling does not
-    # stall the kernel); method=auto's truth pass stays here, in order (its stop rule counts the truth
-    # cases of the chunks before)
+    # drawing runs ahead in a thread of its own (so sampling does not stall the kernel), and the closed
+    # form of two chunks at once, so that one chunk's host work (its rules, layouts and packing: a third
+    # of its CPU time, on one core) runs beside the other's kernels (10^7 rows=none: 699k -> 885k cases/s);
+    # method=auto's truth pass stays here, in order (its stop rule counts the truth cases of the chunks before)
     held = HeldColumns(s.n_samples) if all_rows and len(todo) == s.n_chunks else None  # every part written now
-    draws = _prefetched(lambda c: _drawn(source, c), todo)
-    ahead = _prefetched(lambda d: _propagated(plan, s, d), draws)
+    draws = _prefetched(lambda c: _drawn(source, c), todo, depth=CHUNKS_IN_FLIGHT)
+    ahead = _prefetched(lambda d: _propagated(plan, s, d), draws, depth=CHUNKS_IN_FLIGHT, threads=CHUNKS_IN_FLIGHT)
     drawn = rejected = computed = truth = 0
     bar = tqdm(total=min(s.n_samples, len(mine) * s.chunk_size), unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()

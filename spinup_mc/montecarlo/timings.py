@@ -4,7 +4,7 @@
 ``name``. A compile (tracing, lowering, XLA or the persistent cache) is counted in ``compile`` and
 taken out of the stage that triggered it, in the thread that compiled: the stages add up to the
 work done, and ``compile`` says what a warm cache would save. Stages that run in the job's threads
-(sampling and propagation one chunk ahead, statistics and parts behind) overlap in wall time.
+(sampling and propagation chunks ahead, statistics and parts behind) overlap in wall time.
 """
 
 import threading

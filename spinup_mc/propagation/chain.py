@@ -26,7 +26,7 @@ from ..model.validation import ValidityLimits, maneuver_validity
 from . import segments
 from .buckets import run
 
-CHUNKS_IN_FLIGHT = 2
+CHUNKS_IN_FLIGHT = 2  # batches propagated at once: one's host work beside the other's kernels
 START = ("wx0", "wy0", "wz0") + OPTIONAL_INPUTS  # the start row, as read by ``segments.outputs``
 
 
