@@ -99,3 +99,19 @@ def test_read_run_and_the_field_metadata_of_every_column(tmp_path):
     page = (ROOT / "docs" / "data-dictionary.md").read_text()
     for name in frame.columns:
         assert f"| `{name}` |" in page, f"{name} missing from docs/data-dictionary.md"
+
+
+def test_a_parts_text_column_is_arrows_conversion_of_each_value(tmp_path):
+    """``write_table`` converts an object column by its distinct values: the same Arrow text, in row order,
+    None as null, as ``pa.array`` of every value gives, and the same file."""
+    from spinup_mc.reporting.dictionary import write_table
+
+    text = np.empty(9, dtype=object)
+    text[:] = ["numerical", "analytic", None, "analytic", "bodewadt", None, "numerical", "analytic", "é"]
+    for name, column in (("mixed", text), ("one value", np.full(4, "analytic", dtype=object))):
+        rows = {"case_id": np.arange(len(column)), "method_used": column}
+        write_table(rows, tmp_path / "part.parquet", {"k": "v"})
+        read = pq.read_table(tmp_path / "part.parquet")
+        assert read.column("method_used").combine_chunks().equals(pa.array(column, pa.large_string())), name
+        each = pa.table({"case_id": rows["case_id"], "method_used": pa.array(column, pa.large_string())})
+        assert read.select(["case_id", "method_used"]).equals(each), name

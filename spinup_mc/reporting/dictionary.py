@@ -5,6 +5,7 @@ import os
 import uuid
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -167,7 +168,15 @@ def _arrow(data) -> pa.Table:
     a part's write)."""
     if isinstance(data, pd.DataFrame):
         return pa.Table.from_pandas(data, preserve_index=False)
-    return pa.table({k: pa.array(v, pa.large_string()) if v.dtype == object else v for k, v in data.items()})
+    return pa.table({k: _text(v) if v.dtype == object else v for k, v in data.items()})
+
+
+def _text(column: np.ndarray) -> pa.Array:
+    """An object column as Arrow text (``large_string``, None as null) from its distinct values (pandas'
+    hash table): converting each of a part's 16,384 ``method_used`` strings took 3 ms, with the GIL
+    held, against 0.5 ms so."""
+    codes, distinct = pd.factorize(column)
+    return pa.array(distinct.astype(object), pa.large_string()).take(pa.array(codes, mask=codes < 0))
 
 
 def write_table(data, path: Path, meta: dict | None = None, entries: dict = COLUMNS) -> None:
