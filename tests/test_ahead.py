@@ -1,6 +1,6 @@
 """Compiling ahead (``montecarlo.ahead``): the truth's head start, its phases cut short, builds the programs
-that the truth of the uncut nominal then calls, and no others (checked in a new process, whose programs
-are its own)."""
+that the truth of the uncut nominal then calls, and no others, also when it starts before the burns are
+timed (checked in a new process, whose programs are its own)."""
 
 import json
 import os
@@ -29,25 +29,32 @@ _CHILD = textwrap.dedent(
 
     register()
     sm.enable_compilation_cache(sys.argv[2])
+    untimed = []
     with initialize_config_dir(config_dir=sys.argv[1] + "/conf", version_base="1.3"):
-        settings = load_settings(compose(config_name="config", overrides=json.loads(sys.argv[3])))
+        cfg = compose(config_name="config", overrides=json.loads(sys.argv[3]))
+        settings = load_settings(cfg, before_timing=lambda plan, run: untimed.append((plan, run)))
     plan, s = settings.plan, settings.run
     before = segments.built()
-    ahead._truth(plan, s)
+    ahead._truth(*(untimed[0] if sys.argv[4] == "untimed" else (plan, s)))
     ahead_built = segments.built()
     options = dict(checkpoints=s.checkpoints, rtol=s.truth_rtol, sequence=plan.sequence)
     propagate_columns(nominal_columns(plan), method="numerical", **options)
-    print(json.dumps([before, ahead_built, segments.built()]))
+    same_key = ahead._truth_key(*untimed[0]) == ahead._truth_key(plan, s)  # compile_ahead skips the truth then
+    print(json.dumps([before, ahead_built, segments.built(), same_key]))
     """
 )
 
 
+@pytest.mark.parametrize("plan", ["timed", "untimed"])
 @pytest.mark.parametrize("overrides", [(), UPDOWN], ids=["single burn", "up-coast-down"])
-def test_the_truths_head_start_builds_the_programs_the_truth_then_calls(overrides):
+def test_the_truths_head_start_builds_the_programs_the_truth_then_calls(overrides, plan):
+    """``plan``: the settings' (``compile_ahead``'s), or the one ``load_settings`` had before it timed the
+    burns (``compile_truth_ahead``'s, ``run_mc.py``'s)."""
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
-    args = [sys.executable, "-c", _CHILD, str(ROOT), str(PIPELINE_CACHE), json.dumps(list(overrides))]
+    args = [sys.executable, "-c", _CHILD, str(ROOT), str(PIPELINE_CACHE), json.dumps(list(overrides)), plan]
     done = subprocess.run(args, capture_output=True, text=True, env=env, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "Warning" not in done.stderr, done.stderr[-3000:]
-    before, ahead_built, after = json.loads(done.stdout.strip().splitlines()[-1])
+    before, ahead_built, after, same_key = json.loads(done.stdout.strip().splitlines()[-1])
     assert ahead_built > before and after == ahead_built
+    assert same_key

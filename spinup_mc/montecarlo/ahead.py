@@ -45,12 +45,41 @@ def _quietly(call, plan, s):
         log.debug("compiling ahead failed", exc_info=True)
 
 
-def compile_ahead(plan: Plan, s: RunSettings) -> list[threading.Thread]:
-    """Start compiling the run's closed form and its truth in daemon threads; returns them."""
-    calls = [_closed_form] if s.method != "numerical" else []
-    if s.truth_cases or s.method in ("auto", "numerical"):
-        calls.append(_truth)
+_TRUTHS_STARTED: set = set()  # the truths compiled ahead in this process: (sequence, checkpoints, rtol)
+
+
+def _truth_key(plan: Plan, s: RunSettings):
+    return plan.sequence, s.checkpoints, s.truth_rtol
+
+
+def _needs_truth(s: RunSettings) -> bool:
+    return bool(s.truth_cases) or s.method in ("auto", "numerical")
+
+
+def _started(calls, plan: Plan, s: RunSettings) -> list[threading.Thread]:
+    if _truth in calls:
+        _TRUTHS_STARTED.add(_truth_key(plan, s))
     threads = [threading.Thread(target=_quietly, args=(call, plan, s), daemon=True) for call in calls]
     for thread in threads:
         thread.start()
     return threads
+
+
+def compile_truth_ahead(plan: Plan, s: RunSettings) -> list[threading.Thread]:
+    """Start compiling the truth before the burns are timed (``load_settings(before_timing=...)``), so its
+    compile overlaps the closed form's, which the timing waits for on the main thread (an empty cache's
+    ``n_samples=100`` run: the truth's 2 s of tracing and 2 s of XLA began only after the closed form's
+    3.7 s). The durations the timing solves are values, not shapes: the programs are those the run then
+    calls; not for a plan with a target, whose aimed train's gates are yet to come."""
+    if plan.target is not None or not _needs_truth(s):
+        return []
+    return _started([_truth], plan, s)
+
+
+def compile_ahead(plan: Plan, s: RunSettings) -> list[threading.Thread]:
+    """Start compiling the run's closed form and its truth (unless ``compile_truth_ahead`` has) in daemon
+    threads; returns them."""
+    calls = [_closed_form] if s.method != "numerical" else []
+    if _needs_truth(s) and _truth_key(plan, s) not in _TRUTHS_STARTED:
+        calls.append(_truth)
+    return _started(calls, plan, s)

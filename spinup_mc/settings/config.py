@@ -349,12 +349,14 @@ def _without_unset_trains(maneuver: dict) -> dict:
     return out
 
 
-def load_settings(cfg: dict | DictConfig, solved: dict | None = None) -> Settings:
+def load_settings(cfg: dict | DictConfig, solved: dict | None = None, before_timing=None) -> Settings:
     """Validated settings from a Monte Carlo config (a ``DictConfig`` is resolved first). Every input
     error is raised here, before any case is drawn or any kernel compiled; a cases file is validated
     in one streaming pass. Then the timed burns' durations come from the closed form's nominal
     (``dispersions.timers``: the run's first programs, so turn the compilation cache on before), or
-    from ``solved`` (``solved_nominal`` of the same config, by the same code)."""
+    from ``solved`` (``solved_nominal`` of the same config, by the same code). ``before_timing(plan,
+    run)``: called once the config is valid, before the burns are timed (to start compiling what the
+    timing does not need)."""
     plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
     shard = Shard(**(plain.get("shard") or {})).check()
     run = _run_settings(plain)
@@ -374,6 +376,8 @@ def load_settings(cfg: dict | DictConfig, solved: dict | None = None) -> Setting
         identity["shard"] = {"count": shard.count}  # every shard of a run has the same identity
     identity["n_samples"] = run.n_samples  # the number of rows, for cases from a file
     allocate = allocate_settings(plain, plan, analysis)
+    if before_timing is not None:
+        before_timing(plan, run)
     plan, run = _timed(plan, run, solved, _plan_text(plain, run))  # last: every input error is raised before it
     return Settings(
         plan=plan,
