@@ -71,3 +71,18 @@ def test_extremes_by_halving_are_numpy_reductions_with_nan_kept():
         x[rng.integers(0, n), 2] = np.nan
         np.testing.assert_array_equal(_halved(np.minimum, x), x.min(axis=0))
         np.testing.assert_array_equal(_halved(np.maximum, x), x.max(axis=0))
+
+
+def test_unpack_inverts_pack_bit_for_bit():
+    """A block's moments as stored (``pack``: the co-moments' upper triangle) come back with every entry's
+    bits, the lower triangle the mirror of the upper, at any number of variables."""
+    rng = np.random.default_rng(5)
+    for k in (1, 2, 3, 21):
+        names = tuple(f"v{i}" for i in range(k))
+        m = Moments.of(names, rng.normal(size=(50, k)) * rng.uniform(0.1, 10.0, k))
+        back = Moments.unpack(names, m.n, m.pack())
+        assert back.n == m.n
+        for field in ("mean", "low", "high"):
+            assert getattr(back, field).tobytes() == getattr(m, field).tobytes(), (k, field)
+        mirrored = np.triu(m.comoment) + np.triu(m.comoment, 1).T
+        assert back.comoment.tobytes() == mirrored.tobytes(), k

@@ -3,6 +3,7 @@
 Memory is O(columns^2), whatever the number of cases; percentiles need one column at a time.
 """
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,6 +22,16 @@ def _halved(extreme, x: np.ndarray) -> np.ndarray:
             y[0] = extreme(y[0], x[-1])
         x = y
     return extreme.reduce(x, axis=0)
+
+
+@functools.cache
+def _symmetric(k: int) -> np.ndarray:
+    """``(k, k)``: where each co-moment sits in ``pack``'s upper triangle (its own or its mirror's): a
+    stored run's fold unpacks one block at a time, 24,414 of them at 10^8 cases, and building the
+    triangle's indices each time took 40 % of the fold."""
+    index = np.zeros((k, k), dtype=np.intp)
+    index[np.triu_indices(k)] = np.arange(k * (k + 1) // 2)
+    return np.maximum(index, index.T)
 
 
 @dataclass
@@ -76,11 +87,9 @@ class Moments:
     @classmethod
     def unpack(cls, names, n: int, packed: np.ndarray) -> "Moments":
         k = len(names)
-        upper = np.triu_indices(k)
         out = cls(tuple(names))
         out.n, out.mean = n, packed[:k].copy()
-        out.comoment[upper] = packed[k : k + len(upper[0])]
-        out.comoment.T[upper] = packed[k : k + len(upper[0])]
+        out.comoment = packed[k + _symmetric(k)]
         out.low, out.high = packed[-2 * k : -k].copy(), packed[-k:].copy()
         return out
 
