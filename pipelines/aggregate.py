@@ -20,17 +20,19 @@ from _run_mc.workers import exit_quickly, grant_xla_devices  # noqa: E402
 @hydra.main(config_path="../conf", config_name="aggregate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     grant_xla_devices()
+    target = Path(hydra.utils.to_absolute_path(cfg.dir))
+    one_run = (target / "stats").is_dir() or (target / "cases").is_dir()
+    if one_run:  # the report's figures: Matplotlib loads while the aggregation's modules load and the run is read
+        from spinup_mc.reporting import plotting
+
+        plotting.start()
     from spinup_mc.montecarlo import timings
     from spinup_mc.montecarlo.aggregation import aggregate_sweep, finish_run
     from spinup_mc.montecarlo.shards import IncompleteRunError, record_timings
     from spinup_mc.propagation.compilation import use_compilation_cache
-    from spinup_mc.reporting import plotting
 
     use_compilation_cache(cfg.compilation_cache.enabled, cfg.compilation_cache.dir)
-
-    target = Path(hydra.utils.to_absolute_path(cfg.dir))
-    if (target / "stats").is_dir() or (target / "cases").is_dir():
-        plotting.start()  # the report's figures: Matplotlib loads while the run is read
+    if one_run:
         with timings.record() as recording:
             try:
                 finish_run(target)
