@@ -243,10 +243,10 @@ def _prefetched(fn, items, depth=1, threads=1):
 
 
 class _Writer:
-    """Parquet parts written in a thread while the next chunks compute; at most ``depth`` queued."""
+    """Calls made in order in a thread of their own while the next chunks compute; at most ``depth`` queued."""
 
-    def __init__(self, depth=2):
-        self.pool = ThreadPoolExecutor(1, thread_name_prefix="spinup_mc-writer")
+    def __init__(self, name, depth=2):
+        self.pool = ThreadPoolExecutor(1, thread_name_prefix=f"spinup_mc-{name}")
         self.queued, self.depth = deque(), depth
 
     def submit(self, fn, *args):
@@ -375,7 +375,8 @@ def run_cases(
     drawn = rejected = computed = truth = 0
     bar = tqdm(total=min(s.n_samples, len(mine) * s.chunk_size), unit="case", disable=not progress, smoothing=0.1)
     start = time.perf_counter()
-    writer, saver = _Writer(), _Saver(out_dir, name, meta)
+    # parts and statistics each in a thread of their own (a resume recomputes a chunk whose part is missing)
+    writer, statistics, saver = _Writer("writer"), _Writer("statistics"), _Saver(out_dir, name, meta)
     with CompileTimer() as compiling:
         try:
             for chunk in mine:
@@ -391,8 +392,8 @@ def run_cases(
                         )
                     if chunk not in stats.chunks:
                         first, end = chunk * s.chunk_size, min((chunk + 1) * s.chunk_size, s.n_samples)
-                        writer.submit(_update, stats, chunk, first, end, rows, positions, dict(counts))
-                        writer.submit(saver.maybe, stats)
+                        statistics.submit(_update, stats, chunk, first, end, rows, positions, dict(counts))
+                        statistics.submit(saver.maybe, stats)
                     computed += counts["drawn"]
                 drawn += counts["drawn"]
                 rejected += sum(counts["rejected"].values())
@@ -411,8 +412,11 @@ def run_cases(
             try:
                 writer.close()
             finally:
-                if saver.dirty or not generations(out_dir).get(name):
-                    saver.save(stats)  # what is complete is kept, also when the run stops early
+                try:
+                    statistics.close()
+                finally:
+                    if saver.dirty or not generations(out_dir).get(name):
+                        saver.save(stats)  # what is complete is kept, also when the run stops early
     bar.close()
     elapsed = time.perf_counter() - start
     return {
