@@ -339,7 +339,7 @@ def run_cases(
     """Compute every chunk of this shard not already done: its statistics into the shard's
     ``stats/`` (``statfiles``) and, for ``retention.rows=all``, its rows into
     ``out_dir/cases/part-NNNNN.parquet``. Sampling runs ahead in a thread of its own, propagation
-    in two (two chunks at once), statistics and parts are written in another, so the stages overlap;
+    in two (two chunks at once), statistics and parts each in one more, so the stages overlap;
     memory stays bounded by a few chunks (and the statistics) whatever ``n_samples``.
 
     ``chunks``: the chunk indices this job computes (a shard's, ``shards.Shard.chunks``); default all.
