@@ -117,3 +117,24 @@ def test_the_solved_nominal_is_kept_on_the_machine_and_recalled(tmp_path):
         assert plan_and_run(cfg)[0].nominal == solved.nominal  # a record it cannot keep: solved all the same
     finally:
         use_shared_cache()
+
+
+def test_a_machine_record_is_kept_when_it_can_be_and_skipped_when_not(tmp_path):
+    """``memo.keep_on_machine``: a record written and recalled; none without the cache; an unwritable cache is
+    no error (the next run solves again); any other error still raises."""
+    from spinup_mc.settings import memo
+
+    path = tmp_path / "records" / "nominal-k.json"
+    memo.keep_on_machine(path, lambda where: memo.keep(where, "text", {"nominal": {"t_f": 0.1}}))
+    assert memo.recall(path, "text") == {"key": memo.record_key("text"), "nominal": {"t_f": 0.1}}
+    called = []
+    memo.keep_on_machine(None, called.append)
+    assert called == []
+    (tmp_path / "file").write_text("")  # a file where the records' directory would be: OSError
+    memo.keep_on_machine(tmp_path / "file" / "records" / "x.json", lambda where: memo.keep(where, "text", {}))
+
+    def broken(where):
+        raise ValueError("not an OSError")
+
+    with pytest.raises(ValueError, match="not an OSError"):
+        memo.keep_on_machine(path, broken)

@@ -5,7 +5,6 @@ and ``sobol.parquet`` from the settings of a run's stored config, so re-aggregat
 re-creates them (the linear covariance and Sobol's indices from their records, ``memo``).
 """
 
-import contextlib
 import importlib.metadata
 import json
 from dataclasses import dataclass
@@ -46,9 +45,7 @@ def sobol_points(n_columns: int, n_base: int, seed) -> np.ndarray:
     points = memo.recall_array(path)
     if points is None or points.shape != (n_base, n_columns):
         points = sobol_estimators.base(n_columns, n_base, seed)
-        if path is not None:
-            with contextlib.suppress(OSError):  # a cache this process may not write: the next run draws again
-                memo.keep_array(path, points)
+        memo.keep_on_machine(path, lambda where: memo.keep_array(where, points))
     return points
 
 

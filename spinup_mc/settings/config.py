@@ -3,7 +3,6 @@ typed, validated settings: the one place where config keys are read. Every entry
 ``load_settings``; the Monte Carlo job and its analysis receive ``Settings``, never the raw dict.
 A bad value raises ``ValueError`` naming the field and the rule, before anything is compiled."""
 
-import contextlib
 import json
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple
@@ -309,9 +308,8 @@ def _timed(plan: Plan, run: RunSettings, solved: dict | None, plan_text: str) ->
     timed_plan = _recalled(plan, solved or memo.recall(record, plan_text))
     if timed_plan is None:
         timed_plan = aimed(timed(plan, run.chunk_size, run.checkpoints), run.checkpoints)
-        if record is not None and timed_plan is not plan:  # (a plan with nothing to solve keeps no record)
-            with contextlib.suppress(OSError):  # a cache this process may not write: the next run solves again
-                memo.keep(record, plan_text, _solved(timed_plan))
+        if timed_plan is not plan:  # (a plan with nothing to solve keeps no record)
+            memo.keep_on_machine(record, lambda where: memo.keep(where, plan_text, _solved(timed_plan)))
     if run.cases is not None and timed_plan is not plan:
         nominal = timed_plan.nominal_dict
         filled = tuple((name, nominal[name]) for name, _ in run.cases.filled)

@@ -16,6 +16,7 @@ record, computes it again. The key stays out of the Parquet files, which a shard
 for byte as one job does.
 """
 
+import contextlib
 import hashlib
 import json
 import os
@@ -53,6 +54,14 @@ def keep(path: Path, config_yaml: str, record: dict) -> None:
     """``record`` (JSON: floats as their shortest repr, so they come back bit for bit) with its key at
     ``path``, replaced atomically (the shards of a run may write the same record at once)."""
     _replace(Path(path), lambda tmp: tmp.write_text(json.dumps({"key": record_key(config_yaml), **record})))
+
+
+def keep_on_machine(path: Path | None, keep_record) -> None:
+    """``keep_record(path)`` (``keep`` or ``keep_array`` of a path) for a record of ``on_machine``: nothing
+    while the cache is off, and nothing if this process may not write it (the next run computes it again)."""
+    if path is not None:
+        with contextlib.suppress(OSError):
+            keep_record(path)
 
 
 def recall_array(path: Path | None) -> np.ndarray | None:
