@@ -102,8 +102,8 @@ def test_read_run_and_the_field_metadata_of_every_column(tmp_path):
 
 
 def test_a_parts_text_column_is_arrows_conversion_of_each_value(tmp_path):
-    """``write_table`` converts an object column by its distinct values: the same Arrow text, in row order,
-    None as null, as ``pa.array`` of every value gives, and the same file."""
+    """``write_table`` converts an object column by its distinct values: the part reads back as the table of
+    ``pa.array`` of every value (the same text in row order, None as null)."""
     from spinup_mc.reporting.dictionary import write_table
 
     text = np.empty(9, dtype=object)
