@@ -28,7 +28,7 @@ def test_dcm_is_r2_r1_r3():
 def test_kinematics_reproduce_the_body_rates():
     """C' = -[w x] C for C = C_BN: the angle rates must give back w."""
     rng = np.random.default_rng(1)
-    rates = jax.jit(lambda phi, w: jax.jvp(lambda p: dcm_312(*p), (phi,), (kinematics_312(phi, w),)))
+    rates = jax.jit(lambda phi, w: jax.jvp(lambda p: dcm_312(*p), (phi,), (jnp.stack(kinematics_312(phi, w)),)))
     for _ in range(5):
         phi, w = rng.uniform(-0.8, 0.8, 3), rng.normal(size=3)
         c, dc = rates(jnp.asarray(phi), jnp.asarray(w))

@@ -4,8 +4,6 @@
 the body frame at t = 0 when the initial angles are zero; ``H_N = C_BN^T diag(I) w``.
 """
 
-import jax.numpy as jnp
-
 from .arrays import array_module
 from .trig import sincos
 
@@ -30,13 +28,12 @@ def dcm_312(phi_x, phi_y, phi_z):
 
 
 def kinematics_312(phi, w):
-    """Exact 3-1-2 angle rates ``(phi_x', phi_y', phi_z')`` from body rates ``w``."""
-    phi_x, phi_y = phi[0], phi[1]
-    cy, sy = jnp.cos(phi_y), jnp.sin(phi_y)
-    dphi_z = (cy * w[2] - sy * w[0]) / jnp.cos(phi_x)
+    """Exact 3-1-2 angle rates ``(phi_x', phi_y', phi_z')`` from body rates ``w`` (three components each)."""
+    (sx, cx), (sy, cy) = sincos(phi[0]), sincos(phi[1])
+    dphi_z = (cy * w[2] - sy * w[0]) / cx
     dphi_x = cy * w[0] + sy * w[2]
-    dphi_y = w[1] - jnp.sin(phi_x) * dphi_z
-    return jnp.stack([dphi_x, dphi_y, dphi_z])
+    dphi_y = w[1] - sx * dphi_z
+    return dphi_x, dphi_y, dphi_z
 
 
 def _to_inertial(c, v):
@@ -44,10 +41,14 @@ def _to_inertial(c, v):
     return [c[0][j] * v[0] + c[1][j] * v[1] + c[2][j] * v[2] for j in range(3)]
 
 
+def cross(u, v):
+    """``u x v`` of three components each, as a tuple."""
+    return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+
+
 def angle_between(u, v):
     """Angle between two vectors, accurate at small angles (atan2 of |u x v| and u . v)."""
-    cross = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
-    return array_module(*u, *v).arctan2(_norm(cross), u[0] * v[0] + u[1] * v[1] + u[2] * v[2])
+    return array_module(*u, *v).arctan2(_norm(cross(u, v)), u[0] * v[0] + u[1] * v[1] + u[2] * v[2])
 
 
 def _norm(v):

@@ -7,14 +7,16 @@ the identity, so it equals ``C_BN^T`` of the project's 3-1-2 angles started at z
 
 import jax.numpy as jnp
 
-from .bodewadt import skew
+from .attitude import cross
 from .truth import DEFAULT_RTOL, euler_rates, solve
 
 
 def _rhs(t, y, args):
+    """``y``: the rates, the rate integrals and ``A`` row by row, as 15 scalars (``truth.solve``)."""
     inertia, torque = args
-    w, a = y[:3], y[6:].reshape(3, 3)
-    return jnp.concatenate([euler_rates(w, inertia, torque), w, (a @ skew(w)).ravel()])  # (1)-(3), (20), (16)
+    w, a = y[:3], [y[6 + 3 * i : 9 + 3 * i] for i in range(3)]
+    a_w = [cross(r, w) for r in a]  # the rows of A [w x]
+    return (*euler_rates(w, inertia, torque), *w, *(v for row in a_w for v in row))  # (1)-(3), (20), (16)
 
 
 def integrate_dcm(inertia, torque, w0, ts, rtol=DEFAULT_RTOL, max_steps=2**20):

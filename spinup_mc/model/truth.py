@@ -3,14 +3,16 @@
 import jax
 import jax.numpy as jnp
 
-from .attitude import kinematics_312
+from .attitude import cross, kinematics_312
 
 DEFAULT_RTOL = 1e-10
 
 
 def euler_rates(w, inertia, torque):
-    """Eqs. (1)-(3): ``I w' = M - w x (I w)`` in principal axes."""
-    return (torque - jnp.cross(w, inertia * w)) / inertia
+    """Eqs. (1)-(3), ``I w' = M - w x (I w)`` in principal axes, component by component (``w``: three
+    rates, ``inertia``, ``torque``: three each; see ``solve`` for why components)."""
+    iw = [inertia[k] * w[k] for k in range(3)]
+    return tuple((torque[k] - c) / inertia[k] for k, c in enumerate(cross(w, iw)))
 
 
 def inertia_of(c):
@@ -24,20 +26,29 @@ def inertia_of(c):
 
 def full_euler_rates(w, j, j_inverse, torque):
     """``J w' = M - w x (J w)`` with the full inertia matrix ``J`` of the body frame."""
-    return j_inverse @ (torque - jnp.cross(w, j @ w))
+    c = cross(w, _times(j, w))
+    return _times(j_inverse, [torque[k] - c[k] for k in range(3)])
+
+
+def _times(m, v):
+    """``m v`` of a 3x3 matrix and three components, as sums of products."""
+    return tuple(m[i, 0] * v[0] + m[i, 1] * v[1] + m[i, 2] * v[2] for i in range(3))
 
 
 def rigid_body_rhs(t, y, args):
-    """State ``y = (wx, wy, wz, phi_x, phi_y, phi_z)``; ``args = (inertia (3,), torque (3,))``, or
-    ``(J (3, 3), J^-1, torque)`` for a body frame that is not principal."""
+    """State ``y = (wx, wy, wz, phi_x, phi_y, phi_z)``, its rates as a tuple; ``args = (inertia (3,),
+    torque (3,))``, or ``(J (3, 3), J^-1, torque)`` for a body frame that is not principal."""
     w, phi = y[:3], y[3:]
     rates = euler_rates(w, *args) if len(args) == 2 else full_euler_rates(w, *args)
-    return jnp.concatenate([rates, kinematics_312(phi, w)])
+    return (*rates, *kinematics_312(phi, w))
 
 
 def solve(rhs, y0, args, ts, rtol=DEFAULT_RTOL, atol=None, max_steps=2**20):
-    """States of ``y' = rhs(t, y, args)`` at the increasing times ``ts`` (``ts[0] >= 0``) by
-    diffrax Dopri8 with a PID step controller; ``atol`` defaults to ``1e-3 * rtol``.
+    """States ``(len(ts), k)`` of ``y' = rhs(t, y, args)`` at the increasing times ``ts`` (``ts[0] >= 0``)
+    by diffrax Dopri8 with a PID step controller; ``atol`` defaults to ``1e-3 * rtol``. ``y0``: the ``k``
+    initial values; ``rhs`` takes and returns the state as ``k`` scalars, so that under ``vmap`` each is
+    a column of the batch, along which XLA's loops vectorise (a ``(k,)`` vector per case makes the batch
+    ``(n, k)``, whose inner loops run ``k`` long: twice the time a step).
 
     Integrated from each save time to the next (``lax.scan``), each segment saving its end: so
     there are no checks of save times, which diffrax makes with host callbacks, and the program
@@ -65,10 +76,12 @@ def solve(rhs, y0, args, ts, rtol=DEFAULT_RTOL, atol=None, max_steps=2**20):
             max_steps=max_steps,
             throw=False,
         )
-        y1 = jnp.where(sol.result == diffrax.RESULTS.successful, sol.ys[-1], jnp.nan)
+        ok = sol.result == diffrax.RESULTS.successful
+        y1 = tuple(jnp.where(ok, v[-1], jnp.nan) for v in sol.ys)
         return (t1, y1), y1
 
-    return jax.lax.scan(segment, (jnp.zeros_like(ts[0]), y0), ts)[1]
+    start = (jnp.zeros_like(ts[0]), tuple(y0[i] for i in range(len(y0))))
+    return jnp.stack(jax.lax.scan(segment, start, ts)[1], axis=-1)
 
 
 def integrate(inertia, torque, w0, phi0, ts, rtol=DEFAULT_RTOL, atol=None, max_steps=2**20):
