@@ -15,6 +15,9 @@ One difference, on purpose: SALib's sampler ignores a problem's only group (cros
 one by one, which its estimator then misreads); here a lone group stays one source.
 """
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 from scipy.special import ndtri
 
@@ -120,11 +123,14 @@ def _bootstrap(a, ab, b, r):
     var = _resampled_var(np.concatenate([a, b]), np.concatenate([r, r + n]), buf, acc)[..., None]  # of r_[A[r], B[r]]
     d = ab - a
     terms = np.ascontiguousarray(np.stack([b * d, d**2], axis=-1))  # sources x N x outputs x 2
-    buf, acc = np.empty((ROWS + 1,) + row + (2,)), np.empty(row + (2,))
     s1, st = np.empty((2, len(ab)) + var.shape[:-1])
-    for j, t in enumerate(terms):  # one gather per source, of all resamples and outputs
-        sums = _resampled_sum(t, r, buf, acc) / n
+
+    def source(j):  # one gather of all resamples and outputs, in a buffer of its own
+        sums = _resampled_sum(terms[j], r, np.empty((ROWS + 1,) + row + (2,)), np.empty(row + (2,))) / n
         s1[j], st[j] = _ratio(sums[..., :1], var)[..., 0], _ratio(0.5 * sums[..., 1:], var)[..., 0]
+
+    with ThreadPoolExecutor(min(len(ab), len(os.sched_getaffinity(0)) or 1)) as pool:
+        list(pool.map(source, range(len(ab))))  # the sources a core each: NumPy's gathers and sums release the GIL
     drawn = np.zeros(n, dtype=bool)
     drawn[r.ravel()] = True
     const = np.ptp(np.concatenate([a[drawn], b[drawn]]), axis=0) <= _EPS  # SALib's check, on the drawn rows
