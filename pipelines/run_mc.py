@@ -62,7 +62,7 @@ def _run(cfg, run_dir, overrides, multirun):
     import jax
 
     from spinup_mc.montecarlo.aggregation import finish_run, keep_nominal
-    from spinup_mc.montecarlo.ahead import compile_truth_ahead
+    from spinup_mc.montecarlo.ahead import compile_before_timing
     from spinup_mc.montecarlo.analyse import prepare_sobol
     from spinup_mc.montecarlo.chunks import run_cases
     from spinup_mc.montecarlo.looks import run_decided
@@ -73,7 +73,7 @@ def _run(cfg, run_dir, overrides, multirun):
     cache = cache_settings(cfg)
     use_compilation_cache(cache.enabled, cache.dir)  # before load_settings, which times the burns
     # every input error is raised here, before any case is drawn; then the truth compiles while the burns are timed
-    settings = load_settings(cfg, before_timing=compile_truth_ahead)
+    settings = load_settings(cfg, before_timing=compile_before_timing)
     if reports:
         threading.Thread(target=prepare_sobol, args=(settings,), daemon=True, name="spinup_mc-sobol").start()
     s, shard = settings.run, settings.shard

@@ -601,8 +601,15 @@ def sample(plan: Plan, seed: int, case_ids) -> dict[str, np.ndarray]:
     pieces = []
     for start in range(0, max(len(ids), 1), PIECE):
         piece = ids[start : start + PIECE]
-        padded = np.zeros(_piece_size(len(piece)), np.uint32)
-        padded[: len(piece)] = piece  # (the padding's draws are dropped)
-        out = _draw(_bits(_case_keys(np.uint32(seed), padded), draws=_draws(plan)), plan=plan)
+        out = _draw(piece_bits(plan, seed, piece), plan=plan)
         pieces.append({k: np.asarray(out[k])[: len(piece)] for k in names})
     return pieces[0] if len(pieces) == 1 else {k: np.concatenate([p[k] for p in pieces]) for k in names}
+
+
+def piece_bits(plan: Plan, seed: int, ids: np.ndarray):
+    """The bits of the draws of the case ``ids`` (at most ``PIECE``), padded to their piece's shape (the
+    padding's draws are dropped): the sampler's first two programs, which depend on the plan's draws and
+    not on its nominal, so a plan's timing leaves them as they are."""
+    padded = np.zeros(_piece_size(len(ids)), np.uint32)
+    padded[: len(ids)] = ids
+    return _bits(_case_keys(np.uint32(seed), padded), draws=_draws(plan))

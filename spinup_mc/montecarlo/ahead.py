@@ -1,15 +1,17 @@
-"""Compiling ahead: on a machine whose cache lacks them, the programs a run needs beyond its
-sampler compile in background threads from its first moment, the closed form at the shape of the
-run's chunks and the truth at the shape of its truth check (and of ``method=auto``'s truth pass),
-so that their compiles overlap the sampler's and each other's on the cores instead of queueing.
-Each is an ordinary call on copies of the nominal case (the truth's with its phases cut short): it
-builds exactly the programs the run then calls (``propagation.programs``: each is built once, whichever
+"""Compiling ahead: on a machine whose cache lacks them, the programs a run needs compile in
+background threads from its first moment, the closed form at the shape of the run's chunks, the truth
+at the shape of its truth check (and of ``method=auto``'s truth pass) and the sampler's keys and bits,
+so that their compiles overlap each other's on the cores instead of queueing.
+Each is an ordinary call, on copies of the nominal case (the truth's with its phases cut short) or on
+the first chunk's case ids: it builds exactly the programs the run then calls (``propagation.programs``: each is built once, whichever
 thread asks first; ``tests/test_ahead.py``), and its numbers go nowhere."""
 
 import logging
 import threading
 
-from ..dispersions.sampling import Plan, nominal_columns
+import numpy as np
+
+from ..dispersions.sampling import PIECE, Plan, nominal_columns, piece_bits
 from ..model.sequence import PULSES
 from ..model.validation import as_columns
 from ..propagation.chain import propagate_columns
@@ -36,6 +38,12 @@ def _truth(plan: Plan, s: RunSettings):
     cut = {p.duration for p in plan.sequence.phases if p.kind != PULSES}  # (a train's gates follow its state)
     cols = {k: CUT * v if k in cut else v for k, v in nominal_columns(plan).items() if k in cut or k != "t_f"}
     propagate_columns(as_columns(cols, plan.sequence), method="numerical", **options)  # (t_f: their total)
+
+
+def _sampler(plan: Plan, s: RunSettings):
+    """The bits of the first chunk's first piece, as ``sampling.sample`` draws them: its keys' and bits'
+    programs (which the plan's timing leaves as they are)."""
+    piece_bits(plan, s.seed, np.arange(min(s.chunk_size, PIECE)))
 
 
 def _quietly(call, plan, s):
@@ -65,19 +73,22 @@ def _started(calls, plan: Plan, s: RunSettings) -> list[threading.Thread]:
     return threads
 
 
-def compile_truth_ahead(plan: Plan, s: RunSettings) -> list[threading.Thread]:
-    """Start compiling the truth before the burns are timed (``load_settings(before_timing=...)``), so its
-    compile overlaps the closed form's, which the timing waits for on the main thread (an empty cache's
-    ``n_samples=100`` run: the truth's 2 s of tracing and 2 s of XLA began only after the closed form's
-    3.7 s). The durations the timing solves are values, not shapes: the programs are those the run then
-    calls; not for a plan with a target, whose aimed train's gates are yet to come."""
-    if plan.target is not None or not _needs_truth(s):
-        return []
-    return _started([_truth], plan, s)
+def compile_before_timing(plan: Plan, s: RunSettings) -> list[threading.Thread]:
+    """Start compiling the truth and the sampler's first programs before the burns are timed
+    (``load_settings(before_timing=...)``), so that their compiles overlap the closed form's, which the
+    timing waits for on the main thread (an empty cache's ``n_samples=100`` run: the truth's 2 s of
+    tracing and 2 s of XLA began only after the closed form's 3.7 s, and the sampler's 0.75 s after both).
+    The durations the timing solves are values, not shapes: the truth's programs are those the run then
+    calls, but for a plan with a target, whose aimed train's gates are yet to come; the sampler's depend
+    on the plan's draws only (not for cases from a file)."""
+    calls = [_sampler] if s.cases is None else []
+    if plan.target is None and _needs_truth(s):
+        calls.append(_truth)
+    return _started(calls, plan, s)
 
 
 def compile_ahead(plan: Plan, s: RunSettings) -> list[threading.Thread]:
-    """Start compiling the run's closed form and its truth (unless ``compile_truth_ahead`` has) in daemon
+    """Start compiling the run's closed form and its truth (unless ``compile_before_timing`` has) in daemon
     threads; returns them."""
     calls = [_closed_form] if s.method != "numerical" else []
     if _needs_truth(s) and _truth_key(plan, s) not in _TRUTHS_STARTED:
