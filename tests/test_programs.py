@@ -14,6 +14,7 @@ from conftest import random_cases, use_shared_cache
 
 import spinup_mc as sm
 from spinup_mc.propagation import segments
+from spinup_mc.propagation.batching import over_cases
 from spinup_mc.propagation.buckets import pack
 from spinup_mc.propagation.programs import Program, _load
 
@@ -123,3 +124,26 @@ def test_two_batches_choose_and_record_their_shapes_at_once():
         built = buckets._BUILT.pop(key)
     assert not errors
     assert len(chosen) == 80 and set(chosen) <= built
+
+
+def _steps(c):
+    """A loop of ``duration`` steps, as the truth's integrator takes: its trip count is the case's own."""
+    steps, y = jax.lax.while_loop(
+        lambda s: s[0] < c["duration"], lambda s: (s[0] + 1.0, s[1] * 1.5 - c["x"]), (0.0, c["x"])
+    )
+    return {"steps": steps, "y": y}
+
+
+def test_an_idle_padding_leaves_every_case_as_it_was():
+    """``over_cases(..., idle=)`` gives the padding of its blocks (a device's cases up to two steps of
+    ``BLOCK``) the idle values, so that a padded case of no duration takes no steps: the cases' own
+    results are those of the unpadded vmap, bit for bit, with the idle padding as without (3 cases:
+    253 padded; 130: a block of 2 cases and 126 padded)."""
+    rng = np.random.default_rng(7)
+    for n in (3, 130):
+        params = {"duration": rng.integers(1, 40, n).astype(np.float64), "x": rng.normal(size=n)}
+        want = jax.vmap(_steps)(params)
+        for idle in (None, {"duration": 0.0}):
+            got = jax.jit(partial(over_cases, _steps, idle=idle))(params)
+            for k in want:
+                np.testing.assert_array_equal(np.asarray(got[k]).view(np.int64), np.asarray(want[k]).view(np.int64))

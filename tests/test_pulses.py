@@ -91,7 +91,7 @@ def test_a_long_train_compiles_what_a_short_one_does():
 
 
 def test_the_padding_loops_no_pulse_and_leaves_the_cases_bit_for_bit():
-    """A piece padded to its shape pads with trains of no pulse (``buckets.run``'s ``idle``): the cases
+    """A piece padded to its shape pads with trains of no pulse (``segments.train.idle``): the cases
     of a padded piece come out bit for bit as in a whole one."""
     sequence = Sequence.of(("tilt", "pulses", Train(3)))
     cols = sm.as_columns(_cases(300, seed=4, torque=2.0), sequence)

@@ -3,8 +3,8 @@ background threads from its first moment, the closed form at the shape of the ru
 at the shape of its truth check (and of ``method=auto``'s truth pass) and the sampler's keys and bits,
 so that their compiles overlap each other's on the cores instead of queueing.
 Each is an ordinary call, on copies of the nominal case (the truth's with its phases cut short) or on
-the first chunk's case ids: it builds exactly the programs the run then calls (``propagation.programs``: each is built once, whichever
-thread asks first; ``tests/test_ahead.py``), and its numbers go nowhere."""
+the first chunk's case ids: it builds exactly the programs the run then calls (``propagation.programs``:
+each is built once, whichever thread asks first; ``tests/test_ahead.py``), and its numbers go nowhere."""
 
 import logging
 import threading

@@ -51,13 +51,13 @@ def _spread(m, size, shards):
     return np.concatenate([k * (size // shards) + np.arange(share + (k < extra)) for k in range(shards)])
 
 
-def run(program, cols, chunk_size, reuse=False, idle=None, **static):
+def run(program, cols, chunk_size, reuse=False, **static):
     """``program(x, columns, **static)`` of the packed columns (``pack``) in pieces of at most
     ``chunk_size`` cases, each padded with its last case (to ``_shape``, spread over the devices:
     ``_spread``); NumPy columns of the cases back, named ``program.names``. Every piece is dispatched
-    before the first is fetched, so the host's copies overlap the devices' work. ``idle``: values of
-    some 1-D columns in the padding that make its steps cost nothing (a train of no pulses: a step of
-    ``BLOCK`` padded cases then loops no pulse), where the padding would cost as much as the cases."""
+    before the first is fetched, so the host's copies overlap the devices' work. The padding takes the
+    values ``program.idle`` gives some 1-D columns, which make its steps cost nothing (a train of no
+    pulses: a step of ``BLOCK`` padded cases then loops no pulse), where it would cost as much as the cases."""
     x, columns = pack(cols)
     at = {name: i for i, (name, _, _) in enumerate(columns)}
     key, pending = (program.__qualname__, repr(sorted(static.items())), columns), []
@@ -73,7 +73,7 @@ def run(program, cols, chunk_size, reuse=False, idle=None, **static):
             piece[cases] = x[rows]
             padding = np.ones(size, dtype=bool)
             padding[cases] = False
-            for name, value in (idle or {}).items():
+            for name, value in program.idle.items():
                 piece[padding, at[name]] = value
         pending.append((cases, program(piece, columns=columns, **static)))
     out = np.concatenate([np.asarray(result)[cases] for cases, result in pending])

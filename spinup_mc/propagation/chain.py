@@ -175,7 +175,7 @@ class _Chain:
         points = self._points(phase, cols)
         if not record:
             shape = {"count": np.full(n, float(phase.train.count)), "every": np.full(n, float(phase.train.every))}
-            self._take(self._by_points(segments.train, self._framed(given | shape), points, {"count": 0.0}, **static))
+            self._take(self._by_points(segments.train, self._framed(given | shape), points, **static))
             return
         self.fired[phase.name] = []
         for j in range(phase.train.count):
@@ -193,16 +193,16 @@ class _Chain:
                 widest_width += widest(kind) * np.abs(cols[scale])
         return pulse_points(pulse_arc(cols | {"Iz": self.inertia["Iz"]}, phase, self.row["wz"], widest_width))
 
-    def _by_points(self, program, cols, points, idle=None, **static):
+    def _by_points(self, program, cols, points, **static):
         """``run(program, ...)`` of the cases of each ``points`` (a case's own, never its batch's), merged."""
         groups = np.unique(points)
         if len(groups) == 1:
-            return run(program, cols, self.o.chunk_size, self.o.reuse, idle, points=int(groups[0]), **static)
+            return run(program, cols, self.o.chunk_size, self.o.reuse, points=int(groups[0]), **static)
         out = {}
         for p in groups:
             rows = np.flatnonzero(points == p)
             part = {k: v[rows] for k, v in cols.items()}
-            got = run(program, part, self.o.chunk_size, self.o.reuse, idle, points=int(p), **static)
+            got = run(program, part, self.o.chunk_size, self.o.reuse, points=int(p), **static)
             for k, v in got.items():
                 out.setdefault(k, np.empty(len(points), dtype=v.dtype))[rows] = v
         return out

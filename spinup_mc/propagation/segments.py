@@ -231,31 +231,34 @@ def _unpack(x, columns):
     return out
 
 
-def _over_cases(case, names=STATE + ("tilt",), cheap=False):
+def _over_cases(case, names=STATE + ("tilt",), cheap=False, idle=None):
     """``case`` over the cases of a packed matrix, as a ``Program``; its columns ``names`` back
     as one matrix (one copy from the devices). ``cheap``: any shape already built will do (its
-    padding costs less than a compile, see ``buckets.run``)."""
+    padding costs less than a compile, see ``buckets.run``); ``idle``: the columns' values that make
+    a case of the padding cost nothing, in the program's blocks (``batching.over_cases``) and in the
+    pieces ``buckets.run`` pads."""
 
     def program(x, columns, **static):
-        out = over_cases(partial(case, **static), _unpack(x, columns))
+        out = over_cases(partial(case, **static), _unpack(x, columns), idle)
         return jnp.stack([out[k] for k in names], axis=1)
 
     program.__qualname__ = program.__name__ = case.__name__.strip("_").removesuffix("_case")
     program.__module__ = __name__
     program = Program(program, over_cases=True)
-    program.names, program.cheap = names, cheap
+    program.names, program.cheap, program.idle = names, cheap, idle or {}
     return program
 
 
 far = _over_cases(_far_case, STATE + ("tilt",) + MOMENTUM)  # far(x, columns, series=(bool, bool), second_order=bool)
 core = _over_cases(_core_case)  # core(x, columns, second_order=bool, points=int)
 coast_program = _over_cases(_coast_case, cheap=True)  # coast_program(x, columns, second_order=bool)
-truth_program = _over_cases(_truth_case)  # truth_program(x, columns, checkpoints=int, rtol=float)
+# truth_program(x, columns, checkpoints=int, rtol=float); a padded case of no duration takes no steps
+truth_program = _over_cases(_truth_case, idle={"duration": 0.0})
 outputs = _over_cases(_outputs_case, MOMENTUM, cheap=True)  # outputs(x, columns)
 gate = _over_cases(_gate_case, ("wait",), cheap=True)  # gate(x, columns, reference=tuple, second_order=bool)
 # pulse(x, columns, noise, reference, second_order, points); train(the same)
 pulse = _over_cases(_pulse_case, STATE + FRAME + ("tilt", "wait", "width", "thrust"))
-train = _over_cases(_train_case, STATE + FRAME + ("tilt",))
+train = _over_cases(_train_case, STATE + FRAME + ("tilt",), idle={"count": 0.0})  # (no pulses)
 errors = _over_cases(_errors_case, NOISE_KINDS, cheap=True)  # errors(x, columns, noise)
 PROGRAMS = (far, core, coast_program, truth_program, outputs, gate, pulse, train, errors)
 
