@@ -25,7 +25,8 @@ def _blocks(case, params, idle=None):
     pad = max(-n % BLOCK, 2 * BLOCK - n)
     if pad:
         params = jax.tree.map(lambda v: jnp.concatenate([v, jnp.repeat(v[-1:], pad, axis=0)]), params)
-        params |= {k: params[k].at[n:].set(v) for k, v in (idle or {}).items()}
+        if idle:
+            params = params | {k: params[k].at[n:].set(v) for k, v in idle.items()}
     return jax.tree.map(lambda v: v[:n], jax.lax.map(case, params, batch_size=BLOCK))
 
 
