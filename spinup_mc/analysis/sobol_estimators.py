@@ -129,7 +129,7 @@ def _bootstrap(a, ab, b, r):
         sums = _resampled_sum(terms[j], r, np.empty((ROWS + 1,) + row + (2,)), np.empty(row + (2,))) / n
         s1[j], st[j] = _ratio(sums[..., :1], var)[..., 0], _ratio(0.5 * sums[..., 1:], var)[..., 0]
 
-    with ThreadPoolExecutor(min(len(ab), len(os.sched_getaffinity(0)) or 1)) as pool:
+    with ThreadPoolExecutor(max(1, min(len(ab), len(os.sched_getaffinity(0))))) as pool:
         list(pool.map(source, range(len(ab))))  # the sources a core each: NumPy's gathers and sums release the GIL
     drawn = np.zeros(n, dtype=bool)
     drawn[r.ravel()] = True

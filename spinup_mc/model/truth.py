@@ -48,7 +48,7 @@ def solve(rhs, y0, args, ts, rtol=DEFAULT_RTOL, atol=None, max_steps=2**20):
     by diffrax Dopri8 with a PID step controller; ``atol`` defaults to ``1e-3 * rtol``. ``y0``: the ``k``
     initial values; ``rhs`` takes and returns the state as ``k`` scalars, so that under ``vmap`` each is
     a column of the batch, along which XLA's loops vectorise (a ``(k,)`` vector per case makes the batch
-    ``(n, k)``, whose inner loops run ``k`` long: twice the time a step).
+    ``(n, k)``, whose inner loops run ``k`` long: 1.4x the time a step on a bench of a coast).
 
     Integrated from each save time to the next (``lax.scan``), each segment saving its end: so
     there are no checks of save times, which diffrax makes with host callbacks, and the program
