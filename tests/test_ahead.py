@@ -39,6 +39,7 @@ _CHILD = textwrap.dedent(
     ahead_built = segments.built()
     options = dict(checkpoints=s.checkpoints, rtol=s.truth_rtol, sequence=plan.sequence)
     propagate_columns(nominal_columns(plan), method="numerical", **options)
+    after = segments.built()
     same_key = ahead._truth_key(*untimed[0]) == ahead._truth_key(plan, s)  # compile_ahead skips the truth then
     from spinup_mc.dispersions import sampling
     from spinup_mc.montecarlo.chunks import SampledCases
@@ -47,23 +48,36 @@ _CHILD = textwrap.dedent(
     sampler.append([sampling._case_keys.cache_size(), sampling._bits.cache_size()])
     SampledCases(plan, s).chunk(0)
     sampler.append([sampling._case_keys.cache_size(), sampling._bits.cache_size()])
-    print(json.dumps([before, ahead_built, segments.built(), same_key, sampler]))
+    stage = []
+    if sys.argv[4] == "timed":  # the Sobol stage's head start (run_mc.py's prepare_sobol), then the stage
+        import tempfile
+        from pathlib import Path
+        from spinup_mc.analysis import sobol
+        from spinup_mc.montecarlo.analyse import _sobol, prepare_sobol
+        stage = [[sobol._unit_values.cache_size(), sobol._to_kernel.cache_size()]]
+        prepare_sobol(settings)
+        stage.append([sobol._unit_values.cache_size(), sobol._to_kernel.cache_size()])
+        _sobol(Path(tempfile.mkdtemp()) / "sobol.parquet", settings)
+        stage.append([sobol._unit_values.cache_size(), sobol._to_kernel.cache_size()])
+    print(json.dumps([before, ahead_built, after, same_key, sampler, stage]))
     """
 )
 
 
 @pytest.mark.parametrize("plan", ["timed", "untimed"])
 @pytest.mark.parametrize("overrides", [(), UPDOWN], ids=["single burn", "up-coast-down"])
-def test_the_truths_head_start_builds_the_programs_the_truth_then_calls(overrides, plan):
+def test_each_head_start_builds_the_programs_its_stage_then_calls(overrides, plan):
     """``plan``: the settings' (``compile_ahead``'s), or the one ``load_settings`` had before it timed the
     burns (``compile_before_timing``'s, ``run_mc.py``'s). The sampler's head start, from the plan before
-    the timing, builds the keys' and bits' programs that the first chunk's draw then calls."""
+    the timing, builds the keys' and bits' programs that the first chunk's draw then calls; the Sobol
+    stage's, from the settings, the two programs the stage then calls."""
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
     args = [sys.executable, "-c", _CHILD, str(ROOT), str(PIPELINE_CACHE), json.dumps(list(overrides)), plan]
     done = subprocess.run(args, capture_output=True, text=True, env=env, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "Warning" not in done.stderr, done.stderr[-3000:]
-    before, ahead_built, after, same_key, sampler = json.loads(done.stdout.strip().splitlines()[-1])
+    before, ahead_built, after, same_key, sampler, stage = json.loads(done.stdout.strip().splitlines()[-1])
     assert ahead_built > before and after == ahead_built
     assert same_key
     assert sampler[0] == [0, 0] and sampler[1] == [1, 1] and sampler[2] == sampler[1]
+    assert plan == "untimed" or (stage[0] == [0, 0] and stage[1] == [1, 1] and stage[2] == stage[1])

@@ -66,6 +66,14 @@ def _unit_values_of(u, plan: Plan):
     return values
 
 
+def prepare(plan: Plan, n_base: int, seed: int, points=sobol_estimators.base) -> None:
+    """The stage's base points (``points``, which may keep them) and its two programs, the cube's map to
+    the variables and theirs to the kernel's inputs, built at the sample's shape as ``sobol_indices`` and
+    ``kernel_model`` call them (the numbers go nowhere): a run's head start while its chunks compute."""
+    u = sobol_estimators.sample(problem(plan)["groups"], n_base, seed, points)
+    _to_kernel(unit_to_values(plan, u), plan=plan)
+
+
 def _kernel_values_of(values, plan: Plan):
     return to_kernel(plan, values)
 

@@ -17,7 +17,7 @@ from ..analysis import sobol_estimators
 from ..analysis.budget import combined_budget, linear_budget, linear_holds, sobol_budget
 from ..analysis.linear import LinearCovariance, covariance_long, plan_linear_covariance, sources
 from ..analysis.requirements import COLUMNS, STOPPING_COLUMNS, requirements_table
-from ..analysis.sobol import kernel_model, problem, sobol_indices
+from ..analysis.sobol import kernel_model, prepare, sobol_indices
 from ..analysis.stopping import judged_at_look
 from ..settings import AnalysisSettings, Settings, memo
 from .looks import read_stopping
@@ -51,10 +51,11 @@ def sobol_points(n_columns: int, n_base: int, seed) -> np.ndarray:
 
 def prepare_sobol(settings: Settings) -> None:
     """Have the Sobol stage's base points ready (recalled, or drawn and kept: ``scipy.stats`` imported
-    while the run computes, whose XLA programs release the GIL); nothing for a run without the stage."""
+    while the run computes, whose XLA programs release the GIL) and its two programs built (an empty
+    cache's defaults compiled them after the loop, 0.4-0.7 s); nothing for a run without the stage."""
     s, plan = settings.analysis, settings.plan
     if s.sobol_n_base > 0 and plan.dispersed:
-        sobol_points(2 * problem(plan)["num_vars"], s.sobol_n_base, settings.run.seed)
+        prepare(plan, s.sobol_n_base, settings.run.seed, points=sobol_points)
 
 
 def _sobol(path: Path, settings: Settings):
