@@ -57,7 +57,8 @@ _CHILD = textwrap.dedent(
         stage = [[sobol._unit_values.cache_size(), sobol._to_kernel.cache_size()]]
         prepare_sobol(settings)
         stage.append([sobol._unit_values.cache_size(), sobol._to_kernel.cache_size()])
-        _sobol(Path(tempfile.mkdtemp()) / "sobol.parquet", settings)
+        with tempfile.TemporaryDirectory() as where:
+            _sobol(Path(where) / "sobol.parquet", settings)
         stage.append([sobol._unit_values.cache_size(), sobol._to_kernel.cache_size()])
     print(json.dumps([before, ahead_built, after, same_key, sampler, stage]))
     """
