@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .arrays import array_module
+from .attitude import cross
 
 CG = ("cg_x", "cg_y", "cg_z")
 
@@ -56,6 +57,6 @@ def torque(values, thrusters):
         thrust, tilt, azimuth = (values[k] for k in variables(t.name))
         d = direction(t, tilt, azimuth)
         r = [t.position[k] - cg[k] for k in range(3)]
-        cross = (r[1] * d[2] - r[2] * d[1], r[2] * d[0] - r[0] * d[2], r[0] * d[1] - r[1] * d[0])
-        total = [total[k] + thrust * cross[k] for k in range(3)]
+        arm = cross(r, d)
+        total = [total[k] + thrust * arm[k] for k in range(3)]
     return tuple(total)
