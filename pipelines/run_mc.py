@@ -72,7 +72,7 @@ def _run(cfg, run_dir, overrides, multirun):
 
     cache = cache_settings(cfg)
     use_compilation_cache(cache.enabled, cache.dir)  # before load_settings, which times the burns
-    # every input error is raised here, before any case is drawn; then the truth compiles while the burns are timed
+    # every input error is raised here, before any case is drawn; the truth and sampler compile while burns are timed
     settings = load_settings(cfg, before_timing=compile_before_timing)
     if reports:
         threading.Thread(target=prepare_sobol, args=(settings,), daemon=True, name="spinup_mc-sobol").start()

@@ -1,6 +1,7 @@
-"""Compiling ahead (``montecarlo.ahead``): the truth's head start, its phases cut short, builds the programs
-that the truth of the uncut nominal then calls, and no others, also when it starts before the burns are
-timed (checked in a new process, whose programs are its own)."""
+"""Compiling ahead (``montecarlo.ahead``, ``analyse.prepare_sobol``): each head start builds the programs its
+stage then calls, and no others: the truth's, its phases cut short, also when it starts before the burns are
+timed; the sampler's keys and bits; the Sobol stage's two (checked in a new process, whose programs are its
+own)."""
 
 import json
 import os
