@@ -1,8 +1,6 @@
 """jit / vmap / grad behaviour of the array kernels (the fused one, ``sm.propagate``, and the chained
 segment programs)."""
 
-from functools import partial
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -35,14 +33,14 @@ def test_vmap_equals_python_loop():
             np.testing.assert_allclose(one[col][0], batch[col][i], rtol=1e-12, atol=1e-16)  # XLA may reassociate
 
 
-@partial(jax.jit, static_argnames="general")
-def _weighted_sum(p, weights, general):
+@jax.jit
+def _weighted_sum(p, weights):
     """sum_c weights[c] * sum(outputs[c]) at second order, through the falling segment and the core
-    (``general``; the rising segment is a far segment too, the same code, its start moved off zero
-    where it is empty) or one far segment. Every output takes part (a zero weight is a zero
-    cotangent, not a pruned one), so the tests share the compiled backward passes. XLA compiles
-    these in 30-40 s and 12 s; the whole three-segment layout's backward pass takes about 100 s."""
-    o = sm.propagate(p, checkpoints=1, general=general, rise=False)  # no checkpoint loops
+    (the general layout without its rising segment, which is a far segment too, the same code, its
+    start moved off zero where it is empty). Every output takes part (a zero weight is a zero
+    cotangent, not a pruned one), so the tests share one compiled backward pass: XLA compiles it in
+    50-60 s (one far segment's in 30 s, the whole three-segment layout's in about 100 s)."""
+    o = sm.propagate(p, checkpoints=1, general=True, rise=False)  # no checkpoint loops
     return sum(weights[c] * jnp.sum(o[c]) for c in sm.OUTPUTS)
 
 
@@ -52,23 +50,25 @@ def test_no_nan_in_values_or_gradients():
     for col in sm.OUTPUTS + ("phi_xy_max",):
         assert np.all(np.isfinite(out[col])), col
 
-    grads = jax.grad(_weighted_sum)(params, {c: 1.0 for c in sm.OUTPUTS}, True)
+    grads = jax.grad(_weighted_sum)(params, {c: 1.0 for c in sm.OUTPUTS})
     for name, g in grads.items():
         assert np.all(np.isfinite(g)), name
     assert np.any(np.abs(grads["Mx"]) > 0)
 
 
 def test_gradient_matches_finite_difference():
-    """Spin-ups far from zero spin, through one far segment."""
-    params = _params(random_cases(6, seed=21))
+    """Spin-ups and spin-downs through the falling segment and the core: the backward pass of the
+    test above. (Not the two spin-downs run on through zero: this layout stops them at the end of the
+    core, without their rising segment.)"""
+    params = _params(_mixed_batch())
     weights = {c: float(c == "h_angle") for c in sm.OUTPUTS}
-    g = np.asarray(jax.grad(_weighted_sum)(params, weights, False)["Mx"])
+    g = np.asarray(jax.grad(_weighted_sum)(params, weights)["Mx"])
     h = 1e-6
-    for i in (1, 2, 3):
+    for i in (1, 2, 3, 7, 8):  # (6-11: the spin-downs)
         e = np.zeros(len(params["Mx"]))
         e[i] = h
         up, down = {**params, "Mx": params["Mx"] + e}, {**params, "Mx": params["Mx"] - e}
-        fd = (float(_weighted_sum(up, weights, False)) - float(_weighted_sum(down, weights, False))) / (2 * h)
+        fd = (float(_weighted_sum(up, weights)) - float(_weighted_sum(down, weights))) / (2 * h)
         np.testing.assert_allclose(g[i], fd, rtol=1e-5)
 
 
