@@ -74,8 +74,8 @@ def _run(cfg, run_dir, overrides, multirun):
     use_compilation_cache(cache.enabled, cache.dir)  # before load_settings, which times the burns
     # every input error is raised here, before any case is drawn; the truth and sampler compile while burns are timed
     settings = load_settings(cfg, before_timing=compile_before_timing)
-    if reports:
-        threading.Thread(target=prepare_sobol, args=(settings,), daemon=True, name="spinup_mc-sobol").start()
+    if reports:  # (not a daemon, as ahead's head starts are not)
+        threading.Thread(target=prepare_sobol, args=(settings,), name="spinup_mc-sobol").start()
     s, shard = settings.run, settings.shard
     claim(run_dir, settings.config_yaml, s.n_chunks, shard.count, list(overrides))
     keep_nominal(run_dir, settings.config_yaml, settings)  # the aggregation's settings need not solve it again

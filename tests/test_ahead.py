@@ -83,3 +83,17 @@ def test_each_head_start_builds_the_programs_its_stage_then_calls(overrides, pla
     assert same_key
     assert sampler[0] == [0, 0] and sampler[1] == [1, 1] and sampler[2] == sampler[1]
     assert plan == "untimed" or (stage[0] == [0, 0] and stage[1] == [1, 1] and stage[2] == stage[1])
+
+
+def test_the_interpreter_waits_for_the_head_starts():
+    """Head starts are not daemons: the interpreter's exit joins them. A daemon thread still compiling
+    when the interpreter finalised (the truth of ``method=auto``, which a run of cases inside the model
+    never calls, on an empty cache) aborted the process inside XLA after the run had written everything:
+    ``run_mc.py n_samples=300 truth_check.n_cases=0 analysis.sobol.n_base=0`` exited 134 in 2 of 3 runs,
+    139 in another."""
+    from spinup_mc.montecarlo import ahead
+
+    threads = ahead._started([lambda plan, s: None], None, None)
+    for thread in threads:
+        thread.join()
+    assert threads and not any(thread.daemon for thread in threads)

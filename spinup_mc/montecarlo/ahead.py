@@ -67,7 +67,10 @@ def _needs_truth(s: RunSettings) -> bool:
 def _started(calls, plan: Plan, s: RunSettings) -> list[threading.Thread]:
     if _truth in calls:
         _TRUTHS_STARTED.add(_truth_key(plan, s))
-    threads = [threading.Thread(target=_quietly, args=(call, plan, s), daemon=True) for call in calls]
+    # not daemons: the interpreter's exit waits for them, where it would cut a compile off inside XLA and
+    # the process would abort (rc 134 or 139) after the run had written everything (method=auto's truth,
+    # say, on an empty cache, when every case is inside the model); what they compile serves the next run
+    threads = [threading.Thread(target=_quietly, args=(call, plan, s)) for call in calls]
     for thread in threads:
         thread.start()
     return threads
@@ -88,7 +91,7 @@ def compile_before_timing(plan: Plan, s: RunSettings) -> list[threading.Thread]:
 
 
 def compile_ahead(plan: Plan, s: RunSettings) -> list[threading.Thread]:
-    """Start compiling the run's closed form and its truth (unless ``compile_before_timing`` has) in daemon
+    """Start compiling the run's closed form and its truth (unless ``compile_before_timing`` has) in
     threads; returns them."""
     calls = [_closed_form] if s.method != "numerical" else []
     if _needs_truth(s) and _truth_key(plan, s) not in _TRUTHS_STARTED:
