@@ -2,6 +2,7 @@
 final_state, J Sigma J^T against Monte Carlo, budgets."""
 
 import copy
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -119,19 +120,45 @@ def test_jacfwd_through_misalignment_torque_and_spin_rate_cutoff():
     assert 1e-5 < np.abs(jac.loc["wz", "wz0"]) < 1e-3
 
 
-def _jacfwd(plan, names):
-    """The Jacobian of the plan's outputs by forward-mode differentiation of the sampler's map and
-    the fused single-burn kernel (``kernels.final_case``) at the nominal's own layout."""
+def _nominal(plan):
+    """The plan's nominal: its kernel-input columns, and by name those and the variables they come from."""
     values, cols = linear._nominal_inputs(plan.nominal_dict, plan.torque_model, plan.wz_final, plan.thrusters, ())
-    base = {**{k: float(v[0]) for k, v in cols.items()}, **values}
+    return {**{k: float(v[0]) for k, v in cols.items()}, **values}, cols
+
+
+@functools.cache
+def _galileo_jacobian():
+    """jacfwd of the outputs of the Galileo defaults' plan (torque components, the burn's end by eq. 4)
+    with respect to the kernel inputs it disperses, through the fused single-burn kernel
+    (``kernels.final_case``) at the nominal's own layout: ``(names, nominal, jacobian)``, computed once
+    (XLA compiles it in 25-30 s) for every plan of the same nominal."""
+    plan = _scaled(1.0)
+    names = tuple(linear.input_covariance(plan)[0])
+    base, cols = _nominal(plan)
     layout = linear._layout(cols, sm.SINGLE_BURN)
 
     def f(x):
-        p = sampling.kernel_inputs({**base, **dict(zip(names, x))}, plan.torque_model, plan.wz_final, plan.thrusters)
-        out = kernels.final_case(p, method="analytic", checkpoints=1, layout=layout)
+        out = kernels.final_case({**base, **dict(zip(names, x))}, method="analytic", checkpoints=1, layout=layout)
         return jnp.stack([out[k] for k in sm.OUTPUTS])
 
-    return np.asarray(jax.jit(jax.jacfwd(f))(np.array([base[n] for n in names])))
+    x = np.array([base[n] for n in names])
+    return names, x, np.asarray(jax.jit(jax.jacfwd(f))(x))
+
+
+def _jacfwd(plan, names):
+    """The Jacobian of the plan's outputs: the kernel's (``_galileo_jacobian``, whose nominal the plan's
+    kernel inputs are, to the last bits of its torque's components) times that of the sampler's map from
+    the plan's variables to the kernel's inputs, both by forward-mode differentiation."""
+    kernel_names, kernel_nominal, kernel_jacobian = _galileo_jacobian()
+    base, _ = _nominal(plan)
+
+    def to_kernel(x):
+        p = sampling.kernel_inputs({**base, **dict(zip(names, x))}, plan.torque_model, plan.wz_final, plan.thrusters)
+        return jnp.stack([jnp.asarray(p[k], jnp.float64) for k in kernel_names])
+
+    x = np.array([base[n] for n in names])
+    np.testing.assert_allclose(np.asarray(jax.jit(to_kernel)(x)), kernel_nominal, rtol=1e-15)
+    return kernel_jacobian @ np.asarray(jax.jit(jax.jacfwd(to_kernel))(x))
 
 
 @pytest.mark.parametrize("torque_model", ["components", "misalignment"])
