@@ -157,8 +157,9 @@ def _jacfwd(plan, names):
         return jnp.stack([jnp.asarray(p[k], jnp.float64) for k in kernel_names])
 
     x = np.array([base[n] for n in names])
-    np.testing.assert_allclose(np.asarray(jax.jit(to_kernel)(x)), kernel_nominal, rtol=1e-15)
-    return kernel_jacobian @ np.asarray(jax.jit(jax.jacfwd(to_kernel))(x))
+    at, d_inputs = jax.jit(lambda x: (to_kernel(x), jax.jacfwd(to_kernel)(x)))(x)  # one program a plan
+    np.testing.assert_allclose(np.asarray(at), kernel_nominal, rtol=1e-15)
+    return kernel_jacobian @ np.asarray(d_inputs)
 
 
 @pytest.mark.parametrize("torque_model", ["components", "misalignment"])
